@@ -1,0 +1,124 @@
+"""Run summary metrics, computed from the records alone (so a log gives the same numbers).
+
+:class:`Summarizer` is a :class:`~netsim.record.Sink`: the engine feeds it while
+running, and ``netsim analyze`` can feed it the records read back from a log.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from netsim.record.records import AssociationRecord, LinkState, MetricsRecord, Record, UavState, UeState
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """End-of-run metrics. Throughputs are means over measurement ticks."""
+
+    simulated_s: float
+    ticks: int
+    mean_sum_mbps: float
+    mean_urllc_mbps: float
+    mean_embb_mbps: float
+    urllc_satisfaction: float  # fraction of URLLC user-ticks with LoS and rate >= threshold
+    urllc_outage_s: float  # mean per URLLC user: time not satisfied
+    served_fraction: float  # fraction of user-ticks associated to a UAV
+    jain_fairness: float  # over per-user mean throughput, all users
+    handovers: int
+    distance_flown_m: float  # all UAVs together
+
+    def as_dict(self) -> dict[str, float | int]:
+        return asdict(self)
+
+
+ROWS: tuple[tuple[str, str, str], ...] = (
+    ("simulated_s", "simulated time", "s"),
+    ("mean_sum_mbps", "sum throughput", "Mbit/s"),
+    ("mean_urllc_mbps", "URLLC throughput", "Mbit/s"),
+    ("mean_embb_mbps", "eMBB throughput", "Mbit/s"),
+    ("urllc_satisfaction", "URLLC satisfaction", "fraction"),
+    ("urllc_outage_s", "URLLC outage per user", "s"),
+    ("served_fraction", "users served", "fraction"),
+    ("jain_fairness", "Jain fairness", "index"),
+    ("handovers", "handovers", "count"),
+    ("distance_flown_m", "UAV distance flown", "m"),
+)
+
+
+def jain(x: np.ndarray) -> float:
+    """Jain's index (Σx)² / (n·Σx²); 1 for an empty or all-zero vector."""
+    s2 = float(np.sum(x * x))
+    if len(x) == 0 or s2 == 0.0:
+        return 1.0
+    return float(np.sum(x)) ** 2 / (len(x) * s2)
+
+
+class Summarizer:
+    """Accumulates a :class:`RunSummary` from a stream of records, in O(users) memory."""
+
+    def __init__(self, tick_s: float) -> None:
+        self.tick_s = tick_s
+        self.ticks = 0
+        self.sum_bps = 0.0
+        self.urllc_bps = 0.0
+        self.embb_bps = 0.0
+        self.urllc_sat = 0
+        self.urllc_user_ticks = 0
+        self.served = 0
+        self.user_ticks = 0
+        self.handovers = 0
+        self.per_user: np.ndarray | None = None
+        self.last_uav: np.ndarray | None = None
+        self.flown = 0.0
+
+    def emit(self, record: Record) -> None:
+        if isinstance(record, MetricsRecord):
+            self.ticks += 1
+            self.sum_bps += record.sum_bps
+            self.urllc_bps += record.urllc_bps
+            self.embb_bps += record.embb_bps
+            self.urllc_sat += record.urllc_satisfied
+            self.urllc_user_ticks += record.urllc_total
+            self.served += record.served
+        elif isinstance(record, UeState):
+            if self.per_user is None:
+                self.per_user = np.zeros(len(record.id))
+            self.user_ticks += len(record.id)
+        elif isinstance(record, LinkState):
+            if self.per_user is not None and len(record.ue):
+                np.add.at(self.per_user, record.ue, record.rate_bps)
+        elif isinstance(record, AssociationRecord):
+            self.handovers += record.handovers
+        elif isinstance(record, UavState):
+            xy = np.column_stack([record.x, record.y])
+            if self.last_uav is not None:
+                self.flown += float(np.sum(np.hypot(*(xy - self.last_uav).T)))
+            self.last_uav = xy
+
+    def epoch_done(self, time_ns: int) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def summary(self) -> RunSummary:
+        n = max(self.ticks, 1)
+        per_user = (self.per_user if self.per_user is not None else np.zeros(0)) / n
+        n_urllc = self.urllc_user_ticks / n
+        return RunSummary(
+            simulated_s=self.ticks * self.tick_s,
+            ticks=self.ticks,
+            mean_sum_mbps=self.sum_bps / n / 1e6,
+            mean_urllc_mbps=self.urllc_bps / n / 1e6,
+            mean_embb_mbps=self.embb_bps / n / 1e6,
+            urllc_satisfaction=self.urllc_sat / self.urllc_user_ticks if self.urllc_user_ticks else 1.0,
+            urllc_outage_s=(
+                (self.urllc_user_ticks - self.urllc_sat) * self.tick_s / n_urllc if n_urllc else 0.0
+            ),
+            served_fraction=self.served / self.user_ticks if self.user_ticks else 0.0,
+            jain_fairness=jain(per_user),
+            handovers=self.handovers,
+            distance_flown_m=self.flown,
+        )

@@ -1,0 +1,118 @@
+"""Body of ``netsim run``: load, build, run with a progress bar, print the results table."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from pathlib import Path
+from types import FrameType
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from netsim.analysis.summary import ROWS, RunSummary
+from netsim.config import LoadedScenario, load_scenario
+from netsim.engine import RunResult, Simulation, build_world
+from netsim.errors import ConfigError
+from netsim.record.sink import NullSink, Sink
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM arrived during a run; carries the exit code (130 / 143)."""
+
+    def __init__(self, code: int) -> None:
+        super().__init__(code)
+        self.code = code
+
+
+def default_log_path(loaded: LoadedScenario) -> Path:
+    sc = loaded.config.scenario
+    return Path("runs") / f"{sc.name}-{sc.seed}.mcap"
+
+
+def format_value(v: float | int) -> str:
+    if isinstance(v, int):
+        return f"{v:d}"
+    return f"{v:.4g}" if abs(v) < 1e5 else f"{v:.0f}"
+
+
+def results_table(columns: dict[str, RunSummary]) -> Table:
+    """The results table: one row per metric, one column per run."""
+    table = Table()
+    table.add_column("metric")
+    table.add_column("unit")
+    for name in columns:
+        table.add_column(name, justify="right")
+    for key, label, unit in ROWS:
+        table.add_row(label, unit, *(format_value(getattr(s, key)) for s in columns.values()))
+    return table
+
+
+def _on_signal(signum: int, frame: FrameType | None) -> None:
+    raise Interrupted(128 + signum)
+
+
+def run_command(
+    scenario: Path,
+    seed: int | None,
+    duration: float | None,
+    overrides: tuple[str, ...],
+    out: Path | None,
+    no_log: bool,
+    quiet: bool,
+) -> RunResult:
+    loaded = load_scenario(scenario, overrides, seed=seed, duration_s=duration)
+    sc = loaded.config
+    try:
+        world = build_world(sc)
+    except ConfigError as exc:
+        raise exc.with_source(str(scenario)) from None
+    log_path = None if no_log else (out or default_log_path(loaded))
+    sink: Sink = NullSink()
+    if log_path is not None:
+        from netsim.record.mcap_sink import McapSink
+
+        sink = McapSink.open(log_path, loaded)
+    console = Console()
+    err = Console(stderr=True)
+    show_bar = not quiet and sys.stderr.isatty()
+    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        if show_bar:
+            progress = Progress(
+                TextColumn(f"[bold]{sc.scenario.name}[/] seed {sc.scenario.seed} {sc.planner.kind}"),
+                BarColumn(),
+                TextColumn("{task.completed:.0f}/{task.total:.0f} s"),
+                TimeElapsedColumn(),
+                TimeRemainingColumn(),
+                console=err,
+                transient=True,
+            )
+            with progress:
+                task = progress.add_task("run", total=sc.scenario.duration_s)
+                tick = sc.scenario.tick_s
+                sim = Simulation(world, sink, on_tick=lambda t: progress.update(task, completed=t + tick))
+                result = sim.run()
+        else:
+            result = Simulation(world, sink).run()
+    except Interrupted as stop:
+        sink.close()
+        where = f"; log finished up to the interruption: {log_path}" if log_path else ""
+        err.print(f"netsim: interrupted{where}")
+        sys.exit(stop.code)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    if not quiet:
+        console.print(
+            f"{sc.scenario.name} · seed {sc.scenario.seed} · planner {result.planner} · "
+            f"{sc.users.count} users, {sc.uavs.count} UAVs x {sc.uavs.antennas} antennas",
+            soft_wrap=True,
+        )
+        console.print(results_table({result.planner: result.summary}))
+        rtf = result.summary.simulated_s / result.wall_s if result.wall_s > 0 else float("inf")
+        console.print(f"wall time {result.wall_s:.2f} s, real-time factor {rtf:.0f}x")
+        if log_path is not None:
+            console.print(f"log: {log_path}", soft_wrap=True)
+    return result

@@ -1,0 +1,189 @@
+"""Loading scenario files and ``--set`` overrides into a validated :class:`Scenario`.
+
+TOML is read with :mod:`tomllib`; the raw mapping gets the overrides, then
+pydantic validates it into frozen objects and :func:`check_scenario` applies
+the cross-field rules. Every failure is a :class:`ConfigError` that names the
+file and the dotted key, e.g. ``scenarios/x.toml: uavs.antennas: must be >= 1 (got 0)``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
+
+from netsim.config.schema import Scenario, check_scenario
+from netsim.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class LoadedScenario:
+    """A validated scenario with where it came from (kept for the log's metadata)."""
+
+    config: Scenario
+    source: str
+    text: str
+    overrides: tuple[str, ...] = ()
+
+
+def _tuplify(value: Any) -> Any:
+    if isinstance(value, list):
+        return tuple(_tuplify(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _tuplify(v) for k, v in value.items()}
+    return value
+
+
+def _model_at(path: tuple[str | int, ...]) -> type[BaseModel] | None:
+    model: type[BaseModel] = Scenario
+    for part in path:
+        field = model.model_fields.get(str(part))
+        if field is None:
+            return None
+        ann = field.annotation
+        if isinstance(ann, type) and issubclass(ann, BaseModel):
+            model = ann
+        else:
+            return None
+    return model
+
+
+def _suggest(path: tuple[str | int, ...]) -> str:
+    parent = _model_at(path[:-1])
+    if parent is None:
+        return ""
+    close = difflib.get_close_matches(str(path[-1]), list(parent.model_fields), n=1, cutoff=0.6)
+    if close:
+        return f" (did you mean '{close[0]}'?)"
+    return f" (known keys: {', '.join(sorted(parent.model_fields))})"
+
+
+def _describe(err: Mapping[str, Any]) -> tuple[str, str]:
+    loc = tuple(err["loc"])
+    # Drop tuple indices from the key path but keep them in the message.
+    key_parts = [str(p) for p in loc if not isinstance(p, int)]
+    index = [p for p in loc if isinstance(p, int)]
+    key = ".".join(key_parts)
+    kind = err["type"]
+    if kind == "extra_forbidden":
+        return key, "unknown key" + _suggest(tuple(key_parts))
+    if kind == "missing":
+        return key, "missing required key"
+    msg = str(err["msg"])
+    if msg.startswith("Input should be "):
+        msg = "must be " + msg[len("Input should be ") :]
+    if index:
+        msg = f"item {index[0]}: {msg}"
+    if "input" in err and kind not in ("missing",):
+        msg += f" (got {err['input']!r})"
+    return key, msg
+
+
+def validate_mapping(data: Mapping[str, Any], source: str) -> Scenario:
+    """Validate a raw mapping (already parsed TOML) into a :class:`Scenario`."""
+    try:
+        sc = Scenario.model_validate(_tuplify(dict(data)))
+    except ValidationError as exc:
+        errors = exc.errors()
+        key, msg = _describe(errors[0])
+        if len(errors) > 1:
+            msg += f" [and {len(errors) - 1} more error(s)]"
+        raise ConfigError(key or None, msg, source) from None
+    try:
+        check_scenario(sc)
+    except ConfigError as exc:
+        raise exc.with_source(source) from None
+    return sc
+
+
+def parse_override(item: str) -> tuple[list[str], Any]:
+    """Parse ``key.path=value``; the value is a TOML value, or a bare string."""
+    if "=" not in item:
+        raise ConfigError(None, f"--set {item!r}: expected key.path=value")
+    key, raw = item.split("=", 1)
+    key = key.strip()
+    parts = key.split(".")
+    if not key or any(not p for p in parts):
+        raise ConfigError(None, f"--set {item!r}: bad key path {key!r}")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # a bare word such as planner.kind=paper
+    return parts, value
+
+
+def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
+    """Return a copy of ``data`` with every ``key.path=value`` override applied."""
+    out: dict[str, Any] = _deepcopy(data)
+    for item in overrides:
+        parts, value = parse_override(item)
+        node: dict[str, Any] = out
+        for i, part in enumerate(parts[:-1]):
+            nxt = node.get(part)
+            if nxt is None:
+                nxt = {}
+                node[part] = nxt
+            if not isinstance(nxt, dict):
+                raise ConfigError(".".join(parts[: i + 1]), f"is a value, not a section (--set {item})")
+            node = nxt
+        node[parts[-1]] = value
+    return out
+
+
+def _deepcopy(data: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: _deepcopy(v) if isinstance(v, Mapping) else v for k, v in data.items()}
+
+
+def read_toml(path: str | Path) -> tuple[dict[str, Any], str]:
+    """Read a TOML file; every failure is a one-line :class:`ConfigError`."""
+    p = Path(path)
+    src = str(path)
+    if p.is_dir():
+        raise ConfigError(None, "is a directory, not a scenario file", src)
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError(None, "no such file", src) from None
+    except OSError as exc:
+        raise ConfigError(None, f"cannot read: {exc.strerror}", src) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(None, f"not UTF-8 text (byte {exc.start})", src) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(None, f"TOML syntax error: {exc}", src) from None
+    return data, text
+
+
+def load_scenario(
+    path: str | Path,
+    overrides: Iterable[str] = (),
+    *,
+    seed: int | None = None,
+    duration_s: float | None = None,
+) -> LoadedScenario:
+    """Load, override and validate a scenario file.
+
+    ``seed`` and ``duration_s`` are shorthands for ``--set scenario.seed=...``
+    and ``--set scenario.duration_s=...``.
+    """
+    data, text = read_toml(path)
+    extra = list(overrides)
+    if seed is not None:
+        extra.append(f"scenario.seed={seed}")
+    if duration_s is not None:
+        extra.append(f"scenario.duration_s={duration_s!r}")
+    try:
+        data = apply_overrides(data, extra)
+    except ConfigError as exc:
+        raise exc.with_source(str(path)) from None
+    config = validate_mapping(data, str(path))
+    return LoadedScenario(config=config, source=str(path), text=text, overrides=tuple(extra))

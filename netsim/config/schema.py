@@ -1,0 +1,260 @@
+"""The scenario schema: frozen, validated configuration objects.
+
+Every key, its unit, default and range is documented in ``docs/scenarios.md``;
+keep the two in step. Field names are a public interface (sweep files and
+``--set`` use them), so rename nothing.
+
+Cross-field rules that need the whole scenario (UAV above every building,
+v_max ≤ V_max, Δt a multiple of the tick, ...) live in :func:`check_scenario`
+so that each error names the key it is about.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from netsim.errors import ConfigError
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+
+
+Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Range = tuple[NonNeg, NonNeg]
+
+
+class ScenarioSection(_Section):
+    name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")] = (
+        "scenario"
+    )
+    seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+    duration_s: Annotated[float, Field(gt=0, le=10 * 86400, allow_inf_nan=False)] = 300.0
+    tick_s: Annotated[float, Field(ge=0.001, le=3600, allow_inf_nan=False)] = 0.5
+    epoch_s: Annotated[float, Field(ge=0.001, le=3600, allow_inf_nan=False)] = 3.0
+
+
+class RegionSection(_Section):
+    size_m: tuple[
+        Annotated[float, Field(gt=0, le=100_000, allow_inf_nan=False)],
+        Annotated[float, Field(gt=0, le=100_000, allow_inf_nan=False)],
+    ] = (400.0, 400.0)
+
+
+class RandomWaypointSection(_Section):
+    """ns-3 RandomWaypointMobilityModel: Speed ~ U[min_speed, speed_mps], Pause ~ U[0, pause_s]."""
+
+    min_speed_mps: NonNeg = 0.3
+    pause_s: NonNeg = 0.0
+
+
+class RandomWalkSection(_Section):
+    """ns-3 RandomWalk2dMobilityModel in Mode=Time: redraw speed and direction every Time."""
+
+    min_speed_mps: NonNeg = 0.3
+    change_every_s: Pos = 3.0
+
+
+class GaussMarkovSection(_Section):
+    """ns-3 GaussMarkovMobilityModel: Alpha, MeanVelocity, NormalVelocity, NormalDirection."""
+
+    alpha: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.85
+    mean_speed_mps: NonNeg = 1.0
+    speed_std_mps: NonNeg = 0.3
+    direction_std_rad: NonNeg = 0.4
+
+
+class UsersSection(_Section):
+    count: Annotated[int, Field(ge=0, le=1_000_000)] = 35
+    urllc_fraction: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.4
+    speed_mps: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 1.5
+    height_m: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 1.5
+    min_separation_m: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 0.5
+    placement: Literal["uniform", "hotspots"] = "uniform"
+    hotspots: Annotated[int, Field(ge=1, le=10_000)] = 3
+    hotspot_radius_m: Pos = 40.0
+    mobility: Literal["random_waypoint", "random_walk", "gauss_markov", "constant_velocity"] = (
+        "random_waypoint"
+    )
+    random_waypoint: RandomWaypointSection = RandomWaypointSection()
+    random_walk: RandomWalkSection = RandomWalkSection()
+    gauss_markov: GaussMarkovSection = GaussMarkovSection()
+
+
+class UavsSection(_Section):
+    count: Annotated[int, Field(ge=1, le=10_000)] = 3
+    antennas: Annotated[int, Field(ge=1, le=4096)] = 8
+    coverage_radius_m: Pos = 46.0
+    altitude_m: Annotated[float, Field(gt=0, le=10_000, allow_inf_nan=False)] = 50.0
+    max_speed_mps: Annotated[float, Field(ge=0, le=500, allow_inf_nan=False)] = 10.0
+    placement: Literal["hotspots", "grid"] = "grid"
+
+
+class ManhattanSection(_Section):
+    block_m: Pos = 50.0
+    street_m: Pos = 20.0
+
+
+class BuildingsSection(_Section):
+    kind: Literal["random", "manhattan", "none"] = "random"
+    count: Annotated[int, Field(ge=0, le=1_000_000)] = 20
+    size_m: Range = (10.0, 30.0)
+    height_m: Range = (10.0, 40.0)
+    min_gap_m: NonNeg = 4.0
+    two_d: bool = False
+    manhattan: ManhattanSection = ManhattanSection()
+
+
+Beta = Annotated[float, Field(gt=0, le=10, allow_inf_nan=False)]
+Sigma = Annotated[float, Field(ge=0, le=50, allow_inf_nan=False)]
+
+
+class LosParams(_Section):
+    """LoS path loss eq. (1) PL = α + 10β·log10(d) [dB], shadowing std σ [dB] (Table I)."""
+
+    alpha_db: Finite = 69.8
+    beta: Beta = 2.0
+    sigma_db: Sigma = 3.1
+
+
+class NlosParams(_Section):
+    """NLoS path loss eq. (1) PL = α + 10β·log10(d) [dB], shadowing std σ [dB] (Table I)."""
+
+    alpha_db: Finite = 82.7
+    beta: Beta = 2.69
+    sigma_db: Sigma = 8.7
+
+
+class RadioSection(_Section):
+    frequency_ghz: Annotated[float, Field(gt=0, le=1000, allow_inf_nan=False)] = 73.0
+    tx_power_dbm: Annotated[float, Field(ge=-50, le=60, allow_inf_nan=False)] = 30.0
+    bandwidth_hz: Annotated[float, Field(gt=0, le=1e11, allow_inf_nan=False)] = 1e6
+    tx_gain_dbi: Annotated[float, Field(ge=-30, le=60, allow_inf_nan=False)] = 10.0
+    rx_gain_dbi: Annotated[float, Field(ge=-30, le=60, allow_inf_nan=False)] = 0.0
+    noise_figure_db: Annotated[float, Field(ge=0, le=30, allow_inf_nan=False)] = 8.0
+    rician_k: Annotated[float, Field(ge=0, le=1000, allow_inf_nan=False)] = 2.0
+    shadowing: bool = True
+    los: LosParams = LosParams()
+    nlos: NlosParams = NlosParams()
+
+
+class TrafficSection(_Section):
+    urllc_rate_bps: Annotated[float, Field(gt=0, le=1e12, allow_inf_nan=False)] = 10e6
+
+
+class AssociationSection(_Section):
+    stickiness: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.1
+
+
+class PlannerSection(_Section):
+    kind: Literal["hover", "centroid"] = "centroid"
+
+
+class Scenario(_Section):
+    """A whole scenario file. Every section has defaults; unknown keys are errors."""
+
+    scenario: ScenarioSection = ScenarioSection()
+    region: RegionSection = RegionSection()
+    users: UsersSection = UsersSection()
+    uavs: UavsSection = UavsSection()
+    buildings: BuildingsSection = BuildingsSection()
+    radio: RadioSection = RadioSection()
+    traffic: TrafficSection = TrafficSection()
+    association: AssociationSection = AssociationSection()
+    planner: PlannerSection = PlannerSection()
+
+
+def _is_multiple(value_s: float, base_s: float) -> bool:
+    ratio = value_s / base_s
+    return abs(ratio - round(ratio)) < 1e-9 * max(1.0, ratio)
+
+
+def _to_ms(value_s: float) -> float:
+    return value_s * 1000.0
+
+
+def check_scenario(sc: Scenario) -> None:
+    """Cross-field rules. Raises :class:`ConfigError` naming the key at fault."""
+    s = sc.scenario
+    for key, value in (("tick_s", s.tick_s), ("epoch_s", s.epoch_s), ("duration_s", s.duration_s)):
+        ms = _to_ms(value)
+        if abs(ms - round(ms)) > 1e-6:
+            raise ConfigError(f"scenario.{key}", f"must be a whole number of ms (got {value})")
+    if not _is_multiple(s.epoch_s, s.tick_s):
+        raise ConfigError(
+            "scenario.epoch_s",
+            f"must be a multiple of scenario.tick_s={s.tick_s} (got {s.epoch_s})",
+        )
+    if not _is_multiple(s.duration_s, s.epoch_s):
+        raise ConfigError(
+            "scenario.duration_s",
+            f"must be a multiple of scenario.epoch_s={s.epoch_s} (got {s.duration_s})",
+        )
+    u, v, b = sc.users, sc.uavs, sc.buildings
+    if u.speed_mps > v.max_speed_mps:
+        raise ConfigError(
+            "users.speed_mps",
+            f"user v_max {u.speed_mps} m/s exceeds UAV V_max uavs.max_speed_mps="
+            f"{v.max_speed_mps} m/s (the paper requires v_max <= V_max)",
+        )
+    if u.random_waypoint.min_speed_mps > u.speed_mps:
+        raise ConfigError(
+            "users.random_waypoint.min_speed_mps",
+            f"must be <= users.speed_mps={u.speed_mps} (got {u.random_waypoint.min_speed_mps})",
+        )
+    if u.random_walk.min_speed_mps > u.speed_mps:
+        raise ConfigError(
+            "users.random_walk.min_speed_mps",
+            f"must be <= users.speed_mps={u.speed_mps} (got {u.random_walk.min_speed_mps})",
+        )
+    for key, (lo, hi) in (("size_m", b.size_m), ("height_m", b.height_m)):
+        if lo > hi:
+            raise ConfigError(f"buildings.{key}", f"range is [min, max] with min <= max (got {[lo, hi]})")
+    if b.kind == "random" and b.count > 0 and b.size_m[0] <= 0:
+        raise ConfigError("buildings.size_m", f"building sides must be > 0 (got {list(b.size_m)})")
+    if b.kind != "none" and b.count > 0 and not b.two_d:
+        if b.height_m[0] <= 0:
+            raise ConfigError("buildings.height_m", f"heights must be > 0 (got {list(b.height_m)})")
+        if v.altitude_m <= b.height_m[1]:
+            raise ConfigError(
+                "uavs.altitude_m",
+                f"UAVs fly above every building: altitude {v.altitude_m} m is not above the "
+                f"tallest possible building (buildings.height_m max {b.height_m[1]} m)",
+            )
+    if v.altitude_m <= u.height_m:
+        raise ConfigError(
+            "uavs.altitude_m", f"must be above users.height_m={u.height_m} (got {v.altitude_m})"
+        )
+    width, height = sc.region.size_m
+    if u.placement == "hotspots" and 2 * u.hotspot_radius_m > min(width, height):
+        raise ConfigError(
+            "users.hotspot_radius_m",
+            f"a hotspot of radius {u.hotspot_radius_m} m does not fit the {width} x {height} m region",
+        )
+    if b.kind == "manhattan" and b.count > 0:
+        m = b.manhattan
+        nx = int((width - m.street_m) // (m.block_m + m.street_m))
+        ny = int((height - m.street_m) // (m.block_m + m.street_m))
+        if b.count > max(nx, 0) * max(ny, 0):
+            raise ConfigError(
+                "buildings.count",
+                f"a Manhattan grid of {m.block_m} m blocks and {m.street_m} m streets has "
+                f"{max(nx, 0) * max(ny, 0)} blocks in {width} x {height} m (got {b.count})",
+            )
+    # Users need room: a hexagonal packing at min_separation_m over the free area.
+    if u.count > 0 and u.min_separation_m > 0:
+        area = width * height
+        if u.placement == "hotspots":
+            area = min(area, u.hotspots * math.pi * u.hotspot_radius_m**2)
+        per_user = math.sqrt(3) / 2 * u.min_separation_m**2
+        if u.count * per_user > area:
+            raise ConfigError(
+                "users.count",
+                f"{u.count} users at users.min_separation_m={u.min_separation_m} m do not fit "
+                f"in {area:.0f} m^2",
+            )

@@ -1,0 +1,342 @@
+"""The SimPy event loop: mobility ticks, association and planning epochs, measurement ticks.
+
+Time inside the loop is an integer number of milliseconds. The order of the
+events at one instant is explicit: each process waits on events scheduled
+with a *phase* as their SimPy priority, and the queue sorts by (time, phase),
+so at every instant:
+
+1. ``MOVE``       users and UAVs advance to ``t``; at an epoch, users draw their
+                  velocity for the next slot (held for the whole slot);
+2. ``ASSOCIATE``  (epochs) users are assigned to UAVs under the antenna cap;
+3. ``PLAN``       (epochs) each UAV's planner picks its target; UAV velocities are set;
+4. ``COLLECT``    (epochs) the epoch's plans are recorded;
+5. ``MEASURE``    (every tick) links are evaluated with fading and every state recorded.
+
+Ticks are at ``k·tick`` for ``0 ≤ k < duration/tick``; each measurement stands
+for the interval ``[t, t + tick)``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Generator
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Any
+
+import numpy as np
+import simpy
+from numpy.typing import NDArray
+
+from netsim.analysis.summary import RunSummary, Summarizer
+from netsim.association import LinkTable, associate, count_handovers
+from netsim.engine.build import World, build_world
+from netsim.planning import Plan, Planner, Snapshot, make_planner
+from netsim.record.records import (
+    AssociationRecord,
+    BuildingsRecord,
+    LinkState,
+    MetricsRecord,
+    PlanRecord,
+    UavState,
+    UeState,
+)
+from netsim.record.sink import Sink, TeeSink
+from netsim.world.los import line_of_sight
+
+FloatArray = NDArray[np.float64]
+MS_TO_NS = 1_000_000
+
+
+class Phase(IntEnum):
+    """Order of events at one instant (SimPy priority; lower runs first)."""
+
+    MOVE = 1
+    ASSOCIATE = 2
+    PLAN = 3
+    COLLECT = 4
+    MEASURE = 5
+
+
+def at(env: simpy.Environment, t_ms: int, phase: Phase) -> simpy.Event:
+    """An event that fires at absolute time ``t_ms`` in the given phase."""
+    ev = simpy.Event(env)
+    ev._ok = True
+    ev._value = None
+    env.schedule(ev, priority=int(phase), delay=t_ms - int(env.now))
+    return ev
+
+
+@dataclass
+class State:
+    """Mutable state of a running simulation (owned by the engine, never by planners)."""
+
+    ue_pos: FloatArray
+    ue_vel: FloatArray
+    uav_pos: FloatArray
+    uav_vel: FloatArray
+    uav_target: FloatArray
+    serving: NDArray[np.int64]
+    shadow_z: FloatArray
+    plans: list[Plan | None] = field(default_factory=list)
+    events: list[tuple[int, str, int]] = field(default_factory=list)  # (t_ms, phase, uav) trace
+
+
+@dataclass(frozen=True)
+class RunResult:
+    summary: RunSummary
+    wall_s: float
+    planner: str
+
+
+class Simulation:
+    """A scenario built and ready to run. ``run()`` drives the SimPy loop to the end."""
+
+    def __init__(
+        self,
+        world: World,
+        sink: Sink,
+        planner: Planner | None = None,
+        on_tick: Callable[[float], None] | None = None,
+        trace: bool = False,
+    ) -> None:
+        sc = world.config
+        self.world = world
+        self.sc = sc
+        self.planner = planner or make_planner(sc.planner)
+        self.summarizer = Summarizer(sc.scenario.tick_s)
+        self.sink = TeeSink([sink, self.summarizer])
+        self.on_tick = on_tick
+        self.trace = trace
+        self.tick_ms = round(sc.scenario.tick_s * 1000)
+        self.epoch_ms = round(sc.scenario.epoch_s * 1000)
+        self.duration_ms = round(sc.scenario.duration_s * 1000)
+        n, k = sc.users.count, sc.uavs.count
+        self.state = State(
+            ue_pos=world.ue_pos.copy(),
+            ue_vel=np.zeros((n, 2)),
+            uav_pos=world.uav_pos.copy(),
+            uav_vel=np.zeros((k, 2)),
+            uav_target=world.uav_pos.copy(),
+            serving=np.full(n, -1, dtype=np.int64),
+            shadow_z=np.zeros(n),
+            plans=[None] * k,
+        )
+        self.kinds = tuple("urllc" if u else "embb" for u in world.is_urllc)
+        self.env = simpy.Environment()
+
+    # -- helpers -----------------------------------------------------------------------------
+    def _ticks(self, phase: Phase, every_ms: int) -> Generator[simpy.Event, Any, None]:
+        """Yield-able events at 0, every_ms, 2·every_ms, ... < duration, in ``phase``."""
+        t = 0
+        while t < self.duration_ms:
+            yield at(self.env, t, phase)
+            t += every_ms
+
+    def _mark(self, phase: str, uav: int = -1) -> None:
+        if self.trace:
+            self.state.events.append((int(self.env.now), phase, uav))
+
+    def _uav_xyz(self) -> FloatArray:
+        alt = np.full(len(self.state.uav_pos), self.sc.uavs.altitude_m)
+        return np.column_stack([self.state.uav_pos, alt])
+
+    def _ue_xyz(self, idx: NDArray[np.int64] | slice = slice(None)) -> FloatArray:
+        p = self.state.ue_pos[idx]
+        return np.column_stack([p, np.full(len(p), self.sc.users.height_m)])
+
+    # -- processes -----------------------------------------------------------------------------
+    def mobility_process(self) -> Generator[simpy.Event, Any, None]:
+        st, w = self.state, self.world
+        dt = self.tick_ms / 1000.0
+        size = np.array(self.sc.region.size_m)
+        for ev in self._ticks(Phase.MOVE, self.tick_ms):
+            yield ev
+            self._mark("move")
+            now = int(self.env.now)
+            if now > 0:
+                st.ue_pos = np.clip(st.ue_pos + st.ue_vel * dt, 0.0, size)
+                step = st.uav_vel * dt
+                left = st.uav_target - st.uav_pos
+                arrive = np.hypot(*left.T) <= np.hypot(*step.T) + 1e-9
+                st.uav_pos = np.where(arrive[:, None], st.uav_target, st.uav_pos + step)
+                st.uav_vel[arrive] = 0.0
+            if now % self.epoch_ms == 0:
+                st.ue_vel = w.mobility.step(st.ue_pos, self.sc.scenario.epoch_s, w.rng_mobility)
+
+    def association_process(self) -> Generator[simpy.Event, Any, None]:
+        st, sc = self.state, self.sc
+        for ev in self._ticks(Phase.ASSOCIATE, self.epoch_ms):
+            yield ev
+            self._mark("associate")
+            links = self.link_table()
+            new = associate(links, self.world.is_urllc, sc.uavs.antennas, st.serving, sc.association.stickiness)
+            handovers = count_handovers(st.serving, new)
+            st.serving = new
+            st.shadow_z = self.world.rng_shadowing.standard_normal(len(new))
+            n = len(new)
+            self.sink.emit(
+                AssociationRecord(int(self.env.now) * MS_TO_NS, np.arange(n), new.copy(), handovers)
+            )
+
+    def planning_process(self, uav: int) -> Generator[simpy.Event, Any, None]:
+        st, sc = self.state, self.sc
+        epoch_s = sc.scenario.epoch_s
+        for ev in self._ticks(Phase.PLAN, self.epoch_ms):
+            yield ev
+            self._mark("plan", uav)
+            plan = self.planner.plan(self.snapshot(uav))
+            target = np.clip(np.asarray(plan.target, dtype=np.float64), 0.0, np.array(sc.region.size_m))
+            delta = target - st.uav_pos[uav]
+            dist = float(np.hypot(*delta))
+            speed = min(dist / epoch_s, sc.uavs.max_speed_mps)
+            st.uav_target[uav] = target
+            st.uav_vel[uav] = delta / dist * speed if dist > 0 else 0.0
+            st.plans[uav] = plan
+
+    def collect_process(self) -> Generator[simpy.Event, Any, None]:
+        st = self.state
+        for ev in self._ticks(Phase.COLLECT, self.epoch_ms):
+            yield ev
+            self._mark("collect")
+            plans = [p for p in st.plans if p is not None]
+            k = len(plans)
+            self.sink.emit(
+                PlanRecord(
+                    int(self.env.now) * MS_TO_NS,
+                    uav=np.arange(k),
+                    target_x=st.uav_target[:, 0].copy(),
+                    target_y=st.uav_target[:, 1].copy(),
+                    stage=tuple(p.stage for p in plans),
+                    zone_size=np.array([p.zone_size for p in plans], dtype=np.int64),
+                    best_size=np.array([p.best_size for p in plans], dtype=np.int64),
+                    urllc_covered=tuple(tuple(int(i) for i in p.urllc_covered) for p in plans),
+                    embb_throughput_bps=np.array([p.embb_throughput_bps for p in plans]),
+                    candidates=tuple(np.asarray(p.candidates, dtype=np.float64) for p in plans),
+                    wall_time_s=np.array([p.wall_time_s for p in plans]),
+                )
+            )
+
+    def measurement_process(self) -> Generator[simpy.Event, Any, None]:
+        st, sc, w = self.state, self.sc, self.world
+        ch = w.channel
+        thr = sc.traffic.urllc_rate_bps
+        n, k = sc.users.count, sc.uavs.count
+        ue_ids = np.arange(n)
+        uav_ids = np.arange(k)
+        capacity = np.full(k, sc.uavs.antennas, dtype=np.int64)
+        for ev in self._ticks(Phase.MEASURE, self.tick_ms):
+            yield ev
+            self._mark("measure")
+            now_ms = int(self.env.now)
+            t_ns = now_ms * MS_TO_NS
+            ue = np.flatnonzero(st.serving >= 0)
+            uav = st.serving[ue]
+            a = self._uav_xyz()[uav]
+            b = self._ue_xyz(ue)
+            los = line_of_sight(w.buildings, a, b)
+            dist = np.linalg.norm(a - b, axis=1)
+            sigma = np.where(los, ch.los_sigma_db, ch.nlos_sigma_db) if ch.shadowing else 0.0
+            mean_snr = ch.mean_snr_db(dist, los, sigma * st.shadow_z[ue])
+            gain = ch.sample_gain(los, w.rng_fading)
+            with np.errstate(divide="ignore"):
+                snr = mean_snr + 10.0 * np.log10(gain)
+            rate = ch.rate_bps(mean_snr, gain)
+            urllc = w.is_urllc[ue]
+            ok = urllc & los & (rate >= thr)
+            served = np.bincount(uav, minlength=k).astype(np.int64)
+            ue_xyz = self._ue_xyz()
+            uav_xyz = self._uav_xyz()
+            emit = self.sink.emit
+            emit(UeState(t_ns, ue_ids, self.kinds, ue_xyz[:, 0], ue_xyz[:, 1], ue_xyz[:, 2],
+                         st.ue_vel[:, 0].copy(), st.ue_vel[:, 1].copy()))  # fmt: skip
+            emit(UavState(t_ns, uav_ids, uav_xyz[:, 0], uav_xyz[:, 1], uav_xyz[:, 2],
+                          st.uav_vel[:, 0].copy(), st.uav_vel[:, 1].copy(),
+                          st.uav_target[:, 0].copy(), st.uav_target[:, 1].copy(),
+                          capacity, served))  # fmt: skip
+            emit(LinkState(t_ns, ue, uav, los, dist, snr, rate, ok))
+            emit(
+                MetricsRecord(
+                    t_ns,
+                    sum_bps=float(rate.sum()),
+                    urllc_bps=float(rate[urllc].sum()),
+                    embb_bps=float(rate[~urllc].sum()),
+                    urllc_satisfied=int(ok.sum()),
+                    urllc_total=int(w.is_urllc.sum()),
+                    served=len(ue),
+                )
+            )
+            if now_ms % self.epoch_ms == 0:
+                self.sink.epoch_done(t_ns)
+            if self.on_tick is not None:
+                self.on_tick(now_ms / 1000.0)
+
+    # -- per-epoch computations ------------------------------------------------------------------
+    def link_table(self) -> LinkTable:
+        """Mean-channel quality of every (user, UAV) pair within the coverage radius."""
+        st, sc, w = self.state, self.sc, self.world
+        n, k = sc.users.count, sc.uavs.count
+        d_h = np.hypot(
+            st.ue_pos[:, None, 0] - st.uav_pos[None, :, 0], st.ue_pos[:, None, 1] - st.uav_pos[None, :, 1]
+        )
+        eligible = d_h <= sc.uavs.coverage_radius_m
+        ui, uj = np.nonzero(eligible)
+        a = self._uav_xyz()[uj]
+        b = self._ue_xyz(ui)
+        los = line_of_sight(w.buildings, a, b)
+        rate_pairs = w.channel.rate_bps(w.channel.mean_snr_db(np.linalg.norm(a - b, axis=1), los))
+        rate = np.zeros((n, k))
+        ok = np.zeros((n, k), dtype=bool)
+        rate[ui, uj] = rate_pairs
+        ok[ui, uj] = los & (rate_pairs >= sc.traffic.urllc_rate_bps)
+        return LinkTable(eligible, ok, rate)
+
+    def snapshot(self, uav: int) -> Snapshot:
+        st, sc, w = self.state, self.sc, self.world
+        epoch_s = sc.scenario.epoch_s
+        mine = st.serving == uav
+        radius = np.hypot(st.ue_vel[:, 0], st.ue_vel[:, 1]) * epoch_s
+        u = mine & w.is_urllc
+        e = mine & ~w.is_urllc
+        return Snapshot(
+            time_s=self.env.now / 1000.0,
+            uav=uav,
+            position=st.uav_pos[uav],
+            altitude_m=sc.uavs.altitude_m,
+            reach_m=sc.uavs.max_speed_mps * epoch_s,
+            coverage_radius_m=sc.uavs.coverage_radius_m,
+            epoch_s=epoch_s,
+            user_height_m=sc.users.height_m,
+            region_m=sc.region.size_m,
+            urllc_rate_bps=sc.traffic.urllc_rate_bps,
+            buildings=w.buildings,
+            channel=w.channel,
+            urllc_pos=st.ue_pos[u],
+            urllc_radius=radius[u],
+            urllc_ids=np.flatnonzero(u),
+            embb_pos=st.ue_pos[e],
+            embb_radius=radius[e],
+            embb_ids=np.flatnonzero(e),
+        )
+
+    # -- driver ------------------------------------------------------------------------------------
+    def run(self) -> RunResult:
+        t0 = time.perf_counter()
+        self.sink.emit(BuildingsRecord(0, np.array(self.world.buildings.boxes)))
+        env = self.env
+        env.process(self.mobility_process())
+        env.process(self.association_process())
+        for j in range(self.sc.uavs.count):
+            env.process(self.planning_process(j))
+        env.process(self.collect_process())
+        env.process(self.measurement_process())
+        env.run(until=self.duration_ms)
+        self.sink.close()
+        return RunResult(self.summarizer.summary(), time.perf_counter() - t0, self.planner.name)
+
+
+def run_scenario(
+    sc: Any, sink: Sink, on_tick: Callable[[float], None] | None = None
+) -> RunResult:
+    """Build and run a validated :class:`~netsim.config.Scenario` into ``sink``."""
+    return Simulation(build_world(sc), sink, on_tick=on_tick).run()

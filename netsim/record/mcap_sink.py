@@ -1,0 +1,146 @@
+"""The MCAP sink: every record as one JSON message (with a jsonschema) per topic per tick.
+
+Layout: zstd-compressed chunks, ``log_time = publish_time = `` simulation time
+in ns, a chunk closed after every planning epoch so that a killed run loses
+at most one epoch. A metadata record ``netsim`` holds the version, the seed,
+the planner and the resolved scenario as JSON; the original TOML is attached.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import fields
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+import orjson
+from mcap.writer import CompressionType, Writer
+
+from netsim import __version__
+from netsim.errors import NetsimError
+from netsim.record.records import ALL_RECORDS, Record
+
+PROFILE = "netsim"
+
+_ITEM = {
+    "FloatArray": {"type": "number"},
+    "IntArray": {"type": "integer"},
+    "BoolArray": {"type": "boolean"},
+    "tuple[str, ...]": {"type": "string"},
+}
+
+
+class OutputError(NetsimError):
+    """The run's log cannot be written."""
+
+
+def _field_schema(name: str, ann: str) -> dict[str, Any]:
+    if name == "boxes":
+        row = {"type": "array", "items": {"type": ["number", "null"]}, "minItems": 6, "maxItems": 6}
+        return {"type": "array", "items": row, "description": "xmin, ymin, zmin, xmax, ymax, zmax [m]; null = +inf"}
+    if ann in _ITEM:
+        return {"type": "array", "items": _ITEM[ann]}
+    if ann == "tuple[tuple[int, ...], ...]":
+        return {"type": "array", "items": {"type": "array", "items": {"type": "integer"}}}
+    if ann == "tuple[FloatArray, ...]":
+        pair = {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
+        return {"type": "array", "items": {"type": "array", "items": pair}}
+    if ann == "int":
+        return {"type": "integer"}
+    if ann == "float":
+        return {"type": "number"}
+    raise TypeError(f"no JSON schema for field {name}: {ann}")  # a programming error
+
+
+def json_schema(cls: type[Record]) -> dict[str, Any]:
+    """The jsonschema of a record class's messages."""
+    props = {f.name: _field_schema(f.name, str(f.type)) for f in fields(cls)}
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": cls.__name__,
+        "type": "object",
+        "properties": props,
+        "required": list(props),
+    }
+
+
+def _default(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"cannot encode {type(obj).__name__}")
+
+
+def encode(record: Record) -> bytes:
+    """One record as compact JSON (numpy arrays natively, via orjson)."""
+    return orjson.dumps(record.as_dict(), default=_default, option=orjson.OPT_SERIALIZE_NUMPY)
+
+
+class McapSink:
+    """Writes records to an MCAP file. Use :meth:`open`; call :meth:`close` to finish it."""
+
+    def __init__(self, stream: IO[bytes], path: Path) -> None:
+        self.path = path
+        self.stream = stream
+        self.writer = Writer(stream, compression=CompressionType.ZSTD)
+        self.writer.start(profile=PROFILE, library=f"netsim {__version__}")
+        self.channels: dict[str, int] = {}
+        for cls in ALL_RECORDS:
+            schema_id = self.writer.register_schema(
+                name=f"netsim.{cls.__name__}",
+                encoding="jsonschema",
+                data=json.dumps(json_schema(cls)).encode(),
+            )
+            self.channels[cls.topic] = self.writer.register_channel(
+                topic=cls.topic, message_encoding="json", schema_id=schema_id
+            )
+        self.messages = 0
+        self.closed = False
+
+    @classmethod
+    def open(cls, path: Path, loaded: Any) -> McapSink:
+        """Create the file (and its folder) now, so an unwritable path fails before the run."""
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            stream = open(path, "wb")  # noqa: SIM115 - closed in close()
+        except OSError as exc:
+            raise OutputError(f"{path}: cannot write the log: {exc.strerror or exc}") from None
+        sink = cls(stream, path)
+        sc = loaded.config
+        sink.writer.add_metadata(
+            "netsim",
+            {
+                "version": __version__,
+                "seed": str(sc.scenario.seed),
+                "planner": sc.planner.kind,
+                "scenario": sc.model_dump_json(),
+                "source": loaded.source,
+                "overrides": json.dumps(list(loaded.overrides)),
+            },
+        )
+        sink.writer.add_attachment(
+            create_time=0, log_time=0, name=Path(loaded.source).name,
+            media_type="application/toml", data=loaded.text.encode(),
+        )  # fmt: skip
+        return sink
+
+    def emit(self, record: Record) -> None:
+        self.writer.add_message(
+            self.channels[record.topic],
+            log_time=record.time_ns,
+            publish_time=record.time_ns,
+            data=encode(record),
+        )
+        self.messages += 1
+
+    def epoch_done(self, time_ns: int) -> None:
+        self.writer.flush()
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        self.writer.finish()
+        self.stream.close()

@@ -1,0 +1,117 @@
+"""Typed records of a run: one record per topic per tick (or epoch), holding arrays.
+
+Each record class names its log topic. Field names and units are the public
+log format (``docs/log-format.md``): metres, m/s, seconds, bit/s, dB.
+``time_ns`` is simulation time in nanoseconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class Record:
+    topic: ClassVar[str] = ""
+    time_ns: int
+
+    def as_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class BuildingsRecord(Record):
+    topic: ClassVar[str] = "/world/buildings"
+    boxes: FloatArray  # (B, 6): xmin, ymin, zmin, xmax, ymax, zmax
+
+
+@dataclass(frozen=True)
+class UeState(Record):
+    topic: ClassVar[str] = "/ue/state"
+    id: IntArray
+    kind: tuple[str, ...]  # "urllc" | "embb"
+    x: FloatArray
+    y: FloatArray
+    z: FloatArray
+    vx: FloatArray
+    vy: FloatArray
+
+
+@dataclass(frozen=True)
+class UavState(Record):
+    topic: ClassVar[str] = "/uav/state"
+    id: IntArray
+    x: FloatArray
+    y: FloatArray
+    z: FloatArray
+    vx: FloatArray
+    vy: FloatArray
+    target_x: FloatArray
+    target_y: FloatArray
+    capacity: IntArray  # antennas l
+    served: IntArray  # users associated now
+
+
+@dataclass(frozen=True)
+class LinkState(Record):
+    topic: ClassVar[str] = "/link/state"
+    ue: IntArray
+    uav: IntArray
+    los: BoolArray
+    distance_m: FloatArray  # 3-D
+    snr_db: FloatArray  # instantaneous, with fading (and shadowing)
+    rate_bps: FloatArray
+    urllc_ok: BoolArray  # URLLC user with LoS and rate >= threshold (False for eMBB)
+
+
+@dataclass(frozen=True)
+class AssociationRecord(Record):
+    topic: ClassVar[str] = "/association"
+    ue: IntArray
+    uav: IntArray  # -1: unserved
+    handovers: int  # users that changed UAV at this epoch
+
+
+@dataclass(frozen=True)
+class PlanRecord(Record):
+    topic: ClassVar[str] = "/plan"
+    uav: IntArray
+    target_x: FloatArray
+    target_y: FloatArray
+    stage: tuple[str, ...]
+    zone_size: IntArray  # |Z|
+    best_size: IntArray  # |Z_u|
+    urllc_covered: tuple[tuple[int, ...], ...]
+    embb_throughput_bps: FloatArray  # T(z*)
+    candidates: tuple[FloatArray, ...]  # (k, 2) cells per UAV
+    wall_time_s: FloatArray  # the only field that is not deterministic
+
+
+@dataclass(frozen=True)
+class MetricsRecord(Record):
+    topic: ClassVar[str] = "/metrics"
+    sum_bps: float
+    urllc_bps: float
+    embb_bps: float
+    urllc_satisfied: int
+    urllc_total: int
+    served: int
+
+
+ALL_RECORDS: tuple[type[Record], ...] = (
+    BuildingsRecord,
+    UeState,
+    UavState,
+    LinkState,
+    AssociationRecord,
+    PlanRecord,
+    MetricsRecord,
+)
