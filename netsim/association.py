@@ -58,12 +58,7 @@ def associate(
     same = (previous[:, None] == np.arange(k)[None, :]) & links.eligible
     tier4 = (rate + stickiness * rate_max * same) / ((1.0 + stickiness) * rate_max * (n + 1))
     big = float(n + 1)
-    w = (
-        big * big * (links.urllc_ok & is_urllc[:, None])
-        + big * is_urllc[:, None]
-        + 1.0
-        + tier4
-    )
+    w = big * big * (links.urllc_ok & is_urllc[:, None]) + big * is_urllc[:, None] + 1.0 + tier4
     w = np.where(links.eligible, w, 0.0)
     # Only users with at least one eligible UAV enter the assignment.
     rows = np.flatnonzero(links.eligible.any(axis=1))

@@ -10,7 +10,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from netsim.record.records import AssociationRecord, LinkState, MetricsRecord, Record, UavState, UeState
+from netsim.record.records import (
+    AssociationRecord,
+    LinkState,
+    MetricsRecord,
+    Record,
+    UavState,
+    UeState,
+)
 
 
 @dataclass(frozen=True)
@@ -113,7 +120,9 @@ class Summarizer:
             mean_sum_mbps=self.sum_bps / n / 1e6,
             mean_urllc_mbps=self.urllc_bps / n / 1e6,
             mean_embb_mbps=self.embb_bps / n / 1e6,
-            urllc_satisfaction=self.urllc_sat / self.urllc_user_ticks if self.urllc_user_ticks else 1.0,
+            urllc_satisfaction=self.urllc_sat / self.urllc_user_ticks
+            if self.urllc_user_ticks
+            else 1.0,
             urllc_outage_s=(
                 (self.urllc_user_ticks - self.urllc_sat) * self.tick_s / n_urllc if n_urllc else 0.0
             ),

@@ -23,9 +23,10 @@ class _Section(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
 
 
-Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Finite = Annotated[float, Field(allow_inf_nan=False)]
+# Every number has an upper bound too: a huge value is a typo, not a scenario.
+Pos = Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(ge=0, le=1e6, allow_inf_nan=False)]
+Finite = Annotated[float, Field(ge=-1000, le=1000, allow_inf_nan=False)]
 Range = tuple[NonNeg, NonNeg]
 
 
@@ -214,7 +215,9 @@ def check_scenario(sc: Scenario) -> None:
         )
     for key, (lo, hi) in (("size_m", b.size_m), ("height_m", b.height_m)):
         if lo > hi:
-            raise ConfigError(f"buildings.{key}", f"range is [min, max] with min <= max (got {[lo, hi]})")
+            raise ConfigError(
+                f"buildings.{key}", f"range is [min, max] with min <= max (got {[lo, hi]})"
+            )
     if b.kind == "random" and b.count > 0 and b.size_m[0] <= 0:
         raise ConfigError("buildings.size_m", f"building sides must be > 0 (got {list(b.size_m)})")
     if b.kind != "none" and b.count > 0 and not b.two_d:
@@ -234,7 +237,8 @@ def check_scenario(sc: Scenario) -> None:
     if u.placement == "hotspots" and 2 * u.hotspot_radius_m > min(width, height):
         raise ConfigError(
             "users.hotspot_radius_m",
-            f"a hotspot of radius {u.hotspot_radius_m} m does not fit the {width} x {height} m region",
+            f"a hotspot of radius {u.hotspot_radius_m} m does not fit the "
+            f"{width} x {height} m region",
         )
     if b.kind == "manhattan" and b.count > 0:
         m = b.manhattan

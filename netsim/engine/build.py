@@ -17,7 +17,14 @@ from netsim.config.schema import Scenario
 from netsim.errors import ConfigError
 from netsim.radio.channel import Channel
 from netsim.world.buildings import Buildings, generate_buildings
-from netsim.world.mobility import Allocator, Area, Mobility, make_allocator, make_mobility, place_users
+from netsim.world.mobility import (
+    Allocator,
+    Area,
+    Mobility,
+    make_allocator,
+    make_mobility,
+    place_users,
+)
 
 FloatArray = NDArray[np.float64]
 

@@ -63,7 +63,7 @@ def at(env: simpy.Environment, t_ms: int, phase: Phase) -> simpy.Event:
     ev = simpy.Event(env)
     ev._ok = True
     ev._value = None
-    env.schedule(ev, priority=int(phase), delay=t_ms - int(env.now))
+    env.schedule(ev, priority=phase, delay=t_ms - int(env.now))  # type: ignore[arg-type]
     return ev
 
 
@@ -170,7 +170,9 @@ class Simulation:
             yield ev
             self._mark("associate")
             links = self.link_table()
-            new = associate(links, self.world.is_urllc, sc.uavs.antennas, st.serving, sc.association.stickiness)
+            new = associate(
+                links, self.world.is_urllc, sc.uavs.antennas, st.serving, sc.association.stickiness
+            )
             handovers = count_handovers(st.serving, new)
             st.serving = new
             st.shadow_z = self.world.rng_shadowing.standard_normal(len(new))
@@ -186,7 +188,9 @@ class Simulation:
             yield ev
             self._mark("plan", uav)
             plan = self.planner.plan(self.snapshot(uav))
-            target = np.clip(np.asarray(plan.target, dtype=np.float64), 0.0, np.array(sc.region.size_m))
+            target = np.clip(
+                np.asarray(plan.target, dtype=np.float64), 0.0, np.array(sc.region.size_m)
+            )
             delta = target - st.uav_pos[uav]
             dist = float(np.hypot(*delta))
             speed = min(dist / epoch_s, sc.uavs.max_speed_mps)
@@ -277,7 +281,8 @@ class Simulation:
         st, sc, w = self.state, self.sc, self.world
         n, k = sc.users.count, sc.uavs.count
         d_h = np.hypot(
-            st.ue_pos[:, None, 0] - st.uav_pos[None, :, 0], st.ue_pos[:, None, 1] - st.uav_pos[None, :, 1]
+            st.ue_pos[:, None, 0] - st.uav_pos[None, :, 0],
+            st.ue_pos[:, None, 1] - st.uav_pos[None, :, 1],
         )
         eligible = d_h <= sc.uavs.coverage_radius_m
         ui, uj = np.nonzero(eligible)
@@ -335,8 +340,6 @@ class Simulation:
         return RunResult(self.summarizer.summary(), time.perf_counter() - t0, self.planner.name)
 
 
-def run_scenario(
-    sc: Any, sink: Sink, on_tick: Callable[[float], None] | None = None
-) -> RunResult:
+def run_scenario(sc: Any, sink: Sink, on_tick: Callable[[float], None] | None = None) -> RunResult:
     """Build and run a validated :class:`~netsim.config.Scenario` into ``sink``."""
     return Simulation(build_world(sc), sink, on_tick=on_tick).run()

@@ -16,9 +16,7 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 
-def segments_hit_boxes(
-    p: FloatArray, q: FloatArray, lo: FloatArray, hi: FloatArray
-) -> BoolArray:
+def segments_hit_boxes(p: FloatArray, q: FloatArray, lo: FloatArray, hi: FloatArray) -> BoolArray:
     """Pairwise test: does segment ``k`` (``p[k]``→``q[k]``) meet box ``k`` (``lo[k]``, ``hi[k]``)?
 
     Parameters
@@ -42,10 +40,10 @@ def segments_hit_boxes(
     """
     d = q - p
     flat = d == 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / np.where(flat, 1.0, d)
-        t1 = (lo - p) * inv
-        t2 = (hi - p) * inv
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        safe = np.where(flat, 1.0, d)
+        t1 = (lo - p) / safe
+        t2 = (hi - p) / safe
     tmin = np.minimum(t1, t2)
     tmax = np.maximum(t1, t2)
     inside = (lo <= p) & (p <= hi)

@@ -55,7 +55,15 @@ class Snapshot:
     embb_ids: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     def __post_init__(self) -> None:
-        for name in ("position", "urllc_pos", "urllc_radius", "urllc_ids", "embb_pos", "embb_radius", "embb_ids"):
+        for name in (
+            "position",
+            "urllc_pos",
+            "urllc_radius",
+            "urllc_ids",
+            "embb_pos",
+            "embb_radius",
+            "embb_ids",
+        ):
             object.__setattr__(self, name, _ro(getattr(self, name)))
 
     def clip_to_reach(self, point: FloatArray) -> FloatArray:

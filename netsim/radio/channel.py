@@ -129,7 +129,7 @@ def gain_cdf(x: ArrayLike, los: ArrayLike, k: float) -> FloatArray:
 def outage_probability(
     snr_db: ArrayLike, los: ArrayLike, rate_req_bps: float, bandwidth_hz: float, k: float
 ) -> FloatArray:
-    """Exact P(rate < R_req) = F_{|g|²}((2^{R_req/B} − 1) / SNR̄) for a link of mean SNR ``snr_db``."""
+    """Exact P(rate < R_req) = F_{|g|²}((2^{R_req/B} − 1) / SNR̄), SNR̄ = ``snr_db``."""
     snr = np.power(10.0, np.asarray(snr_db, dtype=np.float64) / 10.0)
     threshold = (2.0 ** (rate_req_bps / bandwidth_hz) - 1.0) / snr
     return gain_cdf(threshold, los, k)

@@ -38,7 +38,11 @@ class OutputError(NetsimError):
 def _field_schema(name: str, ann: str) -> dict[str, Any]:
     if name == "boxes":
         row = {"type": "array", "items": {"type": ["number", "null"]}, "minItems": 6, "maxItems": 6}
-        return {"type": "array", "items": row, "description": "xmin, ymin, zmin, xmax, ymax, zmax [m]; null = +inf"}
+        return {
+            "type": "array",
+            "items": row,
+            "description": "xmin, ymin, zmin, xmax, ymax, zmax [m]; null = +inf",
+        }
     if ann in _ITEM:
         return {"type": "array", "items": _ITEM[ann]}
     if ann == "tuple[tuple[int, ...], ...]":
@@ -104,7 +108,7 @@ class McapSink:
         """Create the file (and its folder) now, so an unwritable path fails before the run."""
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            stream = open(path, "wb")  # noqa: SIM115 - closed in close()
+            stream = open(path, "wb")
         except OSError as exc:
             raise OutputError(f"{path}: cannot write the log: {exc.strerror or exc}") from None
         sink = cls(stream, path)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,7 +20,10 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
-def _frozen(a: NDArray[np.generic]) -> NDArray[np.generic]:
+_A = TypeVar("_A", bound=np.generic)
+
+
+def _frozen(a: NDArray[_A]) -> NDArray[_A]:
     a = np.ascontiguousarray(a)
     a.setflags(write=False)
     return a
@@ -46,7 +50,9 @@ class GridIndex:
         nx = max(1, math.ceil(size_m[0] / cell_m))
         ny = max(1, math.ceil(size_m[1] / cell_m))
         if len(boxes) == 0:
-            return cls((0.0, 0.0), cell_m, nx, ny, np.zeros(nx * ny + 1, np.int64), np.zeros(0, np.int64))
+            return cls(
+                (0.0, 0.0), cell_m, nx, ny, np.zeros(nx * ny + 1, np.int64), np.zeros(0, np.int64)
+            )
         ix0, iy0 = cls._cell(boxes[:, 0], boxes[:, 1], cell_m, nx, ny)
         ix1, iy1 = cls._cell(boxes[:, 3], boxes[:, 4], cell_m, nx, ny)
         owner, cx, cy = _expand_ranges(ix0, ix1, iy0, iy1)
@@ -54,10 +60,14 @@ class GridIndex:
         order = np.lexsort((owner, cell))
         counts = np.bincount(cell, minlength=nx * ny)
         start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        return cls((0.0, 0.0), cell_m, nx, ny, _frozen(start), _frozen(owner[order].astype(np.int64)))
+        return cls(
+            (0.0, 0.0), cell_m, nx, ny, _frozen(start), _frozen(owner[order].astype(np.int64))
+        )
 
     @staticmethod
-    def _cell(x: FloatArray, y: FloatArray, cell_m: float, nx: int, ny: int) -> tuple[IntArray, IntArray]:
+    def _cell(
+        x: FloatArray, y: FloatArray, cell_m: float, nx: int, ny: int
+    ) -> tuple[IntArray, IntArray]:
         ix = np.clip(np.floor(x / cell_m), 0, nx - 1).astype(np.int64)
         iy = np.clip(np.floor(y / cell_m), 0, ny - 1).astype(np.int64)
         return ix, iy
@@ -105,7 +115,9 @@ class Buildings:
     index: GridIndex = field(repr=False)
 
     @classmethod
-    def from_boxes(cls, boxes: FloatArray, size_m: tuple[float, float], cell_m: float | None = None) -> Buildings:
+    def from_boxes(
+        cls, boxes: FloatArray, size_m: tuple[float, float], cell_m: float | None = None
+    ) -> Buildings:
         boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 6)
         if cell_m is None:
             cell_m = _auto_cell(boxes, size_m)
@@ -133,7 +145,9 @@ def _auto_cell(boxes: FloatArray, size_m: tuple[float, float]) -> float:
     return max(side, per, 1.0)
 
 
-def generate_buildings(cfg: BuildingsSection, size_m: tuple[float, float], rng: np.random.Generator) -> Buildings:
+def generate_buildings(
+    cfg: BuildingsSection, size_m: tuple[float, float], rng: np.random.Generator
+) -> Buildings:
     """Build the city a scenario asks for. Raises :class:`ConfigError` if it cannot fit."""
     if cfg.kind == "none" or cfg.count == 0:
         boxes = np.zeros((0, 6))
@@ -146,7 +160,9 @@ def generate_buildings(cfg: BuildingsSection, size_m: tuple[float, float], rng: 
     return Buildings.from_boxes(boxes, size_m)
 
 
-def _random_boxes(cfg: BuildingsSection, size_m: tuple[float, float], rng: np.random.Generator) -> FloatArray:
+def _random_boxes(
+    cfg: BuildingsSection, size_m: tuple[float, float], rng: np.random.Generator
+) -> FloatArray:
     """Non-overlapping boxes, sides ~ U(size_m), heights ~ U(height_m), ``min_gap_m`` apart."""
     width, height = size_m
     gap = cfg.min_gap_m
@@ -188,7 +204,9 @@ def _random_boxes(cfg: BuildingsSection, size_m: tuple[float, float], rng: np.ra
     return np.array(out, dtype=np.float64).reshape(-1, 6)
 
 
-def _manhattan_boxes(cfg: BuildingsSection, size_m: tuple[float, float], rng: np.random.Generator) -> FloatArray:
+def _manhattan_boxes(
+    cfg: BuildingsSection, size_m: tuple[float, float], rng: np.random.Generator
+) -> FloatArray:
     """A grid of square blocks separated by streets; ``count`` blocks are built up."""
     m = cfg.manhattan
     pitch = m.block_m + m.street_m

@@ -81,7 +81,9 @@ def make_allocator(cfg: UsersSection, area: Area, rng: np.random.Generator) -> A
         return Allocator(area, np.zeros((0, 2)), 0.0, np.full(cfg.count, -1, np.int64))
     w, h = area.size_m
     r = cfg.hotspot_radius_m
-    centres = np.column_stack([rng.uniform(r, w - r, cfg.hotspots), rng.uniform(r, h - r, cfg.hotspots)])
+    centres = np.column_stack(
+        [rng.uniform(r, w - r, cfg.hotspots), rng.uniform(r, h - r, cfg.hotspots)]
+    )
     home = rng.integers(0, cfg.hotspots, cfg.count).astype(np.int64)
     return Allocator(area, centres, r, home)
 
@@ -127,7 +129,9 @@ def _speed_cap(vel: FloatArray, v_max: float) -> FloatArray:
     return vel * scale[:, None]
 
 
-def resolve(area: Area, pos: FloatArray, vel: FloatArray, slot_s: float, rng: np.random.Generator) -> FloatArray:
+def resolve(
+    area: Area, pos: FloatArray, vel: FloatArray, slot_s: float, rng: np.random.Generator
+) -> FloatArray:
     """Replace every velocity whose slot path is not free by a reflection, or by zero.
 
     Tries, in order: reflect x, reflect y, reverse; then eight random headings at
@@ -198,7 +202,9 @@ class RandomWaypoint:
         done = mv[arrive]
         self.moving[done] = False
         if p.pause_s > 0 and len(done):
-            self.pause_slots[done] = np.ceil(rng.uniform(0, p.pause_s, len(done)) / slot_s).astype(np.int64)
+            self.pause_slots[done] = np.ceil(rng.uniform(0, p.pause_s, len(done)) / slot_s).astype(
+                np.int64
+            )
         return _speed_cap(vel, self.cfg.speed_mps)
 
 
@@ -250,9 +256,17 @@ class GaussMarkov:
         n = len(self.speed)
         a = g.alpha
         k = math.sqrt(max(0.0, 1 - a * a))
-        self.speed = a * self.speed + (1 - a) * g.mean_speed_mps + k * g.speed_std_mps * rng.standard_normal(n)
+        self.speed = (
+            a * self.speed
+            + (1 - a) * g.mean_speed_mps
+            + k * g.speed_std_mps * rng.standard_normal(n)
+        )
         self.speed = np.clip(self.speed, 0.0, self.cfg.speed_mps)
-        self.dir = a * self.dir + (1 - a) * self.mean_dir + k * g.direction_std_rad * rng.standard_normal(n)
+        self.dir = (
+            a * self.dir
+            + (1 - a) * self.mean_dir
+            + k * g.direction_std_rad * rng.standard_normal(n)
+        )
         want = np.column_stack([self.speed * np.cos(self.dir), self.speed * np.sin(self.dir)])
         vel = resolve(self.area, pos, want, slot_s, rng)
         turned = np.flatnonzero(np.any(vel != want, axis=1) & (np.hypot(vel[:, 0], vel[:, 1]) > 0))

@@ -1,0 +1,159 @@
+"""The real CLI on the real scenario files: runs, validation, logs, and bad input (exit 2)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from netsim import __version__
+from netsim.record import ALL_RECORDS
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
+URBAN = ROOT / "scenarios" / "urban.toml"
+
+
+def netsim(*args: str, cwd: Path | None = None, **kw) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "netsim", *args], capture_output=True, text=True, cwd=cwd,
+        timeout=300, stdin=subprocess.DEVNULL, **kw,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS, ids=lambda p: p.stem)
+def test_run_each_scenario_prints_results(scenario, tmp_path):
+    r = netsim("run", str(scenario), "--duration", "30", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    for row in ("sum throughput", "URLLC satisfaction", "Jain fairness", "handovers"):
+        assert row in r.stdout
+    assert "log: runs/" in r.stdout
+    assert list((tmp_path / "runs").glob("*.mcap"))
+    assert "Traceback" not in r.stderr
+
+
+def test_validate_accepts_every_scenario():
+    r = netsim("validate", *map(str, SCENARIOS))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.count(": ok") == len(SCENARIOS)
+
+
+def test_version_and_help():
+    assert netsim("--version").stdout.strip().endswith(__version__)
+    for cmd in ([], ["run"], ["validate"]):
+        r = netsim(*cmd, "--help")
+        assert r.returncode == 0 and "Usage" in r.stdout
+
+
+def row(stdout: str, label: str) -> str:
+    line = next(ln for ln in stdout.splitlines() if label in ln)
+    return line.split("│")[-2].strip()
+
+
+def test_set_and_seed_change_the_run():
+    hover = netsim("run", str(URBAN), "--duration", "15", "--no-log", "--set", "planner.kind=hover")
+    assert hover.returncode == 0, hover.stderr
+    assert row(hover.stdout, "UAV distance flown") == "0"
+    runs = [
+        netsim("run", str(URBAN), "--duration", "15", "--no-log", "--seed", s)
+        for s in ("1", "1", "2")
+    ]
+    sums = [row(r.stdout, "sum throughput") for r in runs]
+    assert sums[0] == sums[1] != sums[2]
+    assert row(runs[0].stdout, "simulated time") == "15"
+
+
+def test_log_is_a_real_mcap_with_every_topic(tmp_path):
+    out = tmp_path / "x" / "run.mcap"
+    r = netsim("run", str(URBAN), "--duration", "12", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None
+        counts = {
+            c.topic: summary.statistics.channel_message_counts[i]
+            for i, c in summary.channels.items()
+        }
+        assert set(counts) == {c.topic for c in ALL_RECORDS}
+        assert counts["/metrics"] == 24 and counts["/plan"] == 4 and counts["/world/buildings"] == 1
+        assert all(
+            summary.schemas[c.schema_id].encoding == "jsonschema" for c in summary.channels.values()
+        )
+        meta = list(reader.iter_metadata())
+        assert meta[0].name == "netsim" and meta[0].metadata["seed"] == "1"
+        attachments = list(reader.iter_attachments())
+        assert attachments[0].data == URBAN.read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("content", "args", "expected"),
+    [
+        ("[users]\ncout = 3\n", [], "users.cout: unknown key (did you mean 'count'?)"),
+        ("[uavs]\nantennas = 0\n", [], "uavs.antennas: must be greater than or equal to 1"),
+        ("[uavs]\nantennas = 'two'\n", [], "uavs.antennas: must be a valid integer"),
+        ("[users\n", [], "TOML syntax error"),
+        ("[users]\nspeed_mps = 50.0\n", [], "users.speed_mps:"),
+        ("[uavs]\naltitude_m = 20.0\n", [], "uavs.altitude_m: UAVs fly above every building"),
+        ("[users]\ncount = 100000\nmin_separation_m = 2.0\n", [], "users.count:"),
+        ("[buildings]\ncount = 5000\n", [], "buildings.count: could place only"),
+        ("", ["--set", "uavs.antennas=-1"], "uavs.antennas: must be greater than or equal to 1"),
+        ("", ["--set", "nope.key=1"], "nope: unknown key"),
+        ("", ["--set", "planner.kind=magic"], "planner.kind:"),
+        ("", ["--set", "justtext"], "expected key.path=value"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(tmp_path, content, args, expected):
+    f = tmp_path / "bad.toml"
+    f.write_text(content)
+    r = netsim("run", str(f), "--no-log", *args)
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert str(f) in lines[0] and expected in lines[0], lines[0]
+    assert "Traceback" not in r.stderr
+
+
+def test_missing_file_and_unwritable_log(tmp_path):
+    r = netsim("run", str(tmp_path / "nope.toml"))
+    assert r.returncode == 2 and "nope.toml: no such file" in r.stderr
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    r = netsim("run", str(URBAN), "--out", str(blocker / "x.mcap"))
+    assert r.returncode == 2 and "cannot write the log" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_validate_reports_each_bad_file(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[uavs]\ncount = 0\n")
+    r = netsim("validate", str(URBAN), str(bad))
+    assert r.returncode == 2
+    assert "urban.toml: ok" in r.stdout and "bad.toml: uavs.count" in r.stderr
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_finishes_the_log(tmp_path, sig):
+    out = tmp_path / "run.mcap"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "netsim", "run", str(URBAN), "--duration", "36000",
+         "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )  # fmt: skip
+    deadline = time.time() + 60
+    while time.time() < deadline and (not out.exists() or out.stat().st_size < 200_000):
+        time.sleep(0.1)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + sig, err
+    assert "interrupted" in err and "Traceback" not in err
+    with open(out, "rb") as f:
+        summary = make_reader(f).get_summary()  # footer and summary present: a complete file
+    assert summary is not None and summary.statistics.message_count > 0

@@ -1,0 +1,43 @@
+"""Mobility invariants (Hypothesis): users stay in the region, out of buildings, under v_max."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from netsim.config import apply_overrides, validate_mapping
+from netsim.engine import build_world
+from netsim.world import inside_footprint
+
+MODELS = ["random_waypoint", "random_walk", "gauss_markov", "constant_velocity"]
+
+
+@pytest.mark.parametrize("model", MODELS)
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**32),
+    speed=st.floats(0.0, 5.0),
+    placement=st.sampled_from(["uniform", "hotspots"]),
+    kind=st.sampled_from(["random", "manhattan"]),
+)
+def test_users_stay_in_region_out_of_buildings_under_vmax(model, seed, speed, placement, kind):
+    data = apply_overrides({}, [
+        f"users.mobility='{model}'", f"scenario.seed={seed}", f"users.speed_mps={speed}",
+        f"users.placement='{placement}'", f"buildings.kind='{kind}'", "buildings.count=12",
+        "users.count=25", "region.size_m=[300.0, 300.0]", "users.random_waypoint.min_speed_mps=0.0",
+        "users.random_walk.min_speed_mps=0.0",
+    ])  # fmt: skip
+    sc = validate_mapping(data, "<test>")
+    w = build_world(sc)
+    pos = w.ue_pos.copy()
+    slot = sc.scenario.epoch_s
+    rng = np.random.default_rng(seed)
+    for _ in range(25):
+        vel = w.mobility.step(pos, slot, rng)
+        assert np.all(np.hypot(vel[:, 0], vel[:, 1]) <= speed + 1e-9)
+        # check the whole slot path at sub-steps, as the engine's ticks see it
+        for frac in (0.25, 0.5, 0.75, 1.0):
+            mid = pos + vel * slot * frac
+            assert np.all((mid >= -1e-9) & (mid <= 300 + 1e-9))
+            assert not inside_footprint(w.buildings, mid).any()
+        pos = pos + vel * slot
