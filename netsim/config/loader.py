@@ -187,5 +187,9 @@ def load_scenario(
         data = apply_overrides(data, extra)
     except ConfigError as exc:
         raise exc.with_source(str(path)) from None
+    city = data.get("buildings")
+    if isinstance(city, dict) and isinstance(city.get("file"), str) and city["file"]:
+        # a relative GeoJSON path is relative to the scenario file
+        city["file"] = str((Path(path).parent / city["file"]).resolve())
     config = validate_mapping(data, str(path))
     return LoadedScenario(config=config, source=str(path), text=text, overrides=tuple(extra))

@@ -102,7 +102,8 @@ class ManhattanSection(_Section):
 
 
 class BuildingsSection(_Section):
-    kind: Literal["random", "manhattan", "none"] = "random"
+    kind: Literal["random", "manhattan", "file", "none"] = "random"
+    file: str = ""
     count: Annotated[int, Field(ge=0, le=1_000_000)] = 20
     size_m: Range = (10.0, 30.0)
     height_m: Range = (10.0, 40.0)
@@ -220,7 +221,9 @@ def check_scenario(sc: Scenario) -> None:
             )
     if b.kind == "random" and b.count > 0 and b.size_m[0] <= 0:
         raise ConfigError("buildings.size_m", f"building sides must be > 0 (got {list(b.size_m)})")
-    if b.kind != "none" and b.count > 0 and not b.two_d:
+    if b.kind == "file" and not b.file:
+        raise ConfigError("buildings.file", "kind = 'file' needs a GeoJSON path")
+    if b.kind != "none" and b.count > 0 and not b.two_d and b.kind != "file":
         if b.height_m[0] <= 0:
             raise ConfigError("buildings.height_m", f"heights must be > 0 (got {list(b.height_m)})")
         if v.altitude_m <= b.height_m[1]:

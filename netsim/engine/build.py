@@ -80,6 +80,12 @@ def build_world(sc: Scenario) -> World:
     seed = sc.scenario.seed
     size = sc.region.size_m
     buildings = generate_buildings(sc.buildings, size, stream(seed, "buildings"))
+    if not sc.buildings.two_d and buildings.max_height >= sc.uavs.altitude_m:
+        raise ConfigError(
+            "uavs.altitude_m",
+            f"UAVs fly above every building: altitude {sc.uavs.altitude_m} m is not above the "
+            f"tallest building ({buildings.max_height:.1f} m)",
+        )
     area = Area(size, buildings)
     alloc = make_allocator(sc.users, area, stream(seed, "hotspots"))
     ue_pos = place_users(sc.users, alloc, stream(seed, "placement"))

@@ -327,7 +327,8 @@ class Simulation:
     # -- driver ------------------------------------------------------------------------------------
     def run(self) -> RunResult:
         t0 = time.perf_counter()
-        self.sink.emit(BuildingsRecord(0, np.array(self.world.buildings.boxes)))
+        city = self.world.buildings
+        self.sink.emit(BuildingsRecord(0, city.bounding_boxes(), city.all_footprints()))
         env = self.env
         env.process(self.mobility_process())
         env.process(self.association_process())

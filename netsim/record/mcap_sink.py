@@ -47,7 +47,7 @@ def _field_schema(name: str, ann: str) -> dict[str, Any]:
         return {"type": "array", "items": _ITEM[ann]}
     if ann == "tuple[tuple[int, ...], ...]":
         return {"type": "array", "items": {"type": "array", "items": {"type": "integer"}}}
-    if ann == "tuple[FloatArray, ...]":
+    if ann == "tuple[FloatArray, ...]":  # per item, a list of [x, y] points
         pair = {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
         return {"type": "array", "items": {"type": "array", "items": pair}}
     if ann == "int":

@@ -30,7 +30,8 @@ class Record:
 @dataclass(frozen=True)
 class BuildingsRecord(Record):
     topic: ClassVar[str] = "/world/buildings"
-    boxes: FloatArray  # (B, 6): xmin, ymin, zmin, xmax, ymax, zmax
+    boxes: FloatArray  # (B, 6): xmin, ymin, zmin, xmax, ymax, zmax (polygons: their bounds)
+    footprints: tuple[FloatArray, ...]  # per building, its (m, 2) footprint, counter-clockwise
 
 
 @dataclass(frozen=True)

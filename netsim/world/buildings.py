@@ -7,7 +7,7 @@ z = 0). In the planar "2-D" reading of the paper, ``zmax = +inf``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TypeVar
 
 import numpy as np
@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from netsim.config.schema import BuildingsSection
 from netsim.errors import ConfigError
+from netsim.geometry.polygons import is_simple, normalise_polygon, signed_area, triangulate
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -107,12 +108,47 @@ def _expand_ranges(
 
 
 @dataclass(frozen=True)
+class Prisms:
+    """Extruded polygon footprints, as the triangles of their triangulations.
+
+    ``tri[k]`` (counter-clockwise) × ``[0, height[k]]`` is a convex piece of
+    building ``owner[k]``; ``bounds`` are the pieces' boxes (for the index).
+    """
+
+    tri: FloatArray  # (T, 3, 2)
+    height: FloatArray  # (T,)
+    owner: IntArray  # (T,) polygon index
+    bounds: FloatArray  # (T, 6)
+    index: GridIndex = field(repr=False)
+
+    @classmethod
+    def build(
+        cls, tris: FloatArray, height: FloatArray, owner: IntArray, size_m: tuple[float, float]
+    ) -> Prisms:
+        tris = np.asarray(tris, dtype=np.float64).reshape(-1, 3, 2)
+        lo, hi = tris.min(axis=1), tris.max(axis=1)
+        z = np.zeros(len(tris))
+        bounds = np.column_stack([lo, z, hi, height]).astype(np.float64)
+        index = GridIndex.build(bounds, size_m, _auto_cell(bounds, size_m))
+        return cls(_frozen(tris), _frozen(np.asarray(height, np.float64)),
+                   _frozen(np.asarray(owner, np.int64)), _frozen(bounds), index)  # fmt: skip
+
+
+@dataclass(frozen=True)
 class Buildings:
-    """An immutable set of box buildings with a spatial index."""
+    """An immutable city: box buildings and (optionally) extruded polygons, indexed.
+
+    ``boxes`` are the exact box buildings; ``footprints`` / ``footprint_heights``
+    the polygon buildings (counter-clockwise vertex arrays), whose triangular
+    pieces are in ``prisms``.
+    """
 
     boxes: FloatArray
     size_m: tuple[float, float]
     index: GridIndex = field(repr=False)
+    footprints: tuple[FloatArray, ...] = ()
+    footprint_heights: FloatArray = field(default_factory=lambda: np.zeros(0))
+    prisms: Prisms | None = field(default=None, repr=False)
 
     @classmethod
     def from_boxes(
@@ -123,17 +159,68 @@ class Buildings:
             cell_m = _auto_cell(boxes, size_m)
         return cls(_frozen(boxes), size_m, GridIndex.build(boxes, size_m, cell_m))
 
+    @classmethod
+    def from_polygons(
+        cls, polygons: list[FloatArray], heights: FloatArray, size_m: tuple[float, float]
+    ) -> Buildings:
+        """Extruded simple polygons (any vertex order); raises ValueError if one is not simple."""
+        polys = [normalise_polygon(p) for p in polygons]
+        tris, owner = [], []
+        for i, p in enumerate(polys):
+            if len(p) < 3 or signed_area(p) <= 0 or not is_simple(p):
+                raise ValueError(f"polygon {i} is degenerate or self-intersecting")
+            t = triangulate(p)
+            tris.append(t)
+            owner.append(np.full(len(t), i))
+        h = np.asarray(heights, dtype=np.float64)
+        all_tris = np.concatenate(tris) if tris else np.zeros((0, 3, 2))
+        all_owner = np.concatenate(owner) if owner else np.zeros(0, np.int64)
+        prisms = Prisms.build(all_tris, h[all_owner], all_owner, size_m)
+        empty = np.zeros((0, 6))
+        return cls(_frozen(empty), size_m, GridIndex.build(empty, size_m, max(size_m)),
+                   tuple(_frozen(p) for p in polys), _frozen(h), prisms)  # fmt: skip
+
+    def with_height(self, height: float) -> Buildings:
+        """The same footprints, every building ``height`` tall (``inf``: the planar reading)."""
+        boxes = np.array(self.boxes)
+        boxes[:, 5] = height
+        out = Buildings.from_boxes(boxes, self.size_m)
+        if self.prisms is None:
+            return out
+        heights = np.full(len(self.footprints), height)
+        poly = Buildings.from_polygons(list(self.footprints), heights, self.size_m)
+        return replace(out, footprints=poly.footprints, footprint_heights=poly.footprint_heights,
+                       prisms=poly.prisms)  # fmt: skip
+
     def __len__(self) -> int:
-        return len(self.boxes)
+        return len(self.boxes) + len(self.footprints)
 
     @property
     def max_height(self) -> float:
-        return float(self.boxes[:, 5].max()) if len(self.boxes) else 0.0
+        hs = [float(self.boxes[:, 5].max())] if len(self.boxes) else []
+        if len(self.footprint_heights):
+            hs.append(float(self.footprint_heights.max()))
+        return max(hs, default=0.0)
 
     @property
     def footprint_area(self) -> float:
         b = self.boxes
-        return float(np.sum((b[:, 3] - b[:, 0]) * (b[:, 4] - b[:, 1])))
+        boxes = float(np.sum((b[:, 3] - b[:, 0]) * (b[:, 4] - b[:, 1])))
+        return boxes + sum(signed_area(p) for p in self.footprints)
+
+    def all_footprints(self) -> tuple[FloatArray, ...]:
+        """Every building's footprint, boxes first (their rectangles), then polygons."""
+        b = self.boxes
+        rects = tuple(np.array([[r[0], r[1]], [r[3], r[1]], [r[3], r[4]], [r[0], r[4]]]) for r in b)
+        return rects + tuple(np.array(p) for p in self.footprints)
+
+    def bounding_boxes(self) -> FloatArray:
+        """Every building as ``[xmin, ymin, zmin, xmax, ymax, zmax]`` (polygons: their bounds)."""
+        rows = [np.asarray(self.boxes)]
+        for p, h in zip(self.footprints, self.footprint_heights, strict=True):
+            lo, hi = p.min(axis=0), p.max(axis=0)
+            rows.append(np.array([[lo[0], lo[1], 0.0, hi[0], hi[1], h]]))
+        return np.concatenate(rows).reshape(-1, 6)
 
 
 def _auto_cell(boxes: FloatArray, size_m: tuple[float, float]) -> float:
@@ -149,15 +236,17 @@ def generate_buildings(
     cfg: BuildingsSection, size_m: tuple[float, float], rng: np.random.Generator
 ) -> Buildings:
     """Build the city a scenario asks for. Raises :class:`ConfigError` if it cannot fit."""
-    if cfg.kind == "none" or cfg.count == 0:
-        boxes = np.zeros((0, 6))
+    if cfg.kind == "file":
+        from netsim.world.geojson import load_geojson
+
+        city = load_geojson(cfg.file, size_m)
+    elif cfg.kind == "none" or cfg.count == 0:
+        city = Buildings.from_boxes(np.zeros((0, 6)), size_m)
     elif cfg.kind == "random":
-        boxes = _random_boxes(cfg, size_m, rng)
+        city = Buildings.from_boxes(_random_boxes(cfg, size_m, rng), size_m)
     else:
-        boxes = _manhattan_boxes(cfg, size_m, rng)
-    if cfg.two_d and len(boxes):
-        boxes[:, 5] = np.inf
-    return Buildings.from_boxes(boxes, size_m)
+        city = Buildings.from_boxes(_manhattan_boxes(cfg, size_m, rng), size_m)
+    return city.with_height(np.inf) if cfg.two_d else city
 
 
 def _random_boxes(

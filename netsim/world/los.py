@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from netsim.geometry.polygons import points_in_triangles, segments_hit_prisms
 from netsim.geometry.segments import points_in_boxes, segments_hit_boxes
 from netsim.world.buildings import Buildings
 
@@ -30,12 +31,17 @@ def blocked(buildings: Buildings, p: FloatArray, q: FloatArray) -> BoolArray:
     if m == 0 or len(buildings) == 0:
         return out
     seg, bld = buildings.index.candidates(p, q)
-    if len(seg) == 0:
-        return out
-    boxes = buildings.boxes
-    cols_lo, cols_hi = ([0, 1, 2], [3, 4, 5]) if dim == 3 else ([0, 1], [3, 4])
-    hit = segments_hit_boxes(p[seg], q[seg], boxes[bld][:, cols_lo], boxes[bld][:, cols_hi])
-    out[seg[hit]] = True
+    if len(seg):
+        boxes = buildings.boxes
+        cols_lo, cols_hi = ([0, 1, 2], [3, 4, 5]) if dim == 3 else ([0, 1], [3, 4])
+        hit = segments_hit_boxes(p[seg], q[seg], boxes[bld][:, cols_lo], boxes[bld][:, cols_hi])
+        out[seg[hit]] = True
+    prisms = buildings.prisms
+    if prisms is not None:
+        seg, piece = prisms.index.candidates(p, q)
+        if len(seg):
+            hit = segments_hit_prisms(p[seg], q[seg], prisms.tri[piece], prisms.height[piece])
+            out[seg[hit]] = True
     return out
 
 
@@ -54,9 +60,13 @@ def inside_footprint(buildings: Buildings, xy: FloatArray) -> BoolArray:
     if len(xy) == 0 or len(buildings) == 0:
         return out
     seg, bld = buildings.index.candidates(xy, xy)
-    if len(seg) == 0:
-        return out
-    boxes = buildings.boxes[bld]
-    hit = points_in_boxes(xy[seg], boxes[:, [0, 1]], boxes[:, [3, 4]])
-    out[seg[hit]] = True
+    if len(seg):
+        boxes = buildings.boxes[bld]
+        hit = points_in_boxes(xy[seg], boxes[:, [0, 1]], boxes[:, [3, 4]])
+        out[seg[hit]] = True
+    prisms = buildings.prisms
+    if prisms is not None:
+        seg, piece = prisms.index.candidates(xy, xy)
+        if len(seg):
+            out[seg[points_in_triangles(xy[seg], prisms.tri[piece])]] = True
     return out

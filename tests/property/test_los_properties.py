@@ -47,3 +47,38 @@ def test_sub_segment_of_a_clear_segment_is_clear(b, data):
     c = p + (q - p) * max(t0, t1)
     clear = ~blocked(b, p, q)
     assert not np.any(clear & blocked(b, a, c))
+
+
+@st.composite
+def star_city(draw):
+    """Star-shaped (hence simple) polygons: sorted angles, random radii."""
+    polys, heights = [], []
+    for _ in range(draw(st.integers(1, 5))):
+        cx, cy = draw(st.floats(40, 160)), draw(st.floats(40, 160))
+        m = draw(st.integers(3, 9))
+        ang = np.sort(np.array([draw(st.floats(0, 2 * np.pi)) for _ in range(m)]))
+        gaps = np.diff(np.concatenate([ang, [ang[0] + 2 * np.pi]]))
+        if gaps.min() < 0.05 or gaps.max() >= np.pi * 0.95:  # star-shaped only if every gap < π
+            ang = np.linspace(0, 2 * np.pi, m, endpoint=False)
+        rad = np.array([draw(st.floats(3, 35)) for _ in range(m)])
+        polys.append(np.column_stack([cx + rad * np.cos(ang), cy + rad * np.sin(ang)]))
+        heights.append(draw(st.floats(1, 60)))
+    return Buildings.from_polygons(polys, np.array(heights), (200.0, 200.0))
+
+
+@settings(max_examples=200, deadline=None)
+@given(star_city(), st.data())
+def test_polygon_los_symmetric_and_index_exact(b, data):
+    p, q = segs(data.draw, 3, 8)
+    forward = blocked(b, p, q)
+    assert np.array_equal(forward, blocked(b, q, p))
+    assert b.prisms is not None
+    heights = b.footprint_heights
+    brute = np.zeros(len(p), bool)
+    # brute force: every triangle against every segment, no index
+    from netsim.geometry.polygons import segments_hit_prisms
+
+    for k in range(len(b.prisms.tri)):
+        tri = np.repeat(b.prisms.tri[k][None], len(p), axis=0)
+        brute |= segments_hit_prisms(p, q, tri, np.full(len(p), heights[b.prisms.owner[k]]))
+    assert np.array_equal(forward, brute)

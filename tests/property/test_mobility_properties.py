@@ -1,5 +1,7 @@
 """Mobility invariants (Hypothesis): users stay in the region, out of buildings, under v_max."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -9,6 +11,7 @@ from netsim.config import apply_overrides, validate_mapping
 from netsim.engine import build_world
 from netsim.world import inside_footprint
 
+CAMPUS = Path(__file__).resolve().parents[2] / "scenarios" / "data" / "campus.geojson"
 MODELS = ["random_waypoint", "random_walk", "gauss_markov", "constant_velocity"]
 
 
@@ -18,14 +21,14 @@ MODELS = ["random_waypoint", "random_walk", "gauss_markov", "constant_velocity"]
     seed=st.integers(0, 2**32),
     speed=st.floats(0.0, 5.0),
     placement=st.sampled_from(["uniform", "hotspots"]),
-    kind=st.sampled_from(["random", "manhattan"]),
+    kind=st.sampled_from(["random", "manhattan", "file"]),
 )
 def test_users_stay_in_region_out_of_buildings_under_vmax(model, seed, speed, placement, kind):
     data = apply_overrides({}, [
         f"users.mobility='{model}'", f"scenario.seed={seed}", f"users.speed_mps={speed}",
         f"users.placement='{placement}'", f"buildings.kind='{kind}'", "buildings.count=12",
         "users.count=25", "region.size_m=[300.0, 300.0]", "users.random_waypoint.min_speed_mps=0.0",
-        "users.random_walk.min_speed_mps=0.0",
+        "users.random_walk.min_speed_mps=0.0", f"buildings.file='{CAMPUS}'",
     ])  # fmt: skip
     sc = validate_mapping(data, "<test>")
     w = build_world(sc)
