@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from netsim.geometry.segments import canonical
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
@@ -118,6 +120,7 @@ def segments_hit_prisms(
     ``p``, ``q`` are (M, 3), or (M, 2) for footprint-only tests; ``tri`` is
     (M, 3, 2) counter-clockwise; ``height`` (M,) may be +inf.
     """
+    p, q = canonical(p, q)
     d = q - p
     c, s = _edge_terms(tri, p, d[:, :2])
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):

@@ -16,6 +16,21 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 
+def canonical(p: FloatArray, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Order each segment's end points lexicographically, so p→q and q→p give the same floats.
+
+    The slab arithmetic rounds differently in the two directions; evaluating every
+    segment from its lexicographically smaller end makes every test exactly symmetric.
+    """
+    swap = np.zeros(len(p), dtype=bool)
+    undecided = np.ones(len(p), dtype=bool)
+    for k in range(p.shape[1]):
+        swap |= undecided & (p[:, k] > q[:, k])
+        undecided &= p[:, k] == q[:, k]
+    s = swap[:, None]
+    return np.where(s, q, p), np.where(s, p, q)
+
+
 def segments_hit_boxes(p: FloatArray, q: FloatArray, lo: FloatArray, hi: FloatArray) -> BoolArray:
     """Pairwise test: does segment ``k`` (``p[k]``→``q[k]``) meet box ``k`` (``lo[k]``, ``hi[k]``)?
 
@@ -38,6 +53,7 @@ def segments_hit_boxes(p: FloatArray, q: FloatArray, lo: FloatArray, hi: FloatAr
     the intersection of those intervals with [0, 1] is non-empty. Comparisons
     are non-strict, so grazing contact is a hit.
     """
+    p, q = canonical(p, q)
     d = q - p
     flat = d == 0.0
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
