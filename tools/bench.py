@@ -1,0 +1,123 @@
+"""netsim benchmarks: prints medians of repeated runs (and ratios where a comparison is asked).
+
+    python tools/bench.py geometry     # time per call of each primitive; MEB for n = 10, 100, 1000
+    python tools/bench.py run          # real-time factor of `netsim run` on the shipped scenarios
+    python tools/bench.py all
+
+Machines are shared and noisy: figures are medians of several repetitions, and
+no test asserts a wall-clock time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def median_time(fn: Callable[[], object], repeat: int = 7, number: int | None = None) -> float:
+    """Median seconds per call over ``repeat`` batches of ``number`` calls (auto: ~0.1 s each)."""
+    if number is None:
+        number = 1
+        while True:
+            t0 = time.perf_counter()
+            for _ in range(number):
+                fn()
+            if time.perf_counter() - t0 > 0.1 or number >= 1 << 16:
+                break
+            number *= 4
+    samples = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        samples.append((time.perf_counter() - t0) / number)
+    return statistics.median(samples)
+
+
+def fmt(seconds: float) -> str:
+    if seconds < 1e-3:
+        return f"{seconds * 1e6:9.1f} µs"
+    if seconds < 1:
+        return f"{seconds * 1e3:9.2f} ms"
+    return f"{seconds:9.2f} s "
+
+
+def bench_geometry() -> None:
+    from netsim.geometry import (
+        Disk,
+        apollonius_circle,
+        lattice_in_disk,
+        lattice_in_zone,
+        lens_area,
+        min_enclosing_ball,
+        paper_zone,
+    )
+
+    rng = np.random.default_rng(0)
+    c3 = rng.uniform(0, 46, (3, 2))
+    r3 = rng.uniform(0, 15, 3)
+    du = paper_zone(c3, r3, 46.0, "meb") or Disk((20, 20), 10)
+    reach = Disk(du.center + 5, 30.0)
+    print("geometry primitives (median time per call)")
+    rows = [
+        ("lens_area", lambda: lens_area((0, 0), 1.0, (1.5, 0), 2.0)),
+        ("apollonius_circle (3 disks)", lambda: apollonius_circle(c3, r3)),
+        ("min_enclosing_ball (3 disks)", lambda: min_enclosing_ball(c3, r3)),
+        ("paper_zone (D_u, meb)", lambda: paper_zone(c3, r3, 46.0, "meb")),
+        ("lattice_in_disk (r = 30 m, 1 m cells)", lambda: lattice_in_disk((200.3, 100.7), 30.0)),
+        ("lattice_in_zone (D_u ∩ A)", lambda: lattice_in_zone(du, reach)),
+    ]
+    for name, fn in rows:
+        print(f"  {name:40s} {fmt(median_time(fn))}")
+    print("min_enclosing_ball of n random disks (centres in a 46 m square, radii U[0, 15] m)")
+    for n in (10, 100, 1000):
+        sets = [(rng.uniform(0, 46, (n, 2)), rng.uniform(0, 15, n)) for _ in range(20)]
+        times = []
+        for c, r in sets:
+            times.append(median_time(lambda c=c, r=r: min_enclosing_ball(c, r), repeat=3))
+        print(f"  n = {n:5d}: {fmt(statistics.median(times))} (median over 20 random sets)")
+
+
+def bench_run() -> None:
+    from netsim.config import load_scenario
+    from netsim.engine import Simulation, build_world
+    from netsim.record import NullSink
+
+    print("netsim run, no log (median of 3; real-time factor = simulated s / wall s)")
+    for path in sorted((ROOT / "scenarios").glob("*.toml")):
+        sc = load_scenario(path).config
+        walls = []
+        for _ in range(3):
+            world = build_world(sc)
+            t0 = time.perf_counter()
+            Simulation(world, NullSink()).run()
+            walls.append(time.perf_counter() - t0)
+        wall = statistics.median(walls)
+        sim_s = sc.scenario.duration_s
+        name, kind = path.name, sc.planner.kind
+        print(f"  {name:15s} {kind:10s} {sim_s:6.0f} s in {wall:6.2f} s: x{sim_s / wall:,.0f}")
+
+
+BENCHES: dict[str, Callable[[], None]] = {"geometry": bench_geometry, "run": bench_run}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="netsim benchmarks (medians of repeated runs)")
+    ap.add_argument("which", choices=[*BENCHES, "all"])
+    args = ap.parse_args(argv)
+    for name, fn in BENCHES.items():
+        if args.which in (name, "all"):
+            fn()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
