@@ -36,9 +36,7 @@ def main() -> None:
 
 @main.command()
 @click.argument("scenario", type=click.Path(path_type=Path))
-@click.option(
-    "--seed", type=click.IntRange(min=0), default=None, help="Root seed (overrides scenario.seed)."
-)
+@click.option("--seed", type=click.IntRange(min=0), default=None, help="Root seed (overrides scenario.seed).")
 @click.option(
     "--duration", type=click.FloatRange(min=0, min_open=True), default=None,
     help="Simulated seconds (overrides scenario.duration_s).",
@@ -66,9 +64,7 @@ def run(
 
 @main.command()
 @click.argument("scenarios", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option(
-    "--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE", help="Overrides to check too."
-)
+@click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE", help="Overrides to check too.")
 def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...]) -> None:
     """Check scenario files (schema, ranges and buildability) without running them."""
     from netsim.config import load_scenario

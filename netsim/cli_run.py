@@ -81,9 +81,7 @@ def run_command(
     try:
         if show_bar:
             progress = Progress(
-                TextColumn(
-                    f"[bold]{sc.scenario.name}[/] seed {sc.scenario.seed} {sc.planner.kind}"
-                ),
+                TextColumn(f"[bold]{sc.scenario.name}[/] seed {sc.scenario.seed} {sc.planner.kind}"),
                 BarColumn(),
                 TextColumn("{task.completed:.0f}/{task.total:.0f} s"),
                 TimeElapsedColumn(),
@@ -94,9 +92,7 @@ def run_command(
             with progress:
                 task = progress.add_task("run", total=sc.scenario.duration_s)
                 tick = sc.scenario.tick_s
-                sim = Simulation(
-                    world, sink, on_tick=lambda t: progress.update(task, completed=t + tick)
-                )
+                sim = Simulation(world, sink, on_tick=lambda t: progress.update(task, completed=t + tick))
                 result = sim.run()
         else:
             result = Simulation(world, sink).run()

@@ -1,6 +1,7 @@
 """netsim benchmarks: prints medians of repeated runs (and ratios where a comparison is asked).
 
     python tools/bench.py geometry     # time per call of each primitive; MEB for n = 10, 100, 1000
+    python tools/bench.py plan         # planning time per epoch at l = 8, 16, 32, 64; ratio to the loop
     python tools/bench.py run          # real-time factor of `netsim run` on the shipped scenarios
     python tools/bench.py all
 
@@ -106,7 +107,73 @@ def bench_run() -> None:
         print(f"  {name:15s} {kind:10s} {sim_s:6.0f} s in {wall:6.2f} s: x{sim_s / wall:,.0f}")
 
 
-BENCHES: dict[str, Callable[[], None]] = {"geometry": bench_geometry, "run": bench_run}
+def plan_snapshot(served: int, reach: float | None = None, seed: int = 0):
+    """A snapshot of the urban scenario: one UAV serving ``served`` users (40 % URLLC) in reach."""
+    from netsim.config import load_scenario
+    from netsim.engine import build_world
+    from netsim.planning import Snapshot
+    from netsim.world import inside_footprint
+
+    sc = load_scenario(ROOT / "scenarios" / "urban.toml").config
+    world = build_world(sc)
+    rng = np.random.default_rng(seed)
+    uav = np.array([200.0, 200.0])
+    pts = np.zeros((0, 2))
+    while len(pts) < served:
+        cand = uav + rng.uniform(-40, 40, (4 * served, 2))
+        cand = cand[(np.hypot(*(cand - uav).T) <= 40) & ~inside_footprint(world.buildings, cand)]
+        pts = np.vstack([pts, cand])[:served]
+    radius = rng.uniform(0.5, sc.users.speed_mps, served) * sc.scenario.epoch_s
+    n_u = round(0.4 * served)
+    return Snapshot(
+        time_s=0.0, uav=0, position=uav, altitude_m=sc.uavs.altitude_m,
+        reach_m=reach if reach is not None else sc.uavs.max_speed_mps * sc.scenario.epoch_s,
+        coverage_radius_m=sc.uavs.coverage_radius_m, epoch_s=sc.scenario.epoch_s,
+        user_height_m=sc.users.height_m, region_m=sc.region.size_m, urllc_rate_bps=sc.traffic.urllc_rate_bps,
+        buildings=world.buildings, channel=world.channel,
+        urllc_pos=pts[:n_u], urllc_radius=radius[:n_u], urllc_ids=np.arange(n_u),
+        embb_pos=pts[n_u:], embb_radius=radius[n_u:], embb_ids=np.arange(n_u, served),
+    )  # fmt: skip
+
+
+def bench_plan() -> None:
+    sys.path.insert(0, str(ROOT / "tools"))
+    from reference_planner import reference_plan
+
+    from netsim.config.schema import PlannerSection
+    from netsim.planning import make_planner
+
+    kinds = ("paper", "benchmark", "exact")
+    print("planning time per epoch, one UAV of the urban scenario (A: V_max·Δt = 30 m, 1 m cells;")
+    print("40 % of the served users URLLC; median of 5)")
+    print(f"  {'served l':>8s} " + " ".join(f"{k:>12s}" for k in kinds))
+    for served in (8, 16, 32, 64):
+        snap = plan_snapshot(served)
+        row = []
+        for kind in kinds:
+            planner = make_planner(PlannerSection(kind=kind))  # type: ignore[arg-type]
+            row.append(fmt(median_time(lambda p=planner, s=snap: p.plan(s), repeat=5, number=1)))
+        print(f"  {served:8d} " + " ".join(f"{t:>12s}" for t in row))
+    print("ratio to the per-cell Python reference loop (tools/reference_planner.py) on the same")
+    print("snapshot with A shrunk to 6 m (113 cells) so that the loop finishes; median of 3")
+    print(f"  {'served l':>8s} " + " ".join(f"{k:>12s}" for k in kinds))
+    for served in (8, 16):
+        snap = plan_snapshot(served, reach=6.0)
+        row = []
+        for kind in kinds:
+            cfg = PlannerSection(kind=kind)  # type: ignore[arg-type]
+            planner = make_planner(cfg)
+            fast = median_time(lambda p=planner, s=snap: p.plan(s), repeat=3, number=1)
+            slow = median_time(lambda c=cfg, s=snap: reference_plan(s, c), repeat=3, number=1)
+            row.append(f"x{slow / fast:,.0f}")
+        print(f"  {served:8d} " + " ".join(f"{t:>12s}" for t in row))
+
+
+BENCHES: dict[str, Callable[[], None]] = {
+    "geometry": bench_geometry,
+    "plan": bench_plan,
+    "run": bench_run,
+}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -120,9 +120,7 @@ class Summarizer:
             mean_sum_mbps=self.sum_bps / n / 1e6,
             mean_urllc_mbps=self.urllc_bps / n / 1e6,
             mean_embb_mbps=self.embb_bps / n / 1e6,
-            urllc_satisfaction=self.urllc_sat / self.urllc_user_ticks
-            if self.urllc_user_ticks
-            else 1.0,
+            urllc_satisfaction=self.urllc_sat / self.urllc_user_ticks if self.urllc_user_ticks else 1.0,
             urllc_outage_s=(
                 (self.urllc_user_ticks - self.urllc_sat) * self.tick_s / n_urllc if n_urllc else 0.0
             ),

@@ -130,9 +130,7 @@ def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str,
                 nxt = {}
                 node[part] = nxt
             if not isinstance(nxt, dict):
-                raise ConfigError(
-                    ".".join(parts[: i + 1]), f"is a value, not a section (--set {item})"
-                )
+                raise ConfigError(".".join(parts[: i + 1]), f"is a value, not a section (--set {item})")
             node = nxt
         node[parts[-1]] = value
     return out

@@ -31,9 +31,7 @@ Range = tuple[NonNeg, NonNeg]
 
 
 class ScenarioSection(_Section):
-    name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")] = (
-        "scenario"
-    )
+    name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")] = "scenario"
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
     duration_s: Annotated[float, Field(gt=0, le=10 * 86400, allow_inf_nan=False)] = 300.0
     tick_s: Annotated[float, Field(ge=0.001, le=3600, allow_inf_nan=False)] = 0.5
@@ -154,7 +152,11 @@ class AssociationSection(_Section):
 
 
 class PlannerSection(_Section):
-    kind: Literal["hover", "centroid"] = "centroid"
+    kind: Literal["hover", "centroid", "paper", "benchmark", "exact"] = "exact"
+    cell_m: Annotated[float, Field(ge=0.1, le=100, allow_inf_nan=False)] = 1.0
+    zone: Literal["apollonius", "meb"] = "apollonius"
+    embb_average: Literal["overlap", "area"] = "overlap"
+    reliability_epsilon: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 1.0
 
 
 class Scenario(_Section):
@@ -216,9 +218,7 @@ def check_scenario(sc: Scenario) -> None:
         )
     for key, (lo, hi) in (("size_m", b.size_m), ("height_m", b.height_m)):
         if lo > hi:
-            raise ConfigError(
-                f"buildings.{key}", f"range is [min, max] with min <= max (got {[lo, hi]})"
-            )
+            raise ConfigError(f"buildings.{key}", f"range is [min, max] with min <= max (got {[lo, hi]})")
     if b.kind == "random" and b.count > 0 and b.size_m[0] <= 0:
         raise ConfigError("buildings.size_m", f"building sides must be > 0 (got {list(b.size_m)})")
     if b.kind == "file" and not b.file:
@@ -240,8 +240,7 @@ def check_scenario(sc: Scenario) -> None:
     if u.placement == "hotspots" and 2 * u.hotspot_radius_m > min(width, height):
         raise ConfigError(
             "users.hotspot_radius_m",
-            f"a hotspot of radius {u.hotspot_radius_m} m does not fit the "
-            f"{width} x {height} m region",
+            f"a hotspot of radius {u.hotspot_radius_m} m does not fit the {width} x {height} m region",
         )
     if b.kind == "manhattan" and b.count > 0:
         m = b.manhattan

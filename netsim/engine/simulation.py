@@ -188,9 +188,7 @@ class Simulation:
             yield ev
             self._mark("plan", uav)
             plan = self.planner.plan(self.snapshot(uav))
-            target = np.clip(
-                np.asarray(plan.target, dtype=np.float64), 0.0, np.array(sc.region.size_m)
-            )
+            target = np.clip(np.asarray(plan.target, dtype=np.float64), 0.0, np.array(sc.region.size_m))
             delta = target - st.uav_pos[uav]
             dist = float(np.hypot(*delta))
             speed = min(dist / epoch_s, sc.uavs.max_speed_mps)

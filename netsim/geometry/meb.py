@@ -33,11 +33,13 @@ plane; timings in ``tools/bench.py geometry``), so the whole is O(n·d·k).
 
 from __future__ import annotations
 
+import math
 from itertools import combinations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from netsim.geometry.apollonius import apollonius_solutions
 from netsim.geometry.disks import Disk
 
 FloatArray = NDArray[np.float64]
@@ -109,6 +111,42 @@ def _meb_small(c: FloatArray, r: FloatArray, tol: float) -> tuple[FloatArray, fl
     return best
 
 
+def _meb_planar_few(c: FloatArray, r: FloatArray, tol: float) -> tuple[Disk, IntArray]:
+    """n ≤ 3 disks in the plane, in closed form: the smallest of the candidate balls of every
+    support subset (a disk, a pair's ball, a tangent circle) that contains all."""
+    pts = [(float(x), float(y)) for x, y in c]
+    rad = [float(v) for v in r]
+    n = len(rad)
+
+    def contains(h: float, k: float, rho: float) -> bool:
+        return all(math.hypot(x - h, y - k) + rw <= rho + tol for (x, y), rw in zip(pts, rad, strict=True))
+
+    best: tuple[float, float, float, tuple[int, ...]] | None = None
+    for i in range(n):
+        if contains(pts[i][0], pts[i][1], rad[i]) and (best is None or rad[i] < best[2]):
+            best = (pts[i][0], pts[i][1], rad[i], (i,))
+    if best is None:
+        for i, j in combinations(range(n), 2):
+            (xi, yi), (xj, yj) = pts[i], pts[j]
+            d = math.hypot(xj - xi, yj - yi)
+            if d <= abs(rad[i] - rad[j]):
+                continue  # one contains the other: a single covers it
+            rho = (d + rad[i] + rad[j]) / 2
+            f = (rho - rad[i]) / d
+            h, k = xi + (xj - xi) * f, yi + (yj - yi) * f
+            if contains(h, k, rho) and (best is None or rho < best[2]):
+                best = (h, k, rho, (i, j))
+    if best is None and n == 3:
+        for sol in apollonius_solutions(c, r):
+            h, k = float(sol.center[0]), float(sol.center[1])
+            if contains(h, k, sol.radius) and (best is None or sol.radius < best[2]):
+                best = (h, k, sol.radius, (0, 1, 2))
+    if best is None:  # numerically degenerate: fall back to the general solver
+        centre, rho, idx = _meb_small(c, r, tol)
+        return Disk(centre, rho), idx
+    return Disk((best[0], best[1]), best[2]), np.array(best[3], dtype=np.int64)
+
+
 def min_enclosing_ball_support(centers: ArrayLike, radii: ArrayLike) -> tuple[Disk, IntArray]:
     """The exact MEB of balls ``(centers[i], radii[i])`` and the indices of a support set.
 
@@ -118,13 +156,13 @@ def min_enclosing_ball_support(centers: ArrayLike, radii: ArrayLike) -> tuple[Di
     c = np.atleast_2d(np.asarray(centers, dtype=np.float64))
     r = np.asarray(radii, dtype=np.float64).reshape(-1)
     if len(c) != len(r) or len(r) == 0:
-        raise ValueError(
-            f"need n >= 1 balls with one radius each (got {len(c)} centres, {len(r)} radii)"
-        )
+        raise ValueError(f"need n >= 1 balls with one radius each (got {len(c)} centres, {len(r)} radii)")
     if np.any(r < 0) or not (np.all(np.isfinite(c)) and np.all(np.isfinite(r))):
         raise ValueError("radii must be >= 0 and every value finite")
     scale = max(1.0, float(np.abs(c).max()), float(r.max()))
     tol = REL_TOL * scale
+    if c.shape[1] == 2 and len(r) <= 3:
+        return _meb_planar_few(c, r, tol)
     support = np.array([int(np.argmax(r))], dtype=np.int64)
     centre, rho = c[support[0]].copy(), float(r[support[0]])
     for _ in range(10 * len(r) + 100):

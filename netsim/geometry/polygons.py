@@ -112,9 +112,7 @@ def _edge_terms(tri: FloatArray, p: FloatArray, d: FloatArray) -> tuple[FloatArr
     return c, s
 
 
-def segments_hit_prisms(
-    p: FloatArray, q: FloatArray, tri: FloatArray, height: FloatArray
-) -> BoolArray:
+def segments_hit_prisms(p: FloatArray, q: FloatArray, tri: FloatArray, height: FloatArray) -> BoolArray:
     """Pairwise: does segment k meet the closed prism ``tri[k] × [0, height[k]]``?
 
     ``p``, ``q`` are (M, 3), or (M, 2) for footprint-only tests; ``tri`` is

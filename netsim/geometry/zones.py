@@ -82,11 +82,7 @@ def paper_zone(
     and so does this function when fewer than three disks are given.
     """
     c, r = _as(centers, radii)
-    circle = (
-        apollonius_circle(c, r)
-        if zone == "apollonius" and len(c) == 3
-        else min_enclosing_ball(c, r)
-    )
+    circle = apollonius_circle(c, r) if zone == "apollonius" and len(c) == 3 else min_enclosing_ball(c, r)
     if circle is None or circle.radius > coverage_radius:
         return None
     return Disk(circle.center, coverage_radius - circle.radius)
@@ -120,6 +116,4 @@ def lattice_in_disk(center: ArrayLike, radius: float, cell: float = 1.0) -> Floa
 
 def lattice_in_zone(zone: Disk, reach: Disk, cell: float = 1.0) -> FloatArray:
     """Lattice centres in D_u ∩ A (the paper's discretised candidate region)."""
-    return lattice_in_disks(
-        np.vstack([zone.center, reach.center]), [zone.radius, reach.radius], cell
-    )
+    return lattice_in_disks(np.vstack([zone.center, reach.center]), [zone.radius, reach.radius], cell)

@@ -16,9 +16,7 @@ class Hover:
 
     def plan(self, snapshot: Snapshot) -> Plan:
         t0 = time.perf_counter()
-        return Plan(
-            target=snapshot.position.copy(), stage="hover", wall_time_s=time.perf_counter() - t0
-        )
+        return Plan(target=snapshot.position.copy(), stage="hover", wall_time_s=time.perf_counter() - t0)
 
 
 class Centroid:

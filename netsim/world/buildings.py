@@ -51,9 +51,7 @@ class GridIndex:
         nx = max(1, math.ceil(size_m[0] / cell_m))
         ny = max(1, math.ceil(size_m[1] / cell_m))
         if len(boxes) == 0:
-            return cls(
-                (0.0, 0.0), cell_m, nx, ny, np.zeros(nx * ny + 1, np.int64), np.zeros(0, np.int64)
-            )
+            return cls((0.0, 0.0), cell_m, nx, ny, np.zeros(nx * ny + 1, np.int64), np.zeros(0, np.int64))
         ix0, iy0 = cls._cell(boxes[:, 0], boxes[:, 1], cell_m, nx, ny)
         ix1, iy1 = cls._cell(boxes[:, 3], boxes[:, 4], cell_m, nx, ny)
         owner, cx, cy = _expand_ranges(ix0, ix1, iy0, iy1)
@@ -61,14 +59,10 @@ class GridIndex:
         order = np.lexsort((owner, cell))
         counts = np.bincount(cell, minlength=nx * ny)
         start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        return cls(
-            (0.0, 0.0), cell_m, nx, ny, _frozen(start), _frozen(owner[order].astype(np.int64))
-        )
+        return cls((0.0, 0.0), cell_m, nx, ny, _frozen(start), _frozen(owner[order].astype(np.int64)))
 
     @staticmethod
-    def _cell(
-        x: FloatArray, y: FloatArray, cell_m: float, nx: int, ny: int
-    ) -> tuple[IntArray, IntArray]:
+    def _cell(x: FloatArray, y: FloatArray, cell_m: float, nx: int, ny: int) -> tuple[IntArray, IntArray]:
         ix = np.clip(np.floor(x / cell_m), 0, nx - 1).astype(np.int64)
         iy = np.clip(np.floor(y / cell_m), 0, ny - 1).astype(np.int64)
         return ix, iy
@@ -79,8 +73,10 @@ class GridIndex:
         ``p`` and ``q`` are (M, ≥2) end points; only x and y are used. A pair may
         repeat; callers reduce with "any".
         """
-        lo = np.minimum(p[:, :2], q[:, :2])
-        hi = np.maximum(p[:, :2], q[:, :2])
+        return self.candidates_in_boxes(np.minimum(p[:, :2], q[:, :2]), np.maximum(p[:, :2], q[:, :2]))
+
+    def candidates_in_boxes(self, lo: FloatArray, hi: FloatArray) -> tuple[IntArray, IntArray]:
+        """Pairs (query index, building index) for axis-aligned query boxes ``lo``–``hi`` (M, 2)."""
         ix0, iy0 = self._cell(lo[:, 0], lo[:, 1], self.cell_m, self.nx, self.ny)
         ix1, iy1 = self._cell(hi[:, 0], hi[:, 1], self.cell_m, self.nx, self.ny)
         seg, cx, cy = _expand_ranges(ix0, ix1, iy0, iy1)
@@ -249,9 +245,7 @@ def generate_buildings(
     return city.with_height(np.inf) if cfg.two_d else city
 
 
-def _random_boxes(
-    cfg: BuildingsSection, size_m: tuple[float, float], rng: np.random.Generator
-) -> FloatArray:
+def _random_boxes(cfg: BuildingsSection, size_m: tuple[float, float], rng: np.random.Generator) -> FloatArray:
     """Non-overlapping boxes, sides ~ U(size_m), heights ~ U(height_m), ``min_gap_m`` apart."""
     width, height = size_m
     gap = cfg.min_gap_m

@@ -67,9 +67,7 @@ def load_geojson(file: str, size_m: tuple[float, float]) -> Buildings:
                 or pts[:, 0].max() > size_m[0]
                 or (pts[:, 1].max() > size_m[1])
             ):
-                raise _fail(
-                    path, f"{where}: footprint leaves the {size_m[0]} x {size_m[1]} m region"
-                )
+                raise _fail(path, f"{where}: footprint leaves the {size_m[0]} x {size_m[1]} m region")
             polygons.append(pts)
             heights.append(float(h))
     try:

@@ -81,9 +81,7 @@ def make_allocator(cfg: UsersSection, area: Area, rng: np.random.Generator) -> A
         return Allocator(area, np.zeros((0, 2)), 0.0, np.full(cfg.count, -1, np.int64))
     w, h = area.size_m
     r = cfg.hotspot_radius_m
-    centres = np.column_stack(
-        [rng.uniform(r, w - r, cfg.hotspots), rng.uniform(r, h - r, cfg.hotspots)]
-    )
+    centres = np.column_stack([rng.uniform(r, w - r, cfg.hotspots), rng.uniform(r, h - r, cfg.hotspots)])
     home = rng.integers(0, cfg.hotspots, cfg.count).astype(np.int64)
     return Allocator(area, centres, r, home)
 
@@ -202,9 +200,7 @@ class RandomWaypoint:
         done = mv[arrive]
         self.moving[done] = False
         if p.pause_s > 0 and len(done):
-            self.pause_slots[done] = np.ceil(rng.uniform(0, p.pause_s, len(done)) / slot_s).astype(
-                np.int64
-            )
+            self.pause_slots[done] = np.ceil(rng.uniform(0, p.pause_s, len(done)) / slot_s).astype(np.int64)
         return _speed_cap(vel, self.cfg.speed_mps)
 
 
@@ -257,16 +253,10 @@ class GaussMarkov:
         a = g.alpha
         k = math.sqrt(max(0.0, 1 - a * a))
         self.speed = (
-            a * self.speed
-            + (1 - a) * g.mean_speed_mps
-            + k * g.speed_std_mps * rng.standard_normal(n)
+            a * self.speed + (1 - a) * g.mean_speed_mps + k * g.speed_std_mps * rng.standard_normal(n)
         )
         self.speed = np.clip(self.speed, 0.0, self.cfg.speed_mps)
-        self.dir = (
-            a * self.dir
-            + (1 - a) * self.mean_dir
-            + k * g.direction_std_rad * rng.standard_normal(n)
-        )
+        self.dir = a * self.dir + (1 - a) * self.mean_dir + k * g.direction_std_rad * rng.standard_normal(n)
         want = np.column_stack([self.speed * np.cos(self.dir), self.speed * np.sin(self.dir)])
         vel = resolve(self.area, pos, want, slot_s, rng)
         turned = np.flatnonzero(np.any(vel != want, axis=1) & (np.hypot(vel[:, 0], vel[:, 1]) > 0))

@@ -60,10 +60,7 @@ def test_set_and_seed_change_the_run():
     hover = netsim("run", str(URBAN), "--duration", "15", "--no-log", "--set", "planner.kind=hover")
     assert hover.returncode == 0, hover.stderr
     assert row(hover.stdout, "UAV distance flown") == "0"
-    runs = [
-        netsim("run", str(URBAN), "--duration", "15", "--no-log", "--seed", s)
-        for s in ("1", "1", "2")
-    ]
+    runs = [netsim("run", str(URBAN), "--duration", "15", "--no-log", "--seed", s) for s in ("1", "1", "2")]
     sums = [row(r.stdout, "sum throughput") for r in runs]
     assert sums[0] == sums[1] != sums[2]
     assert row(runs[0].stdout, "simulated time") == "15"
@@ -77,15 +74,10 @@ def test_log_is_a_real_mcap_with_every_topic(tmp_path):
         reader = make_reader(f)
         summary = reader.get_summary()
         assert summary is not None
-        counts = {
-            c.topic: summary.statistics.channel_message_counts[i]
-            for i, c in summary.channels.items()
-        }
+        counts = {c.topic: summary.statistics.channel_message_counts[i] for i, c in summary.channels.items()}
         assert set(counts) == {c.topic for c in ALL_RECORDS}
         assert counts["/metrics"] == 24 and counts["/plan"] == 4 and counts["/world/buildings"] == 1
-        assert all(
-            summary.schemas[c.schema_id].encoding == "jsonschema" for c in summary.channels.values()
-        )
+        assert all(summary.schemas[c.schema_id].encoding == "jsonschema" for c in summary.channels.values())
         meta = list(reader.iter_metadata())
         assert meta[0].name == "netsim" and meta[0].metadata["seed"] == "1"
         attachments = list(reader.iter_attachments())
@@ -157,3 +149,20 @@ def test_signal_finishes_the_log(tmp_path, sig):
     with open(out, "rb") as f:
         summary = make_reader(f).get_summary()  # footer and summary present: a complete file
     assert summary is not None and summary.statistics.message_count > 0
+
+
+@pytest.mark.parametrize("kind", ["paper", "benchmark", "exact", "hover", "centroid"])
+def test_each_planner_runs_from_the_cli(kind):
+    r = netsim("run", str(URBAN), "--duration", "15", "--no-log", "--set", f"planner.kind={kind}")
+    assert r.returncode == 0, r.stderr
+    assert f"planner {kind}" in r.stdout
+    header = next(ln for ln in r.stdout.splitlines() if "metric" in ln)
+    assert kind in header
+    assert float(row(r.stdout, "sum throughput")) > 0
+
+
+def test_planner_options_are_validated(tmp_path):
+    r = netsim("run", str(URBAN), "--no-log", "--set", "planner.zone=circle")
+    assert r.returncode == 2 and "planner.zone" in r.stderr
+    r = netsim("run", str(URBAN), "--no-log", "--set", "planner.reliability_epsilon=0")
+    assert r.returncode == 2 and "planner.reliability_epsilon" in r.stderr

@@ -88,9 +88,6 @@ def test_paper_zone_is_inside_the_feasible_set(centers, radii, zone, samples):
     # analytically: |C - c_w| + radius(D_u) <= R - r_w for every w
     assert np.all(np.linalg.norm(c - du.center, axis=1) + du.radius <= 46.0 - r + 1e-7)
     pts = np.array(
-        [
-            du.center + du.radius * math.sqrt(u) * np.array([math.cos(a), math.sin(a)])
-            for u, a in samples
-        ]
+        [du.center + du.radius * math.sqrt(u) * np.array([math.cos(a), math.sin(a)]) for u, a in samples]
     )
     assert feasible_contains(pts, c, r, 46.0).all()

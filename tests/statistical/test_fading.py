@@ -24,9 +24,7 @@ def test_rician_k2_variance_matches_theory(rng):
     assert g.var() == pytest.approx(5 / 9, rel=0.03)
 
 
-@pytest.mark.parametrize(
-    ("snr_db", "los"), [(32.3, True), (42.0, True), (28.0, False), (36.0, False)]
-)
+@pytest.mark.parametrize(("snr_db", "los"), [(32.3, True), (42.0, True), (28.0, False), (36.0, False)])
 def test_outage_against_monte_carlo(snr_db, los, rng):
     g = sample_power_gain(np.full(N, los), 2.0, rng)
     mc = np.mean(rate_bps(1e6, snr_db, g) < 10e6)

@@ -9,9 +9,7 @@ from scipy.optimize import minimize
 from netsim.geometry import lens_area, min_enclosing_ball
 
 
-@pytest.mark.parametrize(
-    ("d", "r1", "r2"), [(1.5, 1, 2), (1.0, 1, 1), (2.9, 1, 2), (0.5, 3, 1), (7, 5, 4)]
-)
+@pytest.mark.parametrize(("d", "r1", "r2"), [(1.5, 1, 2), (1.0, 1, 1), (2.9, 1, 2), (0.5, 3, 1), (7, 5, 4)])
 def test_lens_area_against_monte_carlo(d, r1, r2, rng):
     n = 400_000
     pts = rng.uniform(-r1, r1, (n, 2))

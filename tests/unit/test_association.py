@@ -35,9 +35,7 @@ def test_matches_brute_force_on_small_instances(seed):
     rng = np.random.default_rng(seed)
     n, k, cap = rng.integers(1, 6), rng.integers(1, 3), int(rng.integers(1, 3))
     eligible = rng.random((n, k)) < 0.7
-    links = LinkTable(
-        eligible, eligible & (rng.random((n, k)) < 0.5), rng.uniform(1e6, 3e7, (n, k))
-    )
+    links = LinkTable(eligible, eligible & (rng.random((n, k)) < 0.5), rng.uniform(1e6, 3e7, (n, k)))
     is_urllc = rng.random(n) < 0.5
     got = associate(links, is_urllc, cap, np.full(n, -1), 0.1)
     for j in range(k):

@@ -97,9 +97,7 @@ def test_overrides_are_type_checked(tmp_path):
     assert load_scenario(f, ["uavs.antennas=16"]).config.uavs.antennas == 16
     with pytest.raises(ConfigError, match=r"s.toml: uavs.antennas: must be a valid integer"):
         load_scenario(f, ["uavs.antennas=many"])
-    with pytest.raises(
-        ConfigError, match=r"uavs.antenas: unknown key \(did you mean 'antennas'\?\)"
-    ):
+    with pytest.raises(ConfigError, match=r"uavs.antenas: unknown key \(did you mean 'antennas'\?\)"):
         load_scenario(f, ["uavs.antenas=3"])
     with pytest.raises(ConfigError, match=r"uavs.antennas: is a value, not a section"):
         load_scenario(f, ["uavs.antennas.x=3"])

@@ -28,9 +28,7 @@ def test_phase_events_run_in_phase_order_not_creation_order(env):
 
 
 def test_order_at_epochs_and_ticks(make_scenario):
-    sc = make_scenario(
-        "scenario.duration_s=6.0", "uavs.count=2", "users.count=6", "buildings.count=3"
-    )
+    sc = make_scenario("scenario.duration_s=6.0", "uavs.count=2", "users.count=6", "buildings.count=3")
     sim = Simulation(build_world(sc), MemorySink(), trace=True)
     sim.run()
     events = sim.state.events
@@ -120,6 +118,4 @@ def test_uav_reaches_reachable_target_exactly(make_scenario):
         reach = sc.uavs.max_speed_mps * sc.scenario.epoch_s
         d = np.hypot(prev.target_x - start.x, prev.target_y - start.y)
         ok = d <= reach - 1e-9
-        assert np.allclose(now.x[ok], prev.target_x[ok]) and np.allclose(
-            now.y[ok], prev.target_y[ok]
-        )
+        assert np.allclose(now.x[ok], prev.target_x[ok]) and np.allclose(now.y[ok], prev.target_y[ok])

@@ -60,9 +60,7 @@ def test_apollonius_absent_or_large_where_meb_has_two_supports():
     big = apollonius_circle([(0, 0), (20, 0), (10, 2)], [3, 3, 1.5])
     assert big is not None and big.radius == pytest.approx(103.25)
     assert paper_zone([(0, 0), (20, 0), (10, 2)], [3, 3, 1.5], 46.0) is None  # r_a > R
-    assert paper_zone([(0, 0), (20, 0), (10, 2)], [3, 3, 1.5], 46.0, "meb").radius == pytest.approx(
-        33
-    )
+    assert paper_zone([(0, 0), (20, 0), (10, 2)], [3, 3, 1.5], 46.0, "meb").radius == pytest.approx(33)
 
 
 def test_apollonius_none_when_one_disk_strictly_inside_another():
@@ -72,9 +70,7 @@ def test_apollonius_none_when_one_disk_strictly_inside_another():
 def test_apollonius_identical_disks_reduce_to_fewer():
     assert apollonius_circle([(0, 0), (0, 0), (0, 0)], [2, 2, 2]) == Disk((0, 0), 2)
     two = apollonius_circle([(0, 0), (0, 0), (10, 0)], [1, 1, 1])
-    assert (
-        two is not None and two.radius == pytest.approx(6) and two.center == pytest.approx([5, 0])
-    )
+    assert two is not None and two.radius == pytest.approx(6) and two.center == pytest.approx([5, 0])
 
 
 def test_meb_two_support_case():

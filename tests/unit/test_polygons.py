@@ -67,9 +67,9 @@ def test_rectangle_polygon_equals_box(rng):
     # grazing the polygon's edge and corner blocks, like the box
     edge = (np.array([[90.0, 50.0, 10.0]]), np.array([[90.0, 120.0, 10.0]]))
     assert blocked(as_poly, *edge).tolist() == [True]
-    assert blocked(
-        as_poly, np.array([[80.0, 80.0, 40.0]]), np.array([[100.0, 80.0, 10.0]])
-    ).tolist() == [True]  # passes (90, 80, 25): the roof edge
+    assert blocked(as_poly, np.array([[80.0, 80.0, 40.0]]), np.array([[100.0, 80.0, 10.0]])).tolist() == [
+        True
+    ]  # passes (90, 80, 25): the roof edge
 
 
 def test_two_d_polygons_are_infinitely_tall():

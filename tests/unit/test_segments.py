@@ -10,9 +10,7 @@ BOX = (np.array([0.0, 0.0, 0.0]), np.array([10.0, 10.0, 20.0]))
 
 def hit(p, q, box=BOX):
     lo, hi = box
-    return bool(
-        segments_hit_boxes(np.array([p], float), np.array([q], float), lo[None], hi[None])[0]
-    )
+    return bool(segments_hit_boxes(np.array([p], float), np.array([q], float), lo[None], hi[None])[0])
 
 
 @pytest.mark.parametrize(
@@ -47,9 +45,7 @@ def test_two_d_segments():
     lo, hi = np.array([[0.0, 0.0]]), np.array([[1.0, 1.0]])
     assert segments_hit_boxes(np.array([[-1.0, 0.5]]), np.array([[2.0, 0.5]]), lo, hi)[0]
     assert not segments_hit_boxes(np.array([[-1.0, 1.5]]), np.array([[2.0, 1.5]]), lo, hi)[0]
-    assert segments_hit_boxes(np.array([[0.5, 0.5]]), np.array([[0.5, 0.5]]), lo, hi)[
-        0
-    ]  # a point inside
+    assert segments_hit_boxes(np.array([[0.5, 0.5]]), np.array([[0.5, 0.5]]), lo, hi)[0]  # a point inside
 
 
 def test_points_in_boxes_closed():
