@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
+from scipy import signal, stats
 
 from netsim.geometry.polygons import segments_hit_prisms
 from netsim.geometry.segments import segments_hit_boxes
@@ -264,8 +264,91 @@ def coverage_matrix(snap: Snapshot, cells: FloatArray, sets: PointSets, d3_limit
     return cov
 
 
-def embb_throughput(snap: Snapshot, cells: FloatArray, sets: PointSets, average: str) -> FloatArray:
-    """T(z) of Algorithm 2 for each cell (bit/s): (N,)."""
+def embb_throughput(
+    snap: Snapshot, cells: FloatArray, sets: PointSets, average: str, cell: float, method: str = "auto"
+) -> FloatArray:
+    """T(z) of Algorithm 2 for each cell (bit/s): (N,).
+
+    ``method = "direct"`` sums over every (cell, point) pair; ``"lattice"`` (the
+    default for more than a few cells) uses that cells and points lie on one
+    lattice: the LoS-rate sums and the counts |D_o| are one FFT convolution per
+    user with a kernel of rates by lattice offset, then the few blocked points
+    are corrected exactly and the off-lattice points (e_0, e_i) are added
+    directly. Both give the same T up to float rounding (~1e-12 relative).
+    """
+    if method == "direct" or len(cells) < 64 or len(sets) == 0:
+        return _embb_direct(snap, cells, sets, average)
+    return _embb_lattice(snap, cells, sets, average, cell)
+
+
+def _embb_lattice(
+    snap: Snapshot, cells: FloatArray, sets: PointSets, average: str, cell: float
+) -> FloatArray:
+    n = len(sets)
+    R = snap.coverage_radius_m
+    ch = snap.channel
+    dh = snap.altitude_m - snap.user_height_m
+    idx = np.rint(cells / cell - 0.5).astype(np.int64)
+    on_lattice = np.all(np.abs((idx + 0.5) * cell - cells) <= 1e-9 * np.maximum(1.0, np.abs(cells)), axis=1)
+    lat = np.flatnonzero(on_lattice)
+    off = np.flatnonzero(~on_lattice)
+    total = np.zeros(len(cells))
+    if len(off):
+        total[off] = _embb_direct(snap, cells[off], sets, average)
+    if len(lat) == 0:
+        return total
+    k_r = int(np.floor(R / cell)) + 1
+    lo = idx[lat].min(axis=0) - k_r
+    shape = tuple(int(v) for v in (idx[lat].max(axis=0) + k_r - lo + 1))
+    # kernel of LoS rates (real part) and of D_o membership (imaginary part), by lattice offset
+    off_k = np.arange(-k_r, k_r + 1)
+    gx, gy = np.meshgrid(off_k * cell, off_k * cell, indexing="ij")
+    d2k = gx * gx + gy * gy
+    inside_k = d2k <= R * R * (1 + 1e-12)
+    rate_k = np.where(inside_k, ch.rate_bps(ch.mean_snr_db(np.sqrt(d2k + dh * dh), True)), 0.0)
+    kernel = (rate_k + 1j * inside_k)[None, :, :]
+    grid = np.zeros((n, *shape))
+    for i in range(n):
+        pts = sets.points[sets.start[i] + 1 : sets.start[i + 1]]  # the lattice points of Q'_i
+        if len(pts) == 0:
+            continue
+        pi = np.rint(pts / cell - 0.5).astype(np.int64) - lo
+        ok = np.all((pi >= 0) & (pi < np.array(shape)), axis=1)
+        grid[i, pi[ok, 0], pi[ok, 1]] = 1.0
+    conv = signal.fftconvolve(grid, kernel, mode="same", axes=(1, 2))
+    ci = idx[lat] - lo
+    los_sum = conv[:, ci[:, 0], ci[:, 1]].real.T  # (cells, users)
+    count = np.rint(conv[:, ci[:, 0], ci[:, 1]].imag.T)
+    # the user's own position e_i (point 0 of its set), and the exact corrections for blocked points
+    zc = cells[lat]
+    d2e = (zc[:, None, 0] - sets.center[None, :, 0]) ** 2 + (zc[:, None, 1] - sets.center[None, :, 1]) ** 2
+    e_in = d2e <= R * R * (1 + 1e-12)
+    zi, ui = np.nonzero(d2e <= (R + sets.radius[None, :] + 1e-9) ** 2)
+    bpair, blocal = grouped_blocked(snap.buildings, zc, snap.altitude_m, sets, snap.user_height_m, zi, ui)
+    e_los = np.ones_like(e_in)
+    own = blocal == 0
+    e_los[zi[bpair[own]], ui[bpair[own]]] = False
+    e_rate = np.where(e_in, ch.rate_bps(ch.mean_snr_db(np.sqrt(d2e + dh * dh), e_los)), 0.0)
+    sums = los_sum + e_rate
+    count = count + e_in
+    # blocked lattice points inside D_o: replace their LoS rate by the NLoS one (each once)
+    key = np.unique(bpair[~own] * (np.int64(sets.points.shape[0]) + 1) + blocal[~own])
+    bp, bl = key // (sets.points.shape[0] + 1), key % (sets.points.shape[0] + 1)
+    w = sets.points[sets.start[ui[bp]] + bl]
+    z = zc[zi[bp]]
+    d2 = np.sum((z - w) ** 2, axis=1)
+    inside = d2 <= R * R * (1 + 1e-12)
+    bp, d2 = bp[inside], d2[inside]
+    dist = np.sqrt(d2 + dh * dh)
+    delta = ch.rate_bps(ch.mean_snr_db(dist, True)) - ch.rate_bps(ch.mean_snr_db(dist, False))
+    np.subtract.at(sums, (zi[bp], ui[bp]), delta)
+    denom = np.broadcast_to(sets.count[None, :], sums.shape) if average == "area" else np.maximum(count, 1)
+    t = np.where(count > 0, sums / denom, 0.0)
+    total[lat] = t.sum(axis=1)
+    return total
+
+
+def _embb_direct(snap: Snapshot, cells: FloatArray, sets: PointSets, average: str) -> FloatArray:
     n_cells, n = len(cells), len(sets)
     total = np.zeros(n_cells)
     if n_cells == 0 or n == 0:

@@ -46,7 +46,7 @@ class Exact:
         zu = np.flatnonzero(count == best)
         stage = "exhaustive" if best > 0 else "none"
         embb = point_sets(snap.embb_pos, snap.embb_radius, cfg.cell_m, snap.buildings)
-        t = embb_throughput(snap, cells[zu], embb, cfg.embb_average)
+        t = embb_throughput(snap, cells[zu], embb, cfg.embb_average, cfg.cell_m)
         k = zu[choose(cells[zu], t, snap.position)]
         return Plan(
             target=cells[k].copy(),

@@ -127,7 +127,7 @@ class Paper:
             cells, cov, snap.urllc_pos, snap.urllc_radius, snap.coverage_radius_m, cfg.zone
         )
         embb = point_sets(snap.embb_pos, snap.embb_radius, cfg.cell_m, snap.buildings)
-        t = embb_throughput(snap, cells[zu], embb, cfg.embb_average)
+        t = embb_throughput(snap, cells[zu], embb, cfg.embb_average, cfg.cell_m)
         j = choose(cells[zu], t, snap.position)
         k = zu[j]
         return Plan(

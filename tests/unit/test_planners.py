@@ -112,3 +112,18 @@ def test_vectorised_equals_reference_loop(kind, seed):
     assert p.stage == stage
     assert {tuple(c) for c in p.candidates.tolist()} == zu
     assert p.urllc_covered == covered
+
+
+@pytest.mark.parametrize("average", ["overlap", "area"])
+@pytest.mark.parametrize("seed", range(10))
+def test_lattice_embb_throughput_equals_direct(seed, average):
+    from netsim.planning.coverage import candidate_cells, embb_throughput, point_sets
+
+    rng = np.random.default_rng(100 + seed)
+    snap = random_snapshot(rng, 0, int(rng.integers(1, 6)), int(rng.integers(0, 12)), reach=20.0)
+    cells = candidate_cells(snap, 1.0)
+    sets = point_sets(snap.embb_pos, snap.embb_radius, 1.0, snap.buildings)
+    fast = embb_throughput(snap, cells, sets, average, 1.0)
+    slow = embb_throughput(snap, cells, sets, average, 1.0, method="direct")
+    assert np.allclose(fast, slow, rtol=1e-10, atol=1e-3)
+    assert slow.max() > 0
