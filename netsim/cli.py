@@ -14,7 +14,7 @@ from pathlib import Path
 import click
 
 from netsim import __version__
-from netsim.errors import NetsimError
+from netsim.errors import NetsimError, OutputError
 
 EXIT_USER_ERROR = 2
 
@@ -50,16 +50,20 @@ def main() -> None:
     help="Path of the run's MCAP log [default: runs/<scenario>-<seed>.mcap].",
 )  # fmt: skip
 @click.option("--no-log", is_flag=True, help="Write no log; print the results only.")
+@click.option(
+    "--reproducible", is_flag=True,
+    help="Record planning wall times as 0, so that the same seed gives a byte-identical log.",
+)  # fmt: skip
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar and no table.")
 def run(
     scenario: Path, seed: int | None, duration: float | None, overrides: tuple[str, ...],
-    out: Path | None, no_log: bool, quiet: bool,
+    out: Path | None, no_log: bool, reproducible: bool, quiet: bool,
 ) -> None:  # fmt: skip
     """Run SCENARIO (a TOML file) and print its results table."""
     from netsim.cli_run import run_command
 
     with _user_errors():
-        run_command(scenario, seed, duration, overrides, out, no_log, quiet)
+        run_command(scenario, seed, duration, overrides, out, no_log, quiet, reproducible)
 
 
 @main.command()
@@ -85,6 +89,56 @@ def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...]) -> None:
         click.echo(f"{path}: ok")
     if failed:
         sys.exit(EXIT_USER_ERROR)
+
+
+@main.command()
+@click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--csv", "csv_dir", type=click.Path(path_type=Path, file_okay=False), default=None,
+              help="Write tidy per-tick, per-user and per-UAV CSV tables into this folder.")  # fmt: skip
+@click.option("--plots", "plots_dir", type=click.Path(path_type=Path, file_okay=False), default=None,
+              help="Write PNG plots (matplotlib) into this folder.")  # fmt: skip
+@click.option("--json", "as_json", is_flag=True, help="Print the summaries as JSON instead of a table.")
+def analyze(logs: tuple[Path, ...], csv_dir: Path | None, plots_dir: Path | None, as_json: bool) -> None:
+    """Recompute the results of one or more runs from their MCAP logs alone."""
+    import json
+
+    from rich.console import Console
+
+    from netsim.analysis.report import summarize_log, write_csv, write_plots
+    from netsim.cli_run import results_table
+    from netsim.log import open_log
+
+    with _user_errors():
+        runs = [open_log(p) for p in logs]
+        summaries = {}
+        for run in runs:
+            name = run.planner if len(runs) == 1 else run.path.stem
+            while name in summaries:
+                name += "'"
+            summaries[name] = summarize_log(run)
+        if as_json:
+            doc = {
+                k: {"log": str(r.path), "planner": r.planner, "seed": r.seed, "truncated": r.truncated,
+                    **s.as_dict()}
+                for (k, s), r in zip(summaries.items(), runs, strict=True)
+            }  # fmt: skip
+            click.echo(json.dumps(doc, indent=2))
+        else:
+            Console().print(results_table(summaries))
+        for run in runs:
+            if run.truncated:
+                click.echo(
+                    f"netsim: warning: {run.path}: incomplete log, read up to its last whole chunk", err=True
+                )
+        try:
+            for run in runs if csv_dir else []:
+                for path in write_csv(run, csv_dir):  # type: ignore[arg-type]
+                    click.echo(f"wrote {path}", err=as_json)
+            if plots_dir:
+                for path in write_plots(runs, plots_dir):
+                    click.echo(f"wrote {path}", err=as_json)
+        except OSError as exc:
+            raise OutputError(f"cannot write: {exc}") from None
 
 
 if __name__ == "__main__":  # pragma: no cover

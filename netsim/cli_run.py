@@ -61,6 +61,7 @@ def run_command(
     out: Path | None,
     no_log: bool,
     quiet: bool,
+    reproducible: bool = False,
 ) -> RunResult:
     loaded = load_scenario(scenario, overrides, seed=seed, duration_s=duration)
     sc = loaded.config
@@ -92,10 +93,13 @@ def run_command(
             with progress:
                 task = progress.add_task("run", total=sc.scenario.duration_s)
                 tick = sc.scenario.tick_s
-                sim = Simulation(world, sink, on_tick=lambda t: progress.update(task, completed=t + tick))
+                sim = Simulation(
+                    world, sink, on_tick=lambda t: progress.update(task, completed=t + tick),
+                    record_timing=not reproducible,
+                )  # fmt: skip
                 result = sim.run()
         else:
-            result = Simulation(world, sink).run()
+            result = Simulation(world, sink, record_timing=not reproducible).run()
     except Interrupted as stop:
         sink.close()
         where = f"; log finished up to the interruption: {log_path}" if log_path else ""

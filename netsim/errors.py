@@ -11,6 +11,10 @@ class NetsimError(Exception):
     """Base class of every error netsim raises on purpose."""
 
 
+class OutputError(NetsimError):
+    """An output (log, table, plot) cannot be written."""
+
+
 class ConfigError(NetsimError):
     """A scenario (or override) is malformed, out of range or impossible.
 

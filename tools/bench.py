@@ -2,6 +2,7 @@
 
     python tools/bench.py geometry     # time per call of each primitive; MEB for n = 10, 100, 1000
     python tools/bench.py plan         # planning time per epoch at l = 8, 16, 32, 64; ratio to the loop
+    python tools/bench.py log          # share of the urban run's wall time spent writing the log
     python tools/bench.py run          # real-time factor of `netsim run` on the shipped scenarios
     python tools/bench.py all
 
@@ -169,7 +170,32 @@ def bench_plan() -> None:
         print(f"  {served:8d} " + " ".join(f"{t:>12s}" for t in row))
 
 
-BENCHES: dict[str, Callable[[], None]] = {
+def bench_log() -> None:
+    import tempfile
+
+    from netsim.config import load_scenario
+    from netsim.engine import Simulation, build_world
+    from netsim.record import NullSink
+    from netsim.record.mcap_sink import McapSink
+
+    loaded = load_scenario(ROOT / "scenarios" / "urban.toml")
+    print("share of the urban run's wall time spent writing the MCAP log (median of 5)")
+    for kind in ("paper", "exact", "centroid"):
+        sc = loaded.config.model_copy(update={"planner": loaded.config.planner.model_copy(update={"kind": kind})})
+        with_log, without = [], []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            Simulation(build_world(sc), NullSink()).run()
+            without.append(time.perf_counter() - t0)
+            with tempfile.TemporaryDirectory() as d:
+                t0 = time.perf_counter()
+                Simulation(build_world(sc), McapSink.open(Path(d) / "run.mcap", loaded)).run()
+                with_log.append(time.perf_counter() - t0)
+        a, b = statistics.median(with_log), statistics.median(without)
+        print(f"  {kind:10s} with log {a:6.2f} s, without {b:6.2f} s: log share {max(a - b, 0) / a:5.1%}")
+
+
+BENCHES: dict[str, Callable[[], None]] = {"log": bench_log, 
     "geometry": bench_geometry,
     "plan": bench_plan,
     "run": bench_run,

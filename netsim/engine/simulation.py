@@ -99,6 +99,7 @@ class Simulation:
         planner: Planner | None = None,
         on_tick: Callable[[float], None] | None = None,
         trace: bool = False,
+        record_timing: bool = True,
     ) -> None:
         sc = world.config
         self.world = world
@@ -108,6 +109,7 @@ class Simulation:
         self.sink = TeeSink([sink, self.summarizer])
         self.on_tick = on_tick
         self.trace = trace
+        self.record_timing = record_timing
         self.tick_ms = round(sc.scenario.tick_s * 1000)
         self.epoch_ms = round(sc.scenario.epoch_s * 1000)
         self.duration_ms = round(sc.scenario.duration_s * 1000)
@@ -215,7 +217,7 @@ class Simulation:
                     urllc_covered=tuple(tuple(int(i) for i in p.urllc_covered) for p in plans),
                     embb_throughput_bps=np.array([p.embb_throughput_bps for p in plans]),
                     candidates=tuple(np.asarray(p.candidates, dtype=np.float64) for p in plans),
-                    wall_time_s=np.array([p.wall_time_s for p in plans]),
+                    wall_time_s=np.array([p.wall_time_s if self.record_timing else 0.0 for p in plans]),
                 )
             )
 
@@ -268,7 +270,7 @@ class Simulation:
                     served=len(ue),
                 )
             )
-            if now_ms % self.epoch_ms == 0:
+            if (now_ms + self.tick_ms) % self.epoch_ms == 0:  # the slot's last tick: close its chunk
                 self.sink.epoch_done(t_ns)
             if self.on_tick is not None:
                 self.on_tick(now_ms / 1000.0)

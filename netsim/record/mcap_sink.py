@@ -18,7 +18,7 @@ import orjson
 from mcap.writer import CompressionType, Writer
 
 from netsim import __version__
-from netsim.errors import NetsimError
+from netsim.errors import OutputError
 from netsim.record.records import ALL_RECORDS, Record
 
 PROFILE = "netsim"
@@ -29,10 +29,6 @@ _ITEM = {
     "BoolArray": {"type": "boolean"},
     "tuple[str, ...]": {"type": "string"},
 }
-
-
-class OutputError(NetsimError):
-    """The run's log cannot be written."""
 
 
 def _field_schema(name: str, ann: str) -> dict[str, Any]:

@@ -33,3 +33,15 @@ def test_required_key_names_exist():
         "uavs.altitude_m", "uavs.max_speed_mps", "buildings.count", "planner.kind",
     }  # fmt: skip
     assert required <= set(keys(Scenario))
+
+
+def test_every_log_field_is_documented():
+    from dataclasses import fields
+
+    from netsim.record import ALL_RECORDS
+
+    doc = (ROOT / "docs" / "log-format.md").read_text()
+    for cls in ALL_RECORDS:
+        assert f"`{cls.topic}`" in doc, cls.topic
+        for f in fields(cls):
+            assert f"`{f.name}`" in doc, (cls.topic, f.name)

@@ -1,0 +1,163 @@
+"""``netsim analyze``: summaries, tidy CSV tables and plots, from logs alone."""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from netsim.analysis.summary import RunSummary, Summarizer
+from netsim.log.reader import RunLog
+
+
+def summarize_log(run: RunLog) -> RunSummary:
+    """The run's summary recomputed from its records (equal to what ``netsim run`` printed)."""
+    s = Summarizer(run.scenario.scenario.tick_s)
+    for rec in run.records():
+        s.emit(rec)
+    return s.summary()
+
+
+def _write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
+    keys = list(columns)
+    n = len(columns[keys[0]]) if keys else 0
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(keys)
+        cols = [columns[k].tolist() for k in keys]
+        for i in range(n):
+            w.writerow([c[i] for c in cols])
+
+
+def user_table(run: RunLog) -> dict[str, np.ndarray]:
+    """One row per user per tick: state, serving UAV and link (empty link fields if unserved)."""
+    ue = run.table("/ue/state")
+    if not ue:
+        return {}
+    times = np.round(ue["time_s"] * 1e9).astype(np.int64)
+    n_rows = len(times)
+    uav = np.full(n_rows, -1)
+    los = np.zeros(n_rows, dtype=bool)
+    dist = np.full(n_rows, np.nan)
+    snr = np.full(n_rows, np.nan)
+    rate = np.zeros(n_rows)
+    ok = np.zeros(n_rows, dtype=bool)
+    # rows are (tick, id) in order; a link row maps to tick index * users + ue
+    n_users = int(ue["id"].max()) + 1 if n_rows else 0
+    tick_of = {t: k for k, t in enumerate(np.unique(times))}
+    for msg in run.messages.get("/link/state", []):
+        k = tick_of.get(msg["time_ns"])
+        if k is None:
+            continue
+        rows = k * n_users + np.array(msg["ue"], dtype=np.int64)
+        uav[rows] = msg["uav"]
+        los[rows] = msg["los"]
+        dist[rows] = msg["distance_m"]
+        snr[rows] = msg["snr_db"]
+        rate[rows] = msg["rate_bps"]
+        ok[rows] = msg["urllc_ok"]
+    out = {("ue" if k == "id" else k): v for k, v in ue.items()}
+    out.update(uav=uav, los=los, distance_m=dist, snr_db=snr, rate_bps=rate, urllc_ok=ok)
+    return out
+
+
+def write_csv(run: RunLog, folder: Path) -> list[Path]:
+    """ticks.csv (per tick), users.csv (per user and tick), uavs.csv (per UAV and tick)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    stem = run.path.stem
+    out = []
+    for name, table in (
+        ("ticks", run.table("/metrics")),
+        ("users", user_table(run)),
+        ("uavs", {("uav" if k == "id" else k): v for k, v in run.table("/uav/state").items()}),
+    ):
+        path = folder / f"{stem}-{name}.csv"
+        _write_csv(path, table)
+        out.append(path)
+    return out
+
+
+def write_plots(runs: Sequence[RunLog], folder: Path) -> list[Path]:
+    """Throughput over time by class, CDF of per-user throughput, URLLC satisfaction over
+    time, and each run's UAV trajectories over its building map."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon
+
+    folder.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    for run in runs:
+        m = run.table("/metrics")
+        if not m:
+            continue
+        label = run.path.stem
+        for ax, key in zip(axes, ("sum_bps", "urllc_bps", "embb_bps"), strict=True):
+            ax.plot(m["time_s"], m[key] / 1e6, lw=1, label=label)
+            ax.set_ylabel(f"{key.split('_')[0]} [Mbit/s]")
+    axes[-1].set_xlabel("simulation time [s]")
+    axes[0].legend(fontsize=8)
+    axes[0].set_title("throughput by class")
+    written.append(_save(fig, folder / "throughput.png"))
+
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for run in runs:
+        users = user_table(run)
+        if not users:
+            continue
+        n = int(users["ue"].max()) + 1
+        per_user = np.bincount(users["ue"], weights=users["rate_bps"], minlength=n) / max(
+            len(users["ue"]) / n, 1
+        )
+        x = np.sort(per_user) / 1e6
+        ax.step(x, np.arange(1, n + 1) / n, where="post", label=run.path.stem)
+    ax.set_xlabel("per-user mean throughput [Mbit/s]")
+    ax.set_ylabel("CDF")
+    ax.legend(fontsize=8)
+    written.append(_save(fig, folder / "user_throughput_cdf.png"))
+
+    fig, ax = plt.subplots(figsize=(9, 4))
+    for run in runs:
+        m = run.table("/metrics")
+        if m:
+            total = np.maximum(m["urllc_total"], 1)
+            ax.plot(m["time_s"], m["urllc_satisfied"] / total, lw=1, label=run.path.stem)
+    ax.set_xlabel("simulation time [s]")
+    ax.set_ylabel("URLLC users satisfied (fraction)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=8)
+    written.append(_save(fig, folder / "urllc_satisfaction.png"))
+
+    for run in runs:
+        fig, ax = plt.subplots(figsize=(7, 7))
+        w, h = run.scenario.region.size_m
+        blds = run.messages.get("/world/buildings", [])
+        for foot in blds[0]["footprints"] if blds else []:
+            ax.add_patch(Polygon(np.array(foot), closed=True, color="0.75"))
+        uav = run.table("/uav/state")
+        if uav:
+            for j in np.unique(uav["id"]):
+                sel = uav["id"] == j
+                ax.plot(uav["x"][sel], uav["y"][sel], lw=1.2, label=f"UAV {j}")
+                ax.plot(uav["x"][sel][:1], uav["y"][sel][:1], "ko", ms=3)
+        ax.set_xlim(0, w)
+        ax.set_ylim(0, h)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_title(f"UAV trajectories: {run.path.stem}")
+        ax.legend(fontsize=8, loc="upper right")
+        written.append(_save(fig, folder / f"{run.path.stem}-trajectories.png"))
+    return written
+
+
+def _save(fig: object, path: Path) -> Path:
+    fig.savefig(path, dpi=100, bbox_inches="tight")  # type: ignore[attr-defined]
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)  # type: ignore[arg-type]
+    return path

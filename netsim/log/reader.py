@@ -1,0 +1,199 @@
+"""Reading a netsim MCAP log back: messages, records and columnar tables, from the log alone.
+
+The reader streams the file once (``mcap.stream_reader.StreamReader``), taking
+every chunk whole or not at all, with chunk CRCs checked. A file cut short by a
+killed run, or damaged part-way, is read up to its last complete chunk with a
+warning; a file that is not a netsim log at all is a :class:`LogFormatError`
+(one line, exit code 2 at the CLI).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Iterator
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import orjson
+from mcap.records import Attachment, Channel, Chunk, Header, Message, Metadata
+from mcap.stream_reader import StreamReader, breakup_chunk
+
+from netsim.config.loader import validate_mapping
+from netsim.config.schema import Scenario
+from netsim.errors import NetsimError
+from netsim.record.records import ALL_RECORDS, Record
+
+log = logging.getLogger(__name__)
+
+RECORD_LIMIT = 1 << 30  # no single record of ours comes near 1 GiB; a larger length is corruption
+_BY_TOPIC: dict[str, type[Record]] = {cls.topic: cls for cls in ALL_RECORDS}
+
+
+class LogFormatError(NetsimError):
+    """A file is missing, unreadable, or not a netsim log."""
+
+
+@dataclass
+class RunLog:
+    """A netsim log in memory: metadata, the scenario, and every message by topic."""
+
+    path: Path
+    metadata: dict[str, str]
+    scenario: Scenario
+    attachments: dict[str, bytes]
+    messages: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
+    order: list[tuple[str, dict[str, Any]]] = field(default_factory=list)  # file order
+    truncated: bool = False
+    problem: str = ""
+
+    @property
+    def seed(self) -> int:
+        return int(self.metadata["seed"])
+
+    @property
+    def planner(self) -> str:
+        return self.metadata["planner"]
+
+    def records(self) -> Iterator[Record]:
+        """Every message as its typed record, in the order the engine emitted them."""
+        for topic, msg in self.order:
+            cls = _BY_TOPIC.get(topic)
+            if cls is not None:
+                yield to_record(cls, msg)
+
+    def table(self, topic: str) -> dict[str, np.ndarray]:
+        """A topic as columns. Array fields are flattened to one row per entity per message,
+        with ``time_s`` repeated; scalar fields give one row per message."""
+        msgs = self.messages.get(topic, [])
+        if not msgs:
+            return {}
+        keys = [k for k in msgs[0] if k != "time_ns"]
+        arrays = [k for k in keys if isinstance(msgs[0][k], list)]
+        out: dict[str, np.ndarray] = {}
+        if arrays:
+            lengths = np.array([len(m[arrays[0]]) for m in msgs])
+            out["time_s"] = np.repeat(np.array([m["time_ns"] for m in msgs]) / 1e9, lengths)
+            for k in arrays:
+                flat = [v for m in msgs for v in m[k]]
+                out[k] = (
+                    np.array(flat, dtype=object) if flat and isinstance(flat[0], list) else np.array(flat)
+                )
+            for k in keys:
+                if k not in arrays:
+                    out[k] = np.repeat(np.array([m[k] for m in msgs]), lengths)
+        else:
+            out["time_s"] = np.array([m["time_ns"] for m in msgs]) / 1e9
+            for k in keys:
+                out[k] = np.array([m[k] for m in msgs])
+        return out
+
+
+def to_record(cls: type[Record], msg: dict[str, Any]) -> Record:
+    """Rebuild a typed record from its decoded JSON (lists become numpy arrays)."""
+    kwargs: dict[str, Any] = {}
+    for f in fields(cls):
+        v = msg[f.name]
+        ann = str(f.type)
+        if f.name == "boxes":  # JSON has no infinity: null is an infinitely tall building
+            rows = [[np.inf if x is None else x for x in row] for row in v]
+            kwargs[f.name] = np.array(rows, dtype=np.float64).reshape(-1, 6)
+        elif ann == "FloatArray":
+            kwargs[f.name] = np.array(v, dtype=np.float64)
+        elif ann == "IntArray":
+            kwargs[f.name] = np.array(v, dtype=np.int64)
+        elif ann == "BoolArray":
+            kwargs[f.name] = np.array(v, dtype=bool)
+        elif ann == "tuple[str, ...]":
+            kwargs[f.name] = tuple(v)
+        elif ann == "tuple[tuple[int, ...], ...]":
+            kwargs[f.name] = tuple(tuple(x) for x in v)
+        elif ann == "tuple[FloatArray, ...]":
+            kwargs[f.name] = tuple(np.array(x, dtype=np.float64).reshape(-1, 2) for x in v)
+        else:
+            kwargs[f.name] = v
+    return cls(**kwargs)
+
+
+def open_log(path: str | Path) -> RunLog:
+    """Read a netsim log. Raises :class:`LogFormatError` when it cannot be one."""
+    p = Path(path)
+    if p.is_dir():
+        raise LogFormatError(f"{p}: is a directory, not a log")
+    try:
+        f = open(p, "rb")
+    except FileNotFoundError:
+        raise LogFormatError(f"{p}: no such file") from None
+    except OSError as exc:
+        raise LogFormatError(f"{p}: cannot read: {exc.strerror}") from None
+    with f:
+        return _read(p, f)
+
+
+def _read(p: Path, f: Any) -> RunLog:
+    header: Header | None = None
+    metadata: dict[str, str] | None = None
+    attachments: dict[str, bytes] = {}
+    channels: dict[int, str] = {}
+    messages: dict[str, list[dict[str, Any]]] = {}
+    order: list[tuple[str, dict[str, Any]]] = []
+    truncated, problem = False, ""
+
+    def keep(topic: str, msg: dict[str, Any]) -> None:
+        messages.setdefault(topic, []).append(msg)
+        order.append((topic, msg))
+
+    def take(rec: Any) -> None:
+        nonlocal header, metadata
+        if isinstance(rec, Header):
+            header = rec
+        elif isinstance(rec, Metadata) and rec.name == "netsim":
+            metadata = dict(rec.metadata)
+        elif isinstance(rec, Attachment):
+            attachments[rec.name] = bytes(rec.data)
+        elif isinstance(rec, Channel):
+            channels[rec.id] = rec.topic
+        elif isinstance(rec, Message):
+            topic = channels.get(rec.channel_id)
+            if topic is not None:
+                keep(topic, orjson.loads(rec.data))
+
+    try:
+        reader = StreamReader(f, emit_chunks=True, validate_crcs=True, record_size_limit=RECORD_LIMIT)
+        for rec in reader.records:
+            if isinstance(rec, Chunk):
+                inner = breakup_chunk(rec, validate_crc=True)  # whole chunk or nothing
+                decoded = []
+                for r in inner:
+                    if isinstance(r, Channel):
+                        channels[r.id] = r.topic
+                    elif isinstance(r, Message) and r.channel_id in channels:
+                        decoded.append((channels[r.channel_id], orjson.loads(r.data)))
+                for topic, msg in decoded:
+                    keep(topic, msg)
+            else:
+                take(rec)
+    except Exception as exc:
+        # A cut or a flipped bit surfaces as many kinds of error (mcap's EndOfFile and CRC
+        # errors, struct.error, zstandard.ZstdError, JSON errors...); all mean the same
+        # thing here: what was read before it is whole, the rest is lost.
+        truncated, problem = True, f"{type(exc).__name__}: {exc}"[:200]
+    if header is None:
+        raise LogFormatError(f"{p}: not an MCAP file")
+    if header.profile != "netsim" or metadata is None:
+        raise LogFormatError(f"{p}: an MCAP file, but not a netsim log (profile {header.profile!r})")
+    for key in ("version", "seed", "planner", "scenario"):
+        if key not in metadata:
+            raise LogFormatError(f"{p}: netsim metadata lacks {key!r}")
+    try:
+        scenario = validate_mapping(json.loads(metadata["scenario"]), f"{p} (metadata)")
+    except (NetsimError, json.JSONDecodeError) as exc:
+        raise LogFormatError(f"{p}: the scenario in the metadata is not valid ({exc})") from None
+    if truncated:
+        n = sum(len(v) for v in messages.values())
+        log.warning(
+            "%s: the log is incomplete (%s); read %d messages up to the last whole chunk", p, problem, n
+        )
+    return RunLog(p, metadata, scenario, attachments, messages, order, truncated, problem)

@@ -1,0 +1,183 @@
+"""The MCAP log as a public interface: stock-reader invariants, analyze, determinism, damage."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import Writer
+
+from netsim.config import load_scenario
+from netsim.engine import build_world
+from netsim.world import inside_footprint
+
+ROOT = Path(__file__).resolve().parents[2]
+URBAN = ROOT / "scenarios" / "urban.toml"
+DOWNTOWN = ROOT / "scenarios" / "downtown.toml"
+
+
+def netsim(*args: str, **kw) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "netsim", *args], capture_output=True, text=True,
+                          timeout=300, stdin=subprocess.DEVNULL, **kw)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def urban_log(tmp_path_factory) -> tuple[Path, str]:
+    out = tmp_path_factory.mktemp("log") / "urban.mcap"
+    r = netsim("run", str(URBAN), "--duration", "30", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    return out, r.stdout
+
+
+def stock_messages(path: Path) -> dict[str, list[dict]]:
+    out: dict[str, list[dict]] = {}
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages():
+            assert message.log_time == message.publish_time
+            msg = json.loads(message.data)
+            assert msg["time_ns"] == message.log_time
+            out.setdefault(channel.topic, []).append(msg)
+    return out
+
+
+def test_field_invariants_with_the_stock_reader(urban_log):
+    path, _ = urban_log
+    sc = load_scenario(URBAN).config
+    msgs = stock_messages(path)
+    ticks = round(30 / sc.scenario.tick_s)
+    assert len(msgs["/ue/state"]) == len(msgs["/uav/state"]) == len(msgs["/metrics"]) == ticks
+    assert len(msgs["/association"]) == len(msgs["/plan"]) == round(30 / sc.scenario.epoch_s)
+    w, h = sc.region.size_m
+    city = build_world(sc).buildings
+    for m in msgs["/association"]:
+        uav = np.array(m["uav"])
+        assert len(set(m["ue"])) == len(m["ue"])  # each user once: on at most one UAV
+        assert np.bincount(uav[uav >= 0], minlength=sc.uavs.count).max() <= sc.uavs.antennas
+    for m in msgs["/link/state"]:
+        assert len(set(m["ue"])) == len(m["ue"])
+        assert np.bincount(m["uav"], minlength=sc.uavs.count).max() <= sc.uavs.antennas if m["uav"] else True
+    for m in msgs["/ue/state"]:
+        xy = np.column_stack([m["x"], m["y"]])
+        assert np.all((xy >= 0) & (xy <= [w, h]))
+        assert not inside_footprint(city, xy).any()
+        assert np.all(np.hypot(m["vx"], m["vy"]) <= sc.users.speed_mps + 1e-9)
+        assert set(m["kind"]) <= {"urllc", "embb"}
+    for m in msgs["/uav/state"]:
+        assert np.all(np.hypot(m["vx"], m["vy"]) <= sc.uavs.max_speed_mps + 1e-9)
+        assert np.all((np.array(m["x"]) >= 0) & (np.array(m["x"]) <= w))
+        assert np.all(np.array(m["z"]) == sc.uavs.altitude_m)
+    for m in msgs["/metrics"]:
+        assert m["urllc_satisfied"] <= m["urllc_total"]
+        assert m["sum_bps"] == pytest.approx(m["urllc_bps"] + m["embb_bps"])
+    boxes = msgs["/world/buildings"][0]["boxes"]
+    assert len(boxes) == sc.buildings.count and all(len(b) == 6 for b in boxes)
+
+
+def test_analyze_equals_the_runs_own_table(urban_log, tmp_path):
+    path, run_out = urban_log
+    r = netsim("analyze", str(path))
+    assert r.returncode == 0, r.stderr
+    rows = lambda s: [ln for ln in s.splitlines() if "│" in ln]  # noqa: E731
+    assert rows(r.stdout) == rows(run_out)
+    j = netsim("analyze", str(path), str(path), "--json")
+    doc = json.loads(j.stdout)
+    assert len(doc) == 2 and all(v["ticks"] == 60 for v in doc.values())
+    c = netsim("analyze", str(path), "--csv", str(tmp_path / "csv"), "--plots", str(tmp_path / "png"))
+    assert c.returncode == 0, c.stderr
+    users = (tmp_path / "csv" / "urban-users.csv").read_text().splitlines()
+    assert users[0].startswith("time_s,ue,kind,x,y") and len(users) == 1 + 60 * 35
+    assert len((tmp_path / "csv" / "urban-ticks.csv").read_text().splitlines()) == 61
+    pngs = ("throughput.png", "user_throughput_cdf.png", "urllc_satisfaction.png", "urban-trajectories.png")
+    for png in pngs:
+        assert (tmp_path / "png" / png).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_same_seed_gives_byte_identical_payloads(tmp_path):
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    for out in (a, b):
+        assert netsim("run", str(URBAN), "--duration", "12", "--out", str(out), "-q").returncode == 0
+    ma, mb = stock_messages(a), stock_messages(b)
+    for topic in ma:
+        if topic == "/plan":  # wall time is the one field that measures the machine
+            for x, y in zip(ma[topic], mb[topic], strict=True):
+                x.pop("wall_time_s"), y.pop("wall_time_s")
+        assert ma[topic] == mb[topic], topic
+    c, d = tmp_path / "c.mcap", tmp_path / "d.mcap"
+    for out in (c, d):
+        r = netsim("run", str(URBAN), "--duration", "12", "--out", str(out), "-q", "--reproducible")
+        assert r.returncode == 0
+    assert c.read_bytes() == d.read_bytes()
+
+
+def test_sigkill_leaves_a_log_analysable_up_to_its_last_chunk(tmp_path):
+    out = tmp_path / "killed.mcap"
+    cmd = [sys.executable, "-m", "netsim", "run", str(URBAN), "--duration", "30000",
+           "--out", str(out), "--set", "planner.kind=centroid"]  # fmt: skip
+    quiet = subprocess.DEVNULL
+    proc = subprocess.Popen(cmd, stdout=quiet, stderr=quiet, stdin=quiet)
+    deadline = time.time() + 60
+    while time.time() < deadline and (not out.exists() or out.stat().st_size < 300_000):
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    with open(out, "rb") as f:  # no footer: the stock seeking reader gives up
+        try:
+            summary = make_reader(f).get_summary()
+        except Exception:  # any failure of the stock reader is the point here
+            summary = None
+        assert summary is None
+    r = netsim("analyze", str(out), "--json")
+    assert r.returncode == 0, r.stderr
+    assert "incomplete log" in r.stderr
+    doc = json.loads(r.stdout)
+    (summary,) = doc.values()
+    assert summary["truncated"] and summary["ticks"] > 0 and summary["ticks"] % 6 == 0  # whole epochs
+
+
+def _foreign_mcap(path: Path) -> None:
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros1", library="test")
+        sid = w.register_schema("x", "jsonschema", b"{}")
+        cid = w.register_channel("/x", "json", sid)
+        w.add_message(cid, log_time=0, publish_time=0, data=b"{}")
+        w.finish()
+
+
+@pytest.mark.parametrize("kind", ["empty", "garbage", "foreign", "dir", "missing", "half-header"])
+def test_corrupt_and_foreign_files_are_one_line_exit_2(tmp_path, urban_log, kind):
+    p = tmp_path / "x.mcap"
+    if kind == "empty":
+        p.write_bytes(b"")
+    elif kind == "garbage":
+        p.write_bytes(os.urandom(5000))
+    elif kind == "foreign":
+        _foreign_mcap(p)
+    elif kind == "dir":
+        p.mkdir()
+    elif kind == "half-header":
+        p.write_bytes(urban_log[0].read_bytes()[:20])
+    r = netsim("analyze", str(p))
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(p) in lines[0] and "Traceback" not in r.stderr
+
+
+def test_bit_flip_reads_a_partial_log_with_a_warning(tmp_path, urban_log):
+    data = bytearray(urban_log[0].read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    p = tmp_path / "flipped.mcap"
+    p.write_bytes(bytes(data))
+    r = netsim("analyze", str(p), "--json")
+    assert r.returncode == 0, r.stderr
+    assert "incomplete log" in r.stderr
+    (summary,) = json.loads(r.stdout).values()
+    assert 0 < summary["ticks"] < 60
