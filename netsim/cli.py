@@ -141,5 +141,21 @@ def analyze(logs: tuple[Path, ...], csv_dir: Path | None, plots_dir: Path | None
             raise OutputError(f"cannot write: {exc}") from None
 
 
+@main.command()
+@click.argument("log", type=click.Path(path_type=Path))
+@click.option("--save", type=click.Path(path_type=Path, dir_okay=False), default=None,
+              help="Write the recording to this .rrd file.")  # fmt: skip
+@click.option("--serve", is_flag=True, help="Serve the web viewer on 127.0.0.1 and print its URL.")
+@click.option("--spawn", is_flag=True, help="Open the native Rerun viewer.")
+@click.option("--port", type=click.IntRange(1, 65535), default=9876, help="gRPC port of the viewer/server.")
+@click.option("--web-port", type=click.IntRange(1, 65535), default=9090, help="Port of the web viewer.")
+def replay(log: Path, save: Path | None, serve: bool, spawn: bool, port: int, web_port: int) -> None:
+    """Replay a run's MCAP log in Rerun (native viewer, web viewer, or an .rrd file)."""
+    with _user_errors():
+        from replay import replay_command
+
+        sys.exit(replay_command(log, save, serve, spawn, port, web_port))
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

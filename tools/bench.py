@@ -3,6 +3,7 @@
     python tools/bench.py geometry     # time per call of each primitive; MEB for n = 10, 100, 1000
     python tools/bench.py plan         # planning time per epoch at l = 8, 16, 32, 64; ratio to the loop
     python tools/bench.py log          # share of the urban run's wall time spent writing the log
+    python tools/bench.py replay       # time to turn the urban run's log into a Rerun recording
     python tools/bench.py run          # real-time factor of `netsim run` on the shipped scenarios
     python tools/bench.py all
 
@@ -181,7 +182,9 @@ def bench_log() -> None:
     loaded = load_scenario(ROOT / "scenarios" / "urban.toml")
     print("share of the urban run's wall time spent writing the MCAP log (median of 5)")
     for kind in ("paper", "exact", "centroid"):
-        sc = loaded.config.model_copy(update={"planner": loaded.config.planner.model_copy(update={"kind": kind})})
+        sc = loaded.config.model_copy(
+            update={"planner": loaded.config.planner.model_copy(update={"kind": kind})}
+        )
         with_log, without = [], []
         for _ in range(5):
             t0 = time.perf_counter()
@@ -195,7 +198,28 @@ def bench_log() -> None:
         print(f"  {kind:10s} with log {a:6.2f} s, without {b:6.2f} s: log share {max(a - b, 0) / a:5.1%}")
 
 
-BENCHES: dict[str, Callable[[], None]] = {"log": bench_log, 
+def bench_replay() -> None:
+    import subprocess
+    import tempfile
+
+    from netsim.log import open_log
+    from replay import save_rrd
+
+    print("netsim replay of the full urban run (300 s, 600 ticks) to an .rrd (median of 5)")
+    with tempfile.TemporaryDirectory() as d:
+        log = Path(d) / "urban.mcap"
+        subprocess.run([sys.executable, "-m", "netsim", "run", str(ROOT / "scenarios" / "urban.toml"),
+                        "--out", str(log), "-q", "--set", "planner.kind=exact"], check=True)  # fmt: skip
+        t_read = median_time(lambda: open_log(log), repeat=5, number=1)
+        run = open_log(log)
+        t_conv = median_time(lambda: save_rrd(run, Path(d) / "urban.rrd"), repeat=5, number=1)
+        size = (Path(d) / "urban.rrd").stat().st_size / 1e6
+    print(f"  read the log {fmt(t_read)}, convert and write {fmt(t_conv)} ({size:.1f} MB .rrd)")
+
+
+BENCHES: dict[str, Callable[[], None]] = {
+    "log": bench_log,
+    "replay": bench_replay,
     "geometry": bench_geometry,
     "plan": bench_plan,
     "run": bench_run,

@@ -25,8 +25,14 @@ DOWNTOWN = ROOT / "scenarios" / "downtown.toml"
 
 
 def netsim(*args: str, **kw) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "netsim", *args], capture_output=True, text=True,
-                          timeout=300, stdin=subprocess.DEVNULL, **kw)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "netsim", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        stdin=subprocess.DEVNULL,
+        **kw,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -119,8 +125,19 @@ def test_same_seed_gives_byte_identical_payloads(tmp_path):
 
 def test_sigkill_leaves_a_log_analysable_up_to_its_last_chunk(tmp_path):
     out = tmp_path / "killed.mcap"
-    cmd = [sys.executable, "-m", "netsim", "run", str(URBAN), "--duration", "30000",
-           "--out", str(out), "--set", "planner.kind=centroid"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "netsim",
+        "run",
+        str(URBAN),
+        "--duration",
+        "30000",
+        "--out",
+        str(out),
+        "--set",
+        "planner.kind=centroid",
+    ]
     quiet = subprocess.DEVNULL
     proc = subprocess.Popen(cmd, stdout=quiet, stderr=quiet, stdin=quiet)
     deadline = time.time() + 60

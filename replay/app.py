@@ -1,0 +1,117 @@
+"""``netsim replay``: save, serve or show a run's Rerun recording.
+
+Viewers and servers are the ``rerun`` command of the rerun-sdk wheel, started
+with ``--bind 127.0.0.1`` (the SDK's own servers listen on every interface) and
+with a private config folder in which Rerun's usage analytics are disabled, so
+nothing binds or connects beyond the loopback interface.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from netsim.errors import NetsimError
+from netsim.log.reader import open_log
+from replay.convert import save_rrd
+
+
+class ReplayError(NetsimError):
+    """The viewer or the server cannot be started."""
+
+
+class _Stop(BaseException):
+    def __init__(self, code: int) -> None:
+        super().__init__(code)
+        self.code = code
+
+
+def has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def rerun_binary() -> str:
+    local = Path(sys.executable).parent / "rerun"
+    found = str(local) if local.exists() else shutil.which("rerun")
+    if not found:
+        raise ReplayError("the 'rerun' command of rerun-sdk is not on PATH")
+    return found
+
+
+def private_env() -> dict[str, str]:
+    """An environment whose Rerun config lives in netsim's cache, with analytics disabled."""
+    home = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "netsim" / "rerun"
+    home.mkdir(parents=True, exist_ok=True)
+    env = {**os.environ, "XDG_CONFIG_HOME": str(home / "config"), "XDG_DATA_HOME": str(home / "data")}
+    marker = home / "analytics-disabled"
+    if not marker.exists():
+        subprocess.run([rerun_binary(), "analytics", "disable"], env=env, capture_output=True,
+                       stdin=subprocess.DEVNULL, timeout=60, check=False)  # fmt: skip
+        marker.write_text("rerun analytics disable\n")
+    return env
+
+
+def replay_command(
+    log: Path, save: Path | None, serve: bool, spawn: bool, port: int = 9876, web_port: int = 9090
+) -> int:
+    """Convert ``log`` and act on it; returns the exit code."""
+    run = open_log(log)
+    if run.truncated:
+        print(
+            f"netsim: warning: {log}: incomplete log, replaying up to its last whole chunk", file=sys.stderr
+        )
+    t0 = time.perf_counter()
+    if serve or spawn or (save is None and has_display()):
+        target = save or Path(tempfile.mkdtemp(prefix="netsim-replay-")) / f"{log.stem}.rrd"
+    else:
+        target = save or log.with_suffix(".rrd")
+    try:
+        save_rrd(run, target)
+    except OSError as exc:
+        raise ReplayError(f"{target}: cannot write the recording: {exc.strerror or exc}") from None
+    took = time.perf_counter() - t0
+    if save is not None or not (serve or spawn or has_display()):
+        if save is None:
+            print("no display ($DISPLAY and $WAYLAND_DISPLAY are unset): saving instead of opening a viewer")
+        print(f"wrote {target} in {took:.2f} s; open it with: rerun {target}")
+    if serve:
+        return _serve(target, port, web_port)
+    if spawn or (save is None and has_display()):
+        cmd = [rerun_binary(), "--bind", "127.0.0.1", "--port", str(port), str(target)]
+        subprocess.Popen(cmd, env=private_env(), stdin=subprocess.DEVNULL, start_new_session=True)
+        print(f"opened the Rerun viewer on {target}")
+    return 0
+
+
+def _serve(rrd: Path, port: int, web_port: int) -> int:
+    cmd = [rerun_binary(), "--serve-web", "--bind", "127.0.0.1", "--port", str(port),
+           "--web-viewer-port", str(web_port), str(rrd)]  # fmt: skip
+    proc = subprocess.Popen(cmd, env=private_env(), stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
+    url = f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp://127.0.0.1:{port}/proxy"
+    print(f"serving the web viewer at {url} (Ctrl-C to stop)", flush=True)
+
+    def stop(signum: int, frame: object) -> None:
+        raise _Stop(128 + signum)
+
+    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        code = proc.wait()
+    except _Stop as halt:
+        proc.terminate()
+        proc.wait(timeout=10)
+        print("netsim: stopped the Rerun server", file=sys.stderr)
+        return halt.code
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    if code != 0:
+        err = (proc.stderr.read().decode(errors="replace") if proc.stderr else "").strip().splitlines()
+        raise ReplayError(f"the Rerun server stopped: {err[-1] if err else f'exit code {code}'}")
+    return 0

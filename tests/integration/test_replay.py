@@ -1,0 +1,134 @@
+"""netsim replay: a real run to an .rrd, read back with rerun.chunk.RrdReader (no window opened)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+from netsim.log import open_log
+
+ROOT = Path(__file__).resolve().parents[2]
+URBAN = ROOT / "scenarios" / "urban.toml"
+CAMPUS = ROOT / "scenarios" / "campus.toml"
+
+
+def netsim(*args: str, env: dict | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "netsim", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        stdin=subprocess.DEVNULL,
+        env=env,
+    )
+
+
+@pytest.fixture(scope="module")
+def replayed(tmp_path_factory):
+    d = tmp_path_factory.mktemp("replay")
+    log, rrd = d / "urban.mcap", d / "urban.rrd"
+    assert netsim("run", str(URBAN), "--duration", "30", "--out", str(log), "-q").returncode == 0
+    r = netsim("replay", str(log), "--save", str(rrd))
+    assert r.returncode == 0, r.stderr
+    assert "wrote" in r.stdout
+    return open_log(log), RrdReader(str(rrd))
+
+
+def chunks(reader: RrdReader, entity: str):
+    return [c for c in reader.stream().to_chunks() if c.entity_path == entity]
+
+
+def column(chunk, suffix: str):
+    rb = chunk.to_record_batch()
+    name = next(n for n in rb.schema.names if n.endswith(suffix))
+    return rb.column(rb.schema.names.index(name)).to_pylist()
+
+
+def test_buildings_are_static_boxes(replayed):
+    run, reader = replayed
+    (c,) = chunks(reader, "/world/buildings")
+    assert c.is_static
+    assert len(column(c, "half_sizes")[0]) == run.scenario.buildings.count
+
+
+@pytest.mark.parametrize(("entity", "topic"), [("/world/users", "/ue/state"), ("/world/uavs", "/uav/state")])
+def test_entities_have_one_row_per_tick_with_the_logged_positions(replayed, entity, topic):
+    run, reader = replayed
+    msgs = run.messages[topic]
+    rows = [p for c in chunks(reader, entity) for p in column(c, "positions")]
+    assert len(rows) == len(msgs) == 60
+    for got, m in zip(rows, msgs, strict=True):
+        want = np.column_stack([m["x"], m["y"], m["z"]])
+        assert np.allclose(np.array(got), want, atol=1e-4 * max(1.0, np.abs(want).max()))
+
+
+def test_throughput_series_equals_metrics(replayed):
+    run, reader = replayed
+    for name, key in (("sum", "sum_bps"), ("urllc", "urllc_bps"), ("embb", "embb_bps")):
+        series = [
+            v
+            for c in chunks(reader, f"/metrics/throughput/{name}")
+            if not c.is_static
+            for v in column(c, "scalars")
+        ]
+        want = [m[key] / 1e6 for m in run.messages["/metrics"]]
+        assert np.allclose(np.ravel(series), want)
+
+
+def test_blueprint_and_timelines_are_present(replayed):
+    _, reader = replayed
+    assert reader.blueprints()
+    (c,) = [c for c in chunks(reader, "/world/users")][:1]
+    assert {"sim_time", "tick"} <= set(c.timeline_names)
+
+
+def test_polygon_city_and_killed_run_replay(tmp_path):
+    log = tmp_path / "campus.mcap"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "netsim",
+            "run",
+            str(CAMPUS),
+            "--duration",
+            "30000",
+            "--out",
+            str(log),
+            "--set",
+            "planner.kind=centroid",
+        ],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.time() + 60
+    while time.time() < deadline and (not log.exists() or log.stat().st_size < 200_000):
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
+    r = netsim("replay", str(log), env=env)  # no display: saves next to the log
+    assert r.returncode == 0, r.stderr
+    assert "no display" in r.stdout and "incomplete log" in r.stderr
+    run = open_log(log)
+    reader = RrdReader(str(log.with_suffix(".rrd")))
+    rows = sum(c.num_rows for c in chunks(reader, "/world/users"))
+    assert rows == len(run.messages["/ue/state"]) > 0
+    assert chunks(reader, "/world/footprints")
+
+
+def test_bad_log_is_one_line(tmp_path):
+    bad = tmp_path / "x.mcap"
+    bad.write_bytes(b"not an mcap file at all")
+    r = netsim("replay", str(bad), "--save", str(tmp_path / "x.rrd"))
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
