@@ -157,5 +157,27 @@ def replay(log: Path, save: Path | None, serve: bool, spawn: bool, port: int, we
         sys.exit(replay_command(log, save, serve, spawn, port, web_port))
 
 
+@main.command()
+@click.argument("sweep_file", type=click.Path(path_type=Path))
+@click.option("--workers", type=click.IntRange(1, 256), default=2, help="Local Dask worker processes.")
+@click.option("--scheduler", default=None, metavar="ADDRESS", help="Use an existing Dask scheduler instead.")
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path, file_okay=False),
+    default=None,
+    help="Results folder [default: runs/sweeps/<name>].",
+)
+@click.option("--keep-logs", is_flag=True, help="Keep every run's MCAP log in OUT/logs/.")
+@click.option("--serial", is_flag=True, help="Run in this process, without Dask.")
+def sweep(
+    sweep_file: Path, workers: int, scheduler: str | None, out: Path | None, keep_logs: bool, serial: bool
+) -> None:
+    """Run a sweep: a grid of overrides x seeds of a base scenario; resumes where it stopped."""
+    from netsim.cli_sweep import sweep_command
+
+    with _user_errors():
+        sys.exit(sweep_command(sweep_file, workers, scheduler, out, keep_logs, serial))
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

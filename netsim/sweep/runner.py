@@ -1,0 +1,214 @@
+"""Running a sweep: one task per (grid point, seed), serially or on a Dask cluster.
+
+Results are one row per run (the grid values, the seed, the status and every
+summary metric), appended to ``results.csv`` as runs finish and collected in
+``results.parquet`` (rewritten as the sweep goes and at its end, sorted by
+point and seed). Re-running resumes: runs already ``ok`` in ``results.csv`` are
+skipped, failed ones run again. Rows depend only on the task, never on the
+executor or the order of completion.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from netsim.analysis.summary import RunSummary
+from netsim.errors import NetsimError, OutputError
+from netsim.sweep.spec import Sweep, Task
+
+METRICS = tuple(RunSummary.__dataclass_fields__)
+
+
+def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
+    """Run one task and return its row; never raises (a failure is a row with its error)."""
+    from netsim.config import load_scenario
+    from netsim.engine import Simulation, build_world
+    from netsim.record import NullSink, Sink
+
+    row: dict[str, Any] = {"run_id": task.run_id, "point": task.point_index, **task.point_dict,
+                           "seed": task.seed}  # fmt: skip
+    try:
+        loaded = load_scenario(task.base, task.overrides)
+        world = build_world(loaded.config)
+        sink: Sink = NullSink()
+        if log_dir is not None:
+            from netsim.record.mcap_sink import McapSink
+
+            sink = McapSink.open(Path(log_dir) / f"{task.run_id}.mcap", loaded)
+        result = Simulation(world, sink, record_timing=log_dir is None).run()
+        row.update(status="ok", error="", **result.summary.as_dict())
+    except Exception as exc:  # a failed run is recorded, and the sweep goes on
+        msg = str(exc) if isinstance(exc, NetsimError) else f"{type(exc).__name__}: {exc}"
+        where = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
+        if where is not None and not isinstance(exc, NetsimError):
+            msg += f" ({Path(where.filename).name}:{where.lineno})"
+        row.update(status="failed", error=msg.replace("\n", " ")[:500], **{m: math.nan for m in METRICS})
+    return row
+
+
+def columns(sweep: Sweep) -> list[str]:
+    return ["run_id", "point", *sweep.grid_keys, "seed", "status", "error", *METRICS]
+
+
+def read_rows(path: Path) -> dict[str, dict[str, Any]]:
+    """Rows of an existing results.csv by run id (the last row of a run wins)."""
+    if not path.exists():
+        return {}
+    try:
+        with open(path, newline="") as f:
+            return {r["run_id"]: dict(r) for r in csv.DictReader(f) if r.get("run_id")}
+    except (OSError, csv.Error, UnicodeDecodeError) as exc:
+        raise OutputError(f"{path}: cannot read the results to resume: {exc}") from None
+
+
+@dataclass
+class Results:
+    """The results folder: CSV appended row by row, Parquet rewritten."""
+
+    out: Path
+    cols: list[str]
+
+    @property
+    def csv_path(self) -> Path:
+        return self.out / "results.csv"
+
+    @property
+    def parquet_path(self) -> Path:
+        return self.out / "results.parquet"
+
+    def open(self) -> None:
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+            if not self.csv_path.exists():
+                with open(self.csv_path, "w", newline="") as f:
+                    csv.writer(f).writerow(self.cols)
+        except OSError as exc:
+            raise OutputError(f"{self.out}: cannot write results: {exc.strerror or exc}") from None
+
+    def append(self, row: dict[str, Any]) -> None:
+        with open(self.csv_path, "a", newline="") as f:
+            csv.writer(f).writerow([_cell(row.get(c, "")) for c in self.cols])
+
+    def write_parquet(self) -> None:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        rows = sorted(read_rows(self.csv_path).values(), key=lambda r: (int(r["point"]), int(r["seed"])))
+        table = {c: [_typed(r.get(c, "")) for r in rows] for c in self.cols}
+        tmp = self.parquet_path.with_suffix(".parquet.tmp")
+        pq.write_table(pa.table({c: _column(v) for c, v in table.items()}), tmp)
+        tmp.replace(self.parquet_path)
+
+
+def _cell(v: Any) -> Any:
+    if isinstance(v, float) and math.isnan(v):
+        return "nan"
+    return json.dumps(v) if isinstance(v, list | dict) else v
+
+
+def _typed(v: str) -> Any:
+    for conv in (int, float):
+        try:
+            return conv(v)
+        except (TypeError, ValueError):
+            pass
+    if v in ("True", "False"):
+        return v == "True"
+    return v
+
+
+def _column(values: list[Any]) -> Any:
+    import pyarrow as pa
+
+    if values and all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+        return pa.array(values, type=pa.int64())
+    if values and all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+        return pa.array([float(v) for v in values], type=pa.float64())
+    return pa.array([str(v) for v in values], type=pa.string())
+
+
+def serial_results(tasks: Iterable[Task], log_dir: str | None) -> Iterator[dict[str, Any]]:
+    for task in tasks:
+        yield run_task(task, log_dir)
+
+
+def dask_results(
+    tasks: list[Task], log_dir: str | None, workers: int, scheduler: str | None
+) -> Iterator[dict[str, Any]]:
+    """Run on a LocalCluster bound to 127.0.0.1 (or an existing scheduler); rows as they finish."""
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        # one run per worker process, one thread each: numpy/scipy must not oversubscribe the cores
+        single = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None, worker_dashboard_address=None, protocol="tcp",
+                               env=single)  # fmt: skip
+        client = Client(cluster)
+    else:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise OutputError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+    try:
+        futures = {
+            client.submit(run_task, t, log_dir, key=f"netsim-{t.run_id}", pure=False): t for t in tasks
+        }
+        for fut in as_completed(futures):
+            task = futures[fut]
+            try:
+                yield fut.result()
+            except Exception as exc:  # e.g. KilledWorker: the run is recorded as failed
+                row = {"run_id": task.run_id, "point": task.point_index, **task.point_dict, "seed": task.seed,
+                       "status": "failed", "error": f"{type(exc).__name__}: {exc}"[:500],
+                       **{m: math.nan for m in METRICS}}  # fmt: skip
+                yield row
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def run_sweep(
+    sweep: Sweep,
+    out: Path,
+    workers: int = 2,
+    scheduler: str | None = None,
+    keep_logs: bool = False,
+    serial: bool = False,
+    on_row: Callable[[dict[str, Any], int, int], None] | None = None,
+) -> tuple[int, int, int]:
+    """Run every task not yet done; returns (ran, skipped, failed)."""
+    results = Results(out, columns(sweep))
+    results.open()
+    done = {k for k, r in read_rows(results.csv_path).items() if r.get("status") == "ok"}
+    tasks = [t for t in sweep.tasks() if t.run_id not in done]
+    skipped = len(sweep.tasks()) - len(tasks)
+    log_dir = None
+    if keep_logs:
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+        log_dir = str((out / "logs").resolve())
+    source = serial_results(tasks, log_dir) if serial else dask_results(tasks, log_dir, workers, scheduler)
+    failed = 0
+    last_parquet = time.monotonic()
+    for k, row in enumerate(source, start=1):
+        results.append(row)
+        failed += row["status"] != "ok"
+        if on_row is not None:
+            on_row(row, k, len(tasks))
+        if time.monotonic() - last_parquet > 30:
+            results.write_parquet()
+            last_parquet = time.monotonic()
+    results.write_parquet()
+    sys.stdout.flush()
+    return len(tasks), skipped, failed

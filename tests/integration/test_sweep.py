@@ -1,0 +1,127 @@
+"""Sweeps: parsing and its errors, a real 2-worker LocalCluster equal to serial, resume, failures."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from netsim.errors import ConfigError
+from netsim.sweep import load_sweep, run_sweep
+
+ROOT = Path(__file__).resolve().parents[2]
+URBAN = ROOT / "scenarios" / "urban.toml"
+
+
+def write(tmp_path: Path, body: str, name: str = "s.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(body.replace("BASE", str(URBAN)))
+    return p
+
+
+TINY = """
+[sweep]
+name = "t"
+base = "BASE"
+seeds = 2
+seed_start = 3
+duration_s = 6.0
+
+[set]
+"users.count" = 12
+
+[grid]
+"planner.kind" = ["centroid", "exact"]
+"""
+
+
+def rows(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return sorted(csv.DictReader(f), key=lambda r: (int(r["point"]), int(r["seed"])))
+
+
+def test_parse_tasks_and_overrides(tmp_path):
+    sw = load_sweep(write(tmp_path, TINY))
+    tasks = sw.tasks()
+    assert len(tasks) == 4 and {t.seed for t in tasks} == {3, 4}
+    assert tasks[0].overrides[-1] == "scenario.seed=3"
+    assert 'planner.kind="centroid"' in tasks[0].overrides and "users.count=12" in tasks[0].overrides
+    assert len({t.run_id for t in tasks}) == 4
+
+
+@pytest.mark.parametrize(
+    ("body", "expected"),
+    [
+        (TINY.replace('name = "t"', 'name = "t"\nspeed = 3'), "sweep.speed: unknown key"),
+        (TINY.replace('"planner.kind"', '"planner.knd"'), "planner.knd: unknown key (did you mean 'kind'?)"),
+        (TINY.replace('["centroid", "exact"]', '["centroid", "magic"]'), "planner.kind:"),
+        (
+            TINY.replace('"users.count" = 12', '"users.count" = -1'),
+            "users.count: must be greater than or equal to 0",
+        ),
+        (TINY.replace("seeds = 2", "seeds = 0"), "sweep.seeds:"),
+        (TINY.replace("BASE", "/nonexistent.toml"), "no such file"),
+        ("[sweep\n", "TOML syntax error"),
+    ],
+)
+def test_sweep_errors_name_file_and_key(tmp_path, body, expected):
+    path = write(tmp_path, body)
+    with pytest.raises(ConfigError) as exc:
+        load_sweep(path)
+    assert expected in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_cli_bad_sweep_is_one_line_exit_2(tmp_path):
+    path = write(tmp_path, TINY.replace('"planner.kind"', '"planner.knd"'))
+    r = subprocess.run(
+        [sys.executable, "-m", "netsim", "sweep", str(path)],
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        timeout=120,
+    )
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and str(path) in r.stderr
+
+
+def test_two_worker_cluster_equals_serial_and_resume_skips(tmp_path):
+    sw = load_sweep(write(tmp_path, TINY))
+    ran, skipped, failed = run_sweep(sw, tmp_path / "serial", serial=True)
+    assert (ran, skipped, failed) == (4, 0, 0)
+    ran, skipped, failed = run_sweep(sw, tmp_path / "dask", workers=2)
+    assert (ran, skipped, failed) == (4, 0, 0)
+    one = run_sweep(sw, tmp_path / "one", workers=1)
+    assert one == (4, 0, 0)
+    a, b, c = (rows(tmp_path / d / "results.csv") for d in ("serial", "dask", "one"))
+    assert a == b == c
+    assert all(r["status"] == "ok" for r in a)
+    table = pq.read_table(tmp_path / "dask" / "results.parquet").to_pylist()
+    assert [r["run_id"] for r in table] == [r["run_id"] for r in a]
+    assert table[0]["mean_sum_mbps"] == float(a[0]["mean_sum_mbps"])
+    # resume: nothing left to do
+    assert run_sweep(sw, tmp_path / "serial", serial=True) == (0, 4, 0)
+    # a partial results file: only the missing runs run
+    lines = (tmp_path / "serial" / "results.csv").read_text().splitlines()
+    (tmp_path / "serial" / "results.csv").write_text("\n".join(lines[:3]) + "\n")
+    assert run_sweep(sw, tmp_path / "serial", serial=True) == (2, 2, 0)
+    assert rows(tmp_path / "serial" / "results.csv") == a
+
+
+def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path):
+    body = TINY.replace('"planner.kind" = ["centroid", "exact"]', '"buildings.count" = [5, 5000]')
+    path = write(tmp_path, body)
+    r = subprocess.run(
+        [sys.executable, "-m", "netsim", "sweep", str(path), "--serial", "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        timeout=300,
+    )
+    assert r.returncode == 1, r.stderr
+    got = rows(tmp_path / "out" / "results.csv")
+    assert [g["status"] for g in got] == ["ok", "ok", "failed", "failed"]
+    assert "buildings.count: could place only" in got[2]["error"]
+    assert "2 failed" in r.stderr
