@@ -38,27 +38,41 @@ def main() -> None:
 @click.argument("scenario", type=click.Path(path_type=Path))
 @click.option("--seed", type=click.IntRange(min=0), default=None, help="Root seed (overrides scenario.seed).")
 @click.option(
-    "--duration", type=click.FloatRange(min=0, min_open=True), default=None,
+    "--duration",
+    type=click.FloatRange(min=0, min_open=True),
+    default=None,
     help="Simulated seconds (overrides scenario.duration_s).",
-)  # fmt: skip
+)
 @click.option(
-    "--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE",
+    "--set",
+    "overrides",
+    multiple=True,
+    metavar="KEY.PATH=VALUE",
     help="Override any scenario key, e.g. --set uavs.antennas=16 (repeatable; TOML values).",
-)  # fmt: skip
+)
 @click.option(
-    "--out", type=click.Path(path_type=Path, dir_okay=False), default=None,
+    "--out",
+    type=click.Path(path_type=Path, dir_okay=False),
+    default=None,
     help="Path of the run's MCAP log [default: runs/<scenario>-<seed>.mcap].",
-)  # fmt: skip
+)
 @click.option("--no-log", is_flag=True, help="Write no log; print the results only.")
 @click.option(
-    "--reproducible", is_flag=True,
+    "--reproducible",
+    is_flag=True,
     help="Record planning wall times as 0, so that the same seed gives a byte-identical log.",
-)  # fmt: skip
+)
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar and no table.")
 def run(
-    scenario: Path, seed: int | None, duration: float | None, overrides: tuple[str, ...],
-    out: Path | None, no_log: bool, reproducible: bool, quiet: bool,
-) -> None:  # fmt: skip
+    scenario: Path,
+    seed: int | None,
+    duration: float | None,
+    overrides: tuple[str, ...],
+    out: Path | None,
+    no_log: bool,
+    reproducible: bool,
+    quiet: bool,
+) -> None:
     """Run SCENARIO (a TOML file) and print its results table."""
     from netsim.cli_run import run_command
 
@@ -93,10 +107,20 @@ def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...]) -> None:
 
 @main.command()
 @click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option("--csv", "csv_dir", type=click.Path(path_type=Path, file_okay=False), default=None,
-              help="Write tidy per-tick, per-user and per-UAV CSV tables into this folder.")  # fmt: skip
-@click.option("--plots", "plots_dir", type=click.Path(path_type=Path, file_okay=False), default=None,
-              help="Write PNG plots (matplotlib) into this folder.")  # fmt: skip
+@click.option(
+    "--csv",
+    "csv_dir",
+    type=click.Path(path_type=Path, file_okay=False),
+    default=None,
+    help="Write tidy per-tick, per-user and per-UAV CSV tables into this folder.",
+)
+@click.option(
+    "--plots",
+    "plots_dir",
+    type=click.Path(path_type=Path, file_okay=False),
+    default=None,
+    help="Write PNG plots (matplotlib) into this folder.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summaries as JSON instead of a table.")
 def analyze(logs: tuple[Path, ...], csv_dir: Path | None, plots_dir: Path | None, as_json: bool) -> None:
     """Recompute the results of one or more runs from their MCAP logs alone."""
@@ -118,10 +142,15 @@ def analyze(logs: tuple[Path, ...], csv_dir: Path | None, plots_dir: Path | None
             summaries[name] = summarize_log(run)
         if as_json:
             doc = {
-                k: {"log": str(r.path), "planner": r.planner, "seed": r.seed, "truncated": r.truncated,
-                    **s.as_dict()}
+                k: {
+                    "log": str(r.path),
+                    "planner": r.planner,
+                    "seed": r.seed,
+                    "truncated": r.truncated,
+                    **s.as_dict(),
+                }
                 for (k, s), r in zip(summaries.items(), runs, strict=True)
-            }  # fmt: skip
+            }
             click.echo(json.dumps(doc, indent=2))
         else:
             Console().print(results_table(summaries))
@@ -143,8 +172,12 @@ def analyze(logs: tuple[Path, ...], csv_dir: Path | None, plots_dir: Path | None
 
 @main.command()
 @click.argument("log", type=click.Path(path_type=Path))
-@click.option("--save", type=click.Path(path_type=Path, dir_okay=False), default=None,
-              help="Write the recording to this .rrd file.")  # fmt: skip
+@click.option(
+    "--save",
+    type=click.Path(path_type=Path, dir_okay=False),
+    default=None,
+    help="Write the recording to this .rrd file.",
+)
 @click.option("--serve", is_flag=True, help="Serve the web viewer on 127.0.0.1 and print its URL.")
 @click.option("--spawn", is_flag=True, help="Open the native Rerun viewer.")
 @click.option("--port", type=click.IntRange(1, 65535), default=9876, help="gRPC port of the viewer/server.")

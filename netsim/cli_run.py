@@ -94,9 +94,11 @@ def run_command(
                 task = progress.add_task("run", total=sc.scenario.duration_s)
                 tick = sc.scenario.tick_s
                 sim = Simulation(
-                    world, sink, on_tick=lambda t: progress.update(task, completed=t + tick),
+                    world,
+                    sink,
+                    on_tick=lambda t: progress.update(task, completed=t + tick),
                     record_timing=not reproducible,
-                )  # fmt: skip
+                )
                 result = sim.run()
         else:
             result = Simulation(world, sink, record_timing=not reproducible).run()

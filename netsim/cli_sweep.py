@@ -32,8 +32,15 @@ def sweep_command(
     err.print(f"sweep {sw.name}: {len(sw.points)} points x {len(sw.seeds)} seeds = {total} runs -> {out}")
     t0 = time.monotonic()
     if sys.stderr.isatty():
-        progress = Progress(TextColumn(f"[bold]{sw.name}[/]"), BarColumn(), MofNCompleteColumn(),
-                            TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=err)  # fmt: skip
+        progress = Progress(
+            TextColumn(f"[bold]{sw.name}[/]"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TextColumn("ETA"),
+            TimeRemainingColumn(),
+            console=err,
+        )
         with progress:
             task = progress.add_task("runs", total=None)
 
@@ -51,6 +58,8 @@ def sweep_command(
 
         ran, skipped, failed = run_sweep(sw, out, workers, scheduler, keep_logs, serial, on_row)
     took = time.monotonic() - t0
-    err.print(f"{ran} runs in {took:.1f} s ({skipped} already done, {failed} failed); results: "
-              f"{out / 'results.csv'}, {out / 'results.parquet'}")  # fmt: skip
+    err.print(
+        f"{ran} runs in {took:.1f} s ({skipped} already done, {failed} failed); results: "
+        f"{out / 'results.csv'}, {out / 'results.parquet'}"
+    )
     return EXIT_RUN_FAILED if failed else 0

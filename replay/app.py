@@ -51,8 +51,14 @@ def private_env() -> dict[str, str]:
     env = {**os.environ, "XDG_CONFIG_HOME": str(home / "config"), "XDG_DATA_HOME": str(home / "data")}
     marker = home / "analytics-disabled"
     if not marker.exists():
-        subprocess.run([rerun_binary(), "analytics", "disable"], env=env, capture_output=True,
-                       stdin=subprocess.DEVNULL, timeout=60, check=False)  # fmt: skip
+        subprocess.run(
+            [rerun_binary(), "analytics", "disable"],
+            env=env,
+            capture_output=True,
+            stdin=subprocess.DEVNULL,
+            timeout=60,
+            check=False,
+        )
         marker.write_text("rerun analytics disable\n")
     return env
 
@@ -90,10 +96,20 @@ def replay_command(
 
 
 def _serve(rrd: Path, port: int, web_port: int) -> int:
-    cmd = [rerun_binary(), "--serve-web", "--bind", "127.0.0.1", "--port", str(port),
-           "--web-viewer-port", str(web_port), str(rrd)]  # fmt: skip
-    proc = subprocess.Popen(cmd, env=private_env(), stdin=subprocess.DEVNULL,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
+    cmd = [
+        rerun_binary(),
+        "--serve-web",
+        "--bind",
+        "127.0.0.1",
+        "--port",
+        str(port),
+        "--web-viewer-port",
+        str(web_port),
+        str(rrd),
+    ]
+    proc = subprocess.Popen(
+        cmd, env=private_env(), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
     url = f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp://127.0.0.1:{port}/proxy"
     print(f"serving the web viewer at {url} (Ctrl-C to stop)", flush=True)
 

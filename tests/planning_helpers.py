@@ -31,12 +31,25 @@ def snapshot(
     u = np.array(urllc, dtype=float).reshape(-1, 3)
     e = np.array(embb, dtype=float).reshape(-1, 3)
     return Snapshot(
-        time_s=0.0, uav=0, position=np.array(position, float), altitude_m=altitude, reach_m=reach,
-        coverage_radius_m=coverage, epoch_s=3.0, user_height_m=1.5, region_m=region,
-        urllc_rate_bps=10e6, buildings=Buildings.from_boxes(np.array(boxes, float).reshape(-1, 6), region),
-        channel=CHANNEL, urllc_pos=u[:, :2], urllc_radius=u[:, 2], urllc_ids=np.arange(len(u)),
-        embb_pos=e[:, :2], embb_radius=e[:, 2], embb_ids=np.arange(len(u), len(u) + len(e)),
-    )  # fmt: skip
+        time_s=0.0,
+        uav=0,
+        position=np.array(position, float),
+        altitude_m=altitude,
+        reach_m=reach,
+        coverage_radius_m=coverage,
+        epoch_s=3.0,
+        user_height_m=1.5,
+        region_m=region,
+        urllc_rate_bps=10e6,
+        buildings=Buildings.from_boxes(np.array(boxes, float).reshape(-1, 6), region),
+        channel=CHANNEL,
+        urllc_pos=u[:, :2],
+        urllc_radius=u[:, 2],
+        urllc_ids=np.arange(len(u)),
+        embb_pos=e[:, :2],
+        embb_radius=e[:, 2],
+        embb_ids=np.arange(len(u), len(u) + len(e)),
+    )
 
 
 def random_snapshot(

@@ -128,14 +128,25 @@ def plan_snapshot(served: int, reach: float | None = None, seed: int = 0):
     radius = rng.uniform(0.5, sc.users.speed_mps, served) * sc.scenario.epoch_s
     n_u = round(0.4 * served)
     return Snapshot(
-        time_s=0.0, uav=0, position=uav, altitude_m=sc.uavs.altitude_m,
+        time_s=0.0,
+        uav=0,
+        position=uav,
+        altitude_m=sc.uavs.altitude_m,
         reach_m=reach if reach is not None else sc.uavs.max_speed_mps * sc.scenario.epoch_s,
-        coverage_radius_m=sc.uavs.coverage_radius_m, epoch_s=sc.scenario.epoch_s,
-        user_height_m=sc.users.height_m, region_m=sc.region.size_m, urllc_rate_bps=sc.traffic.urllc_rate_bps,
-        buildings=world.buildings, channel=world.channel,
-        urllc_pos=pts[:n_u], urllc_radius=radius[:n_u], urllc_ids=np.arange(n_u),
-        embb_pos=pts[n_u:], embb_radius=radius[n_u:], embb_ids=np.arange(n_u, served),
-    )  # fmt: skip
+        coverage_radius_m=sc.uavs.coverage_radius_m,
+        epoch_s=sc.scenario.epoch_s,
+        user_height_m=sc.users.height_m,
+        region_m=sc.region.size_m,
+        urllc_rate_bps=sc.traffic.urllc_rate_bps,
+        buildings=world.buildings,
+        channel=world.channel,
+        urllc_pos=pts[:n_u],
+        urllc_radius=radius[:n_u],
+        urllc_ids=np.arange(n_u),
+        embb_pos=pts[n_u:],
+        embb_radius=radius[n_u:],
+        embb_ids=np.arange(n_u, served),
+    )
 
 
 def bench_plan() -> None:
@@ -208,8 +219,21 @@ def bench_replay() -> None:
     print("netsim replay of the full urban run (300 s, 600 ticks) to an .rrd (median of 5)")
     with tempfile.TemporaryDirectory() as d:
         log = Path(d) / "urban.mcap"
-        subprocess.run([sys.executable, "-m", "netsim", "run", str(ROOT / "scenarios" / "urban.toml"),
-                        "--out", str(log), "-q", "--set", "planner.kind=exact"], check=True)  # fmt: skip
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "netsim",
+                "run",
+                str(ROOT / "scenarios" / "urban.toml"),
+                "--out",
+                str(log),
+                "-q",
+                "--set",
+                "planner.kind=exact",
+            ],
+            check=True,
+        )
         t_read = median_time(lambda: open_log(log), repeat=5, number=1)
         run = open_log(log)
         t_conv = median_time(lambda: save_rrd(run, Path(d) / "urban.rrd"), repeat=5, number=1)

@@ -61,12 +61,29 @@ def main() -> None:
         ax.add_patch(
             Circle(c, r, fill=False, color="black", lw=1.5, label="user disks D_i" if k == 0 else None)
         )
-    ax.add_patch(Circle(meb.center, meb.radius, fill=False, color="tab:red", lw=2,
-                        label=f"C_MB (r = {meb.radius:.1f} m, two supports)"))  # fmt: skip
+    ax.add_patch(
+        Circle(
+            meb.center,
+            meb.radius,
+            fill=False,
+            color="tab:red",
+            lw=2,
+            label=f"C_MB (r = {meb.radius:.1f} m, two supports)",
+        )
+    )
     du_label = f"D_u = disk(C_MB, R − r_MB)  ({np.pi * du.radius**2:.0f} m²)"
     ax.add_patch(Circle(du.center, du.radius, fill=True, alpha=0.35, color="tab:orange", label=du_label))
-    ax.add_patch(Circle(REACH.center, REACH.radius, fill=False, color="tab:green", lw=2, ls="--",
-                        label="A: UAV reach in Δt"))  # fmt: skip
+    ax.add_patch(
+        Circle(
+            REACH.center,
+            REACH.radius,
+            fill=False,
+            color="tab:green",
+            lw=2,
+            ls="--",
+            label="A: UAV reach in Δt",
+        )
+    )
     cells = lattice_in_disk(REACH.center, REACH.radius)
     ok = feasible_contains(cells, CENTERS, RADII, R)
     ax.scatter(*cells[ok].T, s=6, color="tab:green", label=f"cells of A covering all three ({ok.sum()})")

@@ -252,12 +252,33 @@ class Simulation:
             ue_xyz = self._ue_xyz()
             uav_xyz = self._uav_xyz()
             emit = self.sink.emit
-            emit(UeState(t_ns, ue_ids, self.kinds, ue_xyz[:, 0], ue_xyz[:, 1], ue_xyz[:, 2],
-                         st.ue_vel[:, 0].copy(), st.ue_vel[:, 1].copy()))  # fmt: skip
-            emit(UavState(t_ns, uav_ids, uav_xyz[:, 0], uav_xyz[:, 1], uav_xyz[:, 2],
-                          st.uav_vel[:, 0].copy(), st.uav_vel[:, 1].copy(),
-                          st.uav_target[:, 0].copy(), st.uav_target[:, 1].copy(),
-                          capacity, served))  # fmt: skip
+            emit(
+                UeState(
+                    t_ns,
+                    ue_ids,
+                    self.kinds,
+                    ue_xyz[:, 0],
+                    ue_xyz[:, 1],
+                    ue_xyz[:, 2],
+                    st.ue_vel[:, 0].copy(),
+                    st.ue_vel[:, 1].copy(),
+                )
+            )
+            emit(
+                UavState(
+                    t_ns,
+                    uav_ids,
+                    uav_xyz[:, 0],
+                    uav_xyz[:, 1],
+                    uav_xyz[:, 2],
+                    st.uav_vel[:, 0].copy(),
+                    st.uav_vel[:, 1].copy(),
+                    st.uav_target[:, 0].copy(),
+                    st.uav_target[:, 1].copy(),
+                    capacity,
+                    served,
+                )
+            )
             emit(LinkState(t_ns, ue, uav, los, dist, snr, rate, ok))
             emit(
                 MetricsRecord(

@@ -49,10 +49,20 @@ class Channel:
     @classmethod
     def from_config(cls, r: RadioSection) -> Channel:
         return cls(
-            r.tx_power_dbm, r.tx_gain_dbi, r.rx_gain_dbi, r.bandwidth_hz, r.noise_figure_db,
-            r.rician_k, r.shadowing, r.los.alpha_db, r.los.beta, r.los.sigma_db,
-            r.nlos.alpha_db, r.nlos.beta, r.nlos.sigma_db,
-        )  # fmt: skip
+            r.tx_power_dbm,
+            r.tx_gain_dbi,
+            r.rx_gain_dbi,
+            r.bandwidth_hz,
+            r.noise_figure_db,
+            r.rician_k,
+            r.shadowing,
+            r.los.alpha_db,
+            r.los.beta,
+            r.los.sigma_db,
+            r.nlos.alpha_db,
+            r.nlos.beta,
+            r.nlos.sigma_db,
+        )
 
     @property
     def noise_dbm(self) -> float:

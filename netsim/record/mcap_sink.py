@@ -121,9 +121,12 @@ class McapSink:
             },
         )
         sink.writer.add_attachment(
-            create_time=0, log_time=0, name=Path(loaded.source).name,
-            media_type="application/toml", data=loaded.text.encode(),
-        )  # fmt: skip
+            create_time=0,
+            log_time=0,
+            name=Path(loaded.source).name,
+            media_type="application/toml",
+            data=loaded.text.encode(),
+        )
         return sink
 
     def emit(self, record: Record) -> None:

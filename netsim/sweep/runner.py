@@ -34,8 +34,12 @@ def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
     from netsim.engine import Simulation, build_world
     from netsim.record import NullSink, Sink
 
-    row: dict[str, Any] = {"run_id": task.run_id, "point": task.point_index, **task.point_dict,
-                           "seed": task.seed}  # fmt: skip
+    row: dict[str, Any] = {
+        "run_id": task.run_id,
+        "point": task.point_index,
+        **task.point_dict,
+        "seed": task.seed,
+    }
     try:
         loaded = load_scenario(task.base, task.overrides)
         world = build_world(loaded.config)
@@ -151,9 +155,16 @@ def dask_results(
     if scheduler is None:
         # one run per worker process, one thread each: numpy/scipy must not oversubscribe the cores
         single = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None, worker_dashboard_address=None, protocol="tcp",
-                               env=single)  # fmt: skip
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            worker_dashboard_address=None,
+            protocol="tcp",
+            env=single,
+        )
         client = Client(cluster)
     else:
         try:
@@ -169,9 +180,15 @@ def dask_results(
             try:
                 yield fut.result()
             except Exception as exc:  # e.g. KilledWorker: the run is recorded as failed
-                row = {"run_id": task.run_id, "point": task.point_index, **task.point_dict, "seed": task.seed,
-                       "status": "failed", "error": f"{type(exc).__name__}: {exc}"[:500],
-                       **{m: math.nan for m in METRICS}}  # fmt: skip
+                row = {
+                    "run_id": task.run_id,
+                    "point": task.point_index,
+                    **task.point_dict,
+                    "seed": task.seed,
+                    "status": "failed",
+                    "error": f"{type(exc).__name__}: {exc}"[:500],
+                    **{m: math.nan for m in METRICS},
+                }
                 yield row
     finally:
         client.close()

@@ -126,8 +126,13 @@ class Prisms:
         z = np.zeros(len(tris))
         bounds = np.column_stack([lo, z, hi, height]).astype(np.float64)
         index = GridIndex.build(bounds, size_m, _auto_cell(bounds, size_m))
-        return cls(_frozen(tris), _frozen(np.asarray(height, np.float64)),
-                   _frozen(np.asarray(owner, np.int64)), _frozen(bounds), index)  # fmt: skip
+        return cls(
+            _frozen(tris),
+            _frozen(np.asarray(height, np.float64)),
+            _frozen(np.asarray(owner, np.int64)),
+            _frozen(bounds),
+            index,
+        )
 
 
 @dataclass(frozen=True)
@@ -173,8 +178,14 @@ class Buildings:
         all_owner = np.concatenate(owner) if owner else np.zeros(0, np.int64)
         prisms = Prisms.build(all_tris, h[all_owner], all_owner, size_m)
         empty = np.zeros((0, 6))
-        return cls(_frozen(empty), size_m, GridIndex.build(empty, size_m, max(size_m)),
-                   tuple(_frozen(p) for p in polys), _frozen(h), prisms)  # fmt: skip
+        return cls(
+            _frozen(empty),
+            size_m,
+            GridIndex.build(empty, size_m, max(size_m)),
+            tuple(_frozen(p) for p in polys),
+            _frozen(h),
+            prisms,
+        )
 
     def with_height(self, height: float) -> Buildings:
         """The same footprints, every building ``height`` tall (``inf``: the planar reading)."""
@@ -185,8 +196,9 @@ class Buildings:
             return out
         heights = np.full(len(self.footprints), height)
         poly = Buildings.from_polygons(list(self.footprints), heights, self.size_m)
-        return replace(out, footprints=poly.footprints, footprint_heights=poly.footprint_heights,
-                       prisms=poly.prisms)  # fmt: skip
+        return replace(
+            out, footprints=poly.footprints, footprint_heights=poly.footprint_heights, prisms=poly.prisms
+        )
 
     def __len__(self) -> int:
         return len(self.boxes) + len(self.footprints)

@@ -22,9 +22,14 @@ URBAN = ROOT / "scenarios" / "urban.toml"
 
 def netsim(*args: str, cwd: Path | None = None, **kw) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "netsim", *args], capture_output=True, text=True, cwd=cwd,
-        timeout=300, stdin=subprocess.DEVNULL, **kw,
-    )  # fmt: skip
+        [sys.executable, "-m", "netsim", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+        stdin=subprocess.DEVNULL,
+        **kw,
+    )
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS, ids=lambda p: p.stem)
@@ -134,11 +139,13 @@ def test_validate_reports_each_bad_file(tmp_path):
 def test_signal_finishes_the_log(tmp_path, sig):
     out = tmp_path / "run.mcap"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "netsim", "run", str(URBAN), "--duration", "36000",
-         "--out", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL,
+        [sys.executable, "-m", "netsim", "run", str(URBAN), "--duration", "36000", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        stdin=subprocess.DEVNULL,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
-    )  # fmt: skip
+    )
     deadline = time.time() + 60
     while time.time() < deadline and (not out.exists() or out.stat().st_size < 200_000):
         time.sleep(0.1)

@@ -24,12 +24,22 @@ MODELS = ["random_waypoint", "random_walk", "gauss_markov", "constant_velocity"]
     kind=st.sampled_from(["random", "manhattan", "file"]),
 )
 def test_users_stay_in_region_out_of_buildings_under_vmax(model, seed, speed, placement, kind):
-    data = apply_overrides({}, [
-        f"users.mobility='{model}'", f"scenario.seed={seed}", f"users.speed_mps={speed}",
-        f"users.placement='{placement}'", f"buildings.kind='{kind}'", "buildings.count=12",
-        "users.count=25", "region.size_m=[300.0, 300.0]", "users.random_waypoint.min_speed_mps=0.0",
-        "users.random_walk.min_speed_mps=0.0", f"buildings.file='{CAMPUS}'",
-    ])  # fmt: skip
+    data = apply_overrides(
+        {},
+        [
+            f"users.mobility='{model}'",
+            f"scenario.seed={seed}",
+            f"users.speed_mps={speed}",
+            f"users.placement='{placement}'",
+            f"buildings.kind='{kind}'",
+            "buildings.count=12",
+            "users.count=25",
+            "region.size_m=[300.0, 300.0]",
+            "users.random_waypoint.min_speed_mps=0.0",
+            "users.random_walk.min_speed_mps=0.0",
+            f"buildings.file='{CAMPUS}'",
+        ],
+    )
     sc = validate_mapping(data, "<test>")
     w = build_world(sc)
     pos = w.ue_pos.copy()

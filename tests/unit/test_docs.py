@@ -28,10 +28,19 @@ def test_every_key_is_documented():
 
 def test_required_key_names_exist():
     required = {
-        "scenario.seed", "scenario.duration_s", "users.count", "users.urllc_fraction",
-        "users.speed_mps", "uavs.count", "uavs.antennas", "uavs.coverage_radius_m",
-        "uavs.altitude_m", "uavs.max_speed_mps", "buildings.count", "planner.kind",
-    }  # fmt: skip
+        "scenario.seed",
+        "scenario.duration_s",
+        "users.count",
+        "users.urllc_fraction",
+        "users.speed_mps",
+        "uavs.count",
+        "uavs.antennas",
+        "uavs.coverage_radius_m",
+        "uavs.altitude_m",
+        "uavs.max_speed_mps",
+        "buildings.count",
+        "planner.kind",
+    }
     assert required <= set(keys(Scenario))
 
 

@@ -66,9 +66,13 @@ def test_record_counts_and_uav_kinematics(make_scenario):
 
 def test_antenna_cap_and_single_association(make_scenario):
     sc = make_scenario(
-        "users.count=30", "uavs.count=2", "uavs.antennas=3", "users.placement='hotspots'",
-        "uavs.placement='hotspots'", "users.hotspots=2",
-    )  # fmt: skip
+        "users.count=30",
+        "uavs.count=2",
+        "uavs.antennas=3",
+        "users.placement='hotspots'",
+        "uavs.placement='hotspots'",
+        "users.hotspots=2",
+    )
     sink = MemorySink()
     Simulation(build_world(sc), sink).run()
     for rec in sink.topic(AssociationRecord.topic):

@@ -110,14 +110,18 @@ def test_geojson_loads_polygons_multipolygons_and_fills_holes(tmp_path):
     ("doc", "expected"),
     [
         ({"type": "Feature"}, "expected a GeoJSON FeatureCollection"),
-        ({"type": "FeatureCollection", "features": [feature([[[0, 0], [1, 0], [1, 1]]], -2.0)]},
-         "feature 0: properties.height must be a positive number"),
-        ({"type": "FeatureCollection", "features": [feature([[[0, 0], [500, 0], [1, 1]]])]},
-         "feature 0: footprint leaves"),
+        (
+            {"type": "FeatureCollection", "features": [feature([[[0, 0], [1, 0], [1, 1]]], -2.0)]},
+            "feature 0: properties.height must be a positive number",
+        ),
+        (
+            {"type": "FeatureCollection", "features": [feature([[[0, 0], [500, 0], [1, 1]]])]},
+            "feature 0: footprint leaves",
+        ),
         ({"type": "FeatureCollection", "features": [feature([BOWTIE])]}, "self-intersecting"),
         ({"type": "FeatureCollection", "features": [POINT]}, "Polygon or MultiPolygon"),
     ],
-)  # fmt: skip
+)
 def test_geojson_errors_are_one_line(tmp_path, doc, expected):
     with pytest.raises(ConfigError) as exc:
         load_geojson(_write(tmp_path, doc), SIZE)
