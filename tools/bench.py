@@ -4,6 +4,7 @@
     python tools/bench.py plan         # planning time per epoch at l = 8, 16, 32, 64; ratio to the loop
     python tools/bench.py log          # share of the urban run's wall time spent writing the log
     python tools/bench.py replay       # time to turn the urban run's log into a Rerun recording
+    python tools/bench.py sweep        # sweep runs per minute on 1 and 2 Dask workers
     python tools/bench.py run          # real-time factor of `netsim run` on the shipped scenarios
     python tools/bench.py all
 
@@ -241,8 +242,40 @@ def bench_replay() -> None:
     print(f"  read the log {fmt(t_read)}, convert and write {fmt(t_conv)} ({size:.1f} MB .rrd)")
 
 
+def bench_sweep() -> None:
+    import tempfile
+
+    from netsim.sweep import load_sweep, run_sweep
+
+    body = """
+[sweep]
+name = "bench"
+base = "BASE"
+seeds = 8
+duration_s = 30.0
+[grid]
+"planner.kind" = ["paper", "exact"]
+""".replace("BASE", str(ROOT / "scenarios" / "paper" / "base.toml"))
+    print("netsim sweep throughput: 16 runs of 30 simulated s of scenarios/paper/base.toml (median of 3)")
+    rates = {}
+    for workers in (1, 2):
+        walls = []
+        for _ in range(3):
+            with tempfile.TemporaryDirectory() as d:
+                path = Path(d) / "bench.toml"
+                path.write_text(body)
+                sw = load_sweep(path)
+                t0 = time.perf_counter()
+                run_sweep(sw, Path(d) / "out", workers=workers)
+                walls.append(time.perf_counter() - t0)
+        rates[workers] = 16 / statistics.median(walls) * 60
+        print(f"  {workers} worker(s): {rates[workers]:6.1f} runs per minute")
+    print(f"  speed-up 2 workers / 1 worker: x{rates[2] / rates[1]:.2f}")
+
+
 BENCHES: dict[str, Callable[[], None]] = {
     "log": bench_log,
+    "sweep": bench_sweep,
     "replay": bench_replay,
     "geometry": bench_geometry,
     "plan": bench_plan,

@@ -125,3 +125,14 @@ def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path):
     assert [g["status"] for g in got] == ["ok", "ok", "failed", "failed"]
     assert "buildings.count: could place only" in got[2]["error"]
     assert "2 failed" in r.stderr
+
+
+def test_keep_logs_writes_a_readable_log_per_run(tmp_path):
+    from netsim.log import open_log
+
+    sw = load_sweep(write(tmp_path, TINY.replace("seeds = 2", "seeds = 1")))
+    assert run_sweep(sw, tmp_path / "out", serial=True, keep_logs=True) == (2, 0, 0)
+    logs = sorted((tmp_path / "out" / "logs").glob("*.mcap"))
+    assert [p.stem for p in logs] == sorted(t.run_id for t in sw.tasks())
+    run = open_log(logs[0])
+    assert not run.truncated and run.seed == 3 and run.scenario.users.count == 12
