@@ -107,7 +107,7 @@ def write_plots(runs: Sequence[RunLog], folder: Path) -> list[Path]:
     fig, ax = plt.subplots(figsize=(7, 5))
     for run in runs:
         users = user_table(run)
-        if not users:
+        if not users or len(users["ue"]) == 0:
             continue
         n = int(users["ue"].max()) + 1
         per_user = np.bincount(users["ue"], weights=users["rate_bps"], minlength=n) / max(
@@ -117,7 +117,8 @@ def write_plots(runs: Sequence[RunLog], folder: Path) -> list[Path]:
         ax.step(x, np.arange(1, n + 1) / n, where="post", label=run.path.stem)
     ax.set_xlabel("per-user mean throughput [Mbit/s]")
     ax.set_ylabel("CDF")
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
     written.append(_save(fig, folder / "user_throughput_cdf.png"))
 
     fig, ax = plt.subplots(figsize=(9, 4))

@@ -206,12 +206,14 @@ def check_scenario(sc: Scenario) -> None:
             f"user v_max {u.speed_mps} m/s exceeds UAV V_max uavs.max_speed_mps="
             f"{v.max_speed_mps} m/s (the paper requires v_max <= V_max)",
         )
-    if u.random_waypoint.min_speed_mps > u.speed_mps:
+    # a default min speed above v_max is clipped to v_max at draw time; an explicit one is an error
+    rwp = u.random_waypoint
+    if rwp.min_speed_mps > u.speed_mps and "min_speed_mps" in rwp.model_fields_set:
         raise ConfigError(
             "users.random_waypoint.min_speed_mps",
             f"must be <= users.speed_mps={u.speed_mps} (got {u.random_waypoint.min_speed_mps})",
         )
-    if u.random_walk.min_speed_mps > u.speed_mps:
+    if u.random_walk.min_speed_mps > u.speed_mps and "min_speed_mps" in u.random_walk.model_fields_set:
         raise ConfigError(
             "users.random_walk.min_speed_mps",
             f"must be <= users.speed_mps={u.speed_mps} (got {u.random_walk.min_speed_mps})",

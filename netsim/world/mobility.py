@@ -186,7 +186,8 @@ class RandomWaypoint:
             ok = self.alloc.area.inside(cand) & self.alloc.area.path_free(pos[need], cand)
             got = need[ok]
             self.waypoint[got] = cand[ok]
-            self.speed[got] = rng.uniform(p.min_speed_mps, self.cfg.speed_mps, len(got))
+            lo = min(p.min_speed_mps, self.cfg.speed_mps)
+            self.speed[got] = rng.uniform(lo, self.cfg.speed_mps, len(got))
             self.moving[got] = True
             need = need[~ok]
         mv = np.flatnonzero(self.moving)
@@ -221,7 +222,7 @@ class RandomWalk:
     def step(self, pos: FloatArray, slot_s: float, rng: np.random.Generator) -> FloatArray:
         c = self.cfg.random_walk
         redraw = np.flatnonzero(self.left <= 0)
-        s = rng.uniform(c.min_speed_mps, self.cfg.speed_mps, len(redraw))
+        s = rng.uniform(min(c.min_speed_mps, self.cfg.speed_mps), self.cfg.speed_mps, len(redraw))
         h = rng.uniform(0, 2 * np.pi, len(redraw))
         self.vel[redraw] = np.column_stack([s * np.cos(h), s * np.sin(h)])
         self.left[redraw] = max(1, round(c.change_every_s / slot_s))
