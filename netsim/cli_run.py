@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import signal
 import sys
 from pathlib import Path
-from types import FrameType
 
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -13,17 +11,11 @@ from rich.table import Table
 
 from netsim.analysis.summary import ROWS, RunSummary
 from netsim.config import LoadedScenario, load_scenario
-from netsim.engine import RunResult, Simulation, build_world
-from netsim.errors import ConfigError
+from netsim.config.schema import Scenario
+from netsim.engine import RunResult, Simulation, World, build_world
+from netsim.errors import ConfigError, OutputError
 from netsim.record.sink import NullSink, Sink
-
-
-class Interrupted(BaseException):
-    """SIGINT or SIGTERM arrived during a run; carries the exit code (130 / 143)."""
-
-    def __init__(self, code: int) -> None:
-        super().__init__(code)
-        self.code = code
+from netsim.signals import Interrupted, interruptible
 
 
 def default_log_path(loaded: LoadedScenario) -> Path:
@@ -49,8 +41,31 @@ def results_table(columns: dict[str, RunSummary]) -> Table:
     return table
 
 
-def _on_signal(signum: int, frame: FrameType | None) -> None:
-    raise Interrupted(128 + signum)
+def _simulate(
+    world: World, sink: Sink, sc: Scenario, show_bar: bool, err: Console, reproducible: bool
+) -> RunResult:
+    """The run itself, with a progress bar on a terminal."""
+    if not show_bar:
+        return Simulation(world, sink, record_timing=not reproducible).run()
+    progress = Progress(
+        TextColumn(f"[bold]{sc.scenario.name}[/] seed {sc.scenario.seed} {sc.planner.kind}"),
+        BarColumn(),
+        TextColumn("{task.completed:.0f}/{task.total:.0f} s"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=err,
+        transient=True,
+    )
+    with progress:
+        task = progress.add_task("run", total=sc.scenario.duration_s)
+        tick = sc.scenario.tick_s
+        sim = Simulation(
+            world,
+            sink,
+            on_tick=lambda t: progress.update(task, completed=t + tick),
+            record_timing=not reproducible,
+        )
+        return sim.run()
 
 
 def run_command(
@@ -78,38 +93,16 @@ def run_command(
     console = Console()
     err = Console(stderr=True)
     show_bar = not quiet and sys.stderr.isatty()
-    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        if show_bar:
-            progress = Progress(
-                TextColumn(f"[bold]{sc.scenario.name}[/] seed {sc.scenario.seed} {sc.planner.kind}"),
-                BarColumn(),
-                TextColumn("{task.completed:.0f}/{task.total:.0f} s"),
-                TimeElapsedColumn(),
-                TimeRemainingColumn(),
-                console=err,
-                transient=True,
-            )
-            with progress:
-                task = progress.add_task("run", total=sc.scenario.duration_s)
-                tick = sc.scenario.tick_s
-                sim = Simulation(
-                    world,
-                    sink,
-                    on_tick=lambda t: progress.update(task, completed=t + tick),
-                    record_timing=not reproducible,
-                )
-                result = sim.run()
-        else:
-            result = Simulation(world, sink, record_timing=not reproducible).run()
+        with interruptible():
+            result = _simulate(world, sink, sc, show_bar, err, reproducible)
     except Interrupted as stop:
         sink.close()
         where = f"; log finished up to the interruption: {log_path}" if log_path else ""
         err.print(f"netsim: interrupted{where}")
         sys.exit(stop.code)
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+    except OSError as exc:  # e.g. the disk filled up mid-run: what was flushed stays readable
+        raise OutputError(f"{log_path}: cannot write the log: {exc.strerror or exc}") from None
     if not quiet:
         console.print(
             f"{sc.scenario.name} · seed {sc.scenario.seed} · planner {result.planner} · "

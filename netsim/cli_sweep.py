@@ -17,7 +17,8 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from netsim.sweep import load_sweep, run_sweep
+from netsim.signals import Interrupted, interruptible
+from netsim.sweep import Sweep, load_sweep, run_sweep
 
 EXIT_RUN_FAILED = 1
 
@@ -31,6 +32,33 @@ def sweep_command(
     err = Console(stderr=True)
     err.print(f"sweep {sw.name}: {len(sw.points)} points x {len(sw.seeds)} seeds = {total} runs -> {out}")
     t0 = time.monotonic()
+    try:
+        with interruptible():
+            ran, skipped, failed = _run(sw, out, workers, scheduler, keep_logs, serial, err, t0)
+    except Interrupted as stop:
+        err.print(
+            f"netsim: interrupted; finished runs are in {out / 'results.csv'} "
+            f"(and results.parquet); run the same command again to resume"
+        )
+        return stop.code
+    took = time.monotonic() - t0
+    err.print(
+        f"{ran} runs in {took:.1f} s ({skipped} already done, {failed} failed); results: "
+        f"{out / 'results.csv'}, {out / 'results.parquet'}"
+    )
+    return EXIT_RUN_FAILED if failed else 0
+
+
+def _run(
+    sw: Sweep,
+    out: Path,
+    workers: int,
+    scheduler: str | None,
+    keep_logs: bool,
+    serial: bool,
+    err: Console,
+    t0: float,
+) -> tuple[int, int, int]:
     if sys.stderr.isatty():
         progress = Progress(
             TextColumn(f"[bold]{sw.name}[/]"),
@@ -47,7 +75,7 @@ def sweep_command(
             def on_row(row: dict[str, Any], k: int, n: int) -> None:
                 progress.update(task, total=n, completed=k)
 
-            ran, skipped, failed = run_sweep(sw, out, workers, scheduler, keep_logs, serial, on_row)
+            return run_sweep(sw, out, workers, scheduler, keep_logs, serial, on_row)
     else:
 
         def on_row(row: dict[str, Any], k: int, n: int) -> None:
@@ -56,10 +84,4 @@ def sweep_command(
             status = row["status"] if row["status"] == "ok" else f"FAILED: {row['error']}"
             print(f"[{k}/{n}] {row['run_id']} {status} (ETA {eta:.0f} s)", flush=True)
 
-        ran, skipped, failed = run_sweep(sw, out, workers, scheduler, keep_logs, serial, on_row)
-    took = time.monotonic() - t0
-    err.print(
-        f"{ran} runs in {took:.1f} s ({skipped} already done, {failed} failed); results: "
-        f"{out / 'results.csv'}, {out / 'results.parquet'}"
-    )
-    return EXIT_RUN_FAILED if failed else 0
+        return run_sweep(sw, out, workers, scheduler, keep_logs, serial, on_row)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from netsim.errors import NetsimError
 from netsim.log.reader import open_log
+from netsim.signals import Interrupted, interruptible
 from replay.convert import save_rrd
 
 
@@ -78,7 +79,11 @@ def replay_command(
     else:
         target = save or log.with_suffix(".rrd")
     try:
-        save_rrd(run, target)
+        with interruptible():
+            save_rrd(run, target)
+    except Interrupted as stop:
+        print(f"netsim: interrupted; {target} holds what was converted so far", file=sys.stderr)
+        return stop.code
     except OSError as exc:
         raise ReplayError(f"{target}: cannot write the recording: {exc.strerror or exc}") from None
     took = time.perf_counter() - t0

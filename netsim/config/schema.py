@@ -238,6 +238,8 @@ def check_scenario(sc: Scenario) -> None:
         raise ConfigError(
             "uavs.altitude_m", f"must be above users.height_m={u.height_m} (got {v.altitude_m})"
         )
+    if v.placement == "hotspots" and u.placement != "hotspots":
+        raise ConfigError("uavs.placement", "'hotspots' needs users.placement = 'hotspots'")
     width, height = sc.region.size_m
     if u.placement == "hotspots" and 2 * u.hotspot_radius_m > min(width, height):
         raise ConfigError(

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -161,7 +162,11 @@ def _read(p: Path, f: Any) -> RunLog:
                 keep(topic, orjson.loads(rec.data))
 
     try:
-        reader = StreamReader(f, emit_chunks=True, validate_crcs=True, record_size_limit=RECORD_LIMIT)
+        # no record can be longer than the file: a corrupt length never makes us allocate more
+        size = os.fstat(f.fileno()).st_size
+        reader = StreamReader(
+            f, emit_chunks=True, validate_crcs=True, record_size_limit=min(RECORD_LIMIT, size)
+        )
         for rec in reader.records:
             if isinstance(rec, Chunk):
                 inner = breakup_chunk(rec, validate_crc=True)  # whole chunk or nothing

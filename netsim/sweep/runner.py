@@ -16,7 +16,7 @@ import math
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Generator, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -140,14 +140,14 @@ def _column(values: list[Any]) -> Any:
     return pa.array([str(v) for v in values], type=pa.string())
 
 
-def serial_results(tasks: Iterable[Task], log_dir: str | None) -> Iterator[dict[str, Any]]:
+def serial_results(tasks: Iterable[Task], log_dir: str | None) -> Generator[dict[str, Any], None, None]:
     for task in tasks:
         yield run_task(task, log_dir)
 
 
 def dask_results(
     tasks: list[Task], log_dir: str | None, workers: int, scheduler: str | None
-) -> Iterator[dict[str, Any]]:
+) -> Generator[dict[str, Any], None, None]:
     """Run on a LocalCluster bound to 127.0.0.1 (or an existing scheduler); rows as they finish."""
     from distributed import Client, LocalCluster, as_completed
 
@@ -218,14 +218,17 @@ def run_sweep(
     source = serial_results(tasks, log_dir) if serial else dask_results(tasks, log_dir, workers, scheduler)
     failed = 0
     last_parquet = time.monotonic()
-    for k, row in enumerate(source, start=1):
-        results.append(row)
-        failed += row["status"] != "ok"
-        if on_row is not None:
-            on_row(row, k, len(tasks))
-        if time.monotonic() - last_parquet > 30:
-            results.write_parquet()
-            last_parquet = time.monotonic()
-    results.write_parquet()
+    try:
+        for k, row in enumerate(source, start=1):
+            results.append(row)
+            failed += row["status"] != "ok"
+            if on_row is not None:
+                on_row(row, k, len(tasks))
+            if time.monotonic() - last_parquet > 30:
+                results.write_parquet()
+                last_parquet = time.monotonic()
+    finally:  # also on SIGINT / SIGTERM: stop the cluster, keep every finished row
+        source.close()
+        results.write_parquet()
     sys.stdout.flush()
     return len(tasks), skipped, failed

@@ -116,7 +116,10 @@ def load_sweep(path: str | Path) -> Sweep:
         )
         raise ConfigError(key or None, msg, src) from None
     base = (Path(path).parent / spec.sweep.base).resolve()
-    base_data, _ = read_toml(base)
+    try:
+        base_data, _ = read_toml(base)
+    except ConfigError as exc:
+        raise ConfigError("sweep.base", f"{base}: {exc.message}", src) from None
     keys = tuple(spec.grid)
     points = tuple(tuple(zip(keys, combo, strict=True)) for combo in itertools.product(*spec.grid.values()))
     fixed = tuple(spec.set.items())

@@ -87,27 +87,49 @@ def make_allocator(cfg: UsersSection, area: Area, rng: np.random.Generator) -> A
 
 
 def place_users(cfg: UsersSection, alloc: Allocator, rng: np.random.Generator) -> FloatArray:
-    """Initial positions: outside buildings, at least ``min_separation_m`` apart."""
+    """Initial positions: outside buildings, at least ``min_separation_m`` apart.
+
+    Rejection sampling in batches; the separation test uses a hash grid of cells of the
+    separation's size, so placing n users costs O(n), not O(n²).
+    """
     n = cfg.count
     pos = np.zeros((n, 2))
     todo = np.arange(n, dtype=np.int64)
-    sep2 = cfg.min_separation_m**2
+    sep = cfg.min_separation_m
+    sep2 = sep * sep
+    grid: dict[tuple[int, int], list[int]] = {}
     for _ in range(200):
         if len(todo) == 0:
             return pos
         cand = alloc.draw(todo, rng)
-        ok = alloc.area.inside(cand)
-        placed = np.setdiff1d(np.arange(n), todo, assume_unique=True)
+        ok = np.flatnonzero(alloc.area.inside(cand))
+        if sep <= 0:
+            pos[todo[ok]] = cand[ok]
+            todo = np.delete(todo, ok)
+            continue
         kept: list[int] = []
-        for k in np.flatnonzero(ok):
-            if sep2 > 0:
-                if len(placed) and np.min(np.sum((pos[placed] - cand[k]) ** 2, axis=1)) < sep2:
-                    continue
-                if kept and np.min(np.sum((pos[kept] - cand[k]) ** 2, axis=1)) < sep2:
-                    continue
-            pos[todo[k]] = cand[k]
-            kept.append(int(todo[k]))
-        todo = np.setdiff1d(todo, np.array(kept, dtype=np.int64), assume_unique=True)
+        cells = np.floor(cand / sep).astype(np.int64)
+        for k in ok:
+            cx, cy = int(cells[k, 0]), int(cells[k, 1])
+            x, y = cand[k]
+            clash = False
+            for dx in (-1, 0, 1):
+                for dy in (-1, 0, 1):
+                    for j in grid.get((cx + dx, cy + dy), ()):
+                        if (pos[j, 0] - x) ** 2 + (pos[j, 1] - y) ** 2 < sep2:
+                            clash = True
+                            break
+                    if clash:
+                        break
+                if clash:
+                    break
+            if clash:
+                continue
+            i = int(todo[k])
+            pos[i] = cand[k]
+            grid.setdefault((cx, cy), []).append(i)
+            kept.append(int(k))
+        todo = np.delete(todo, kept)
     raise ConfigError(
         "users.count",
         f"could not place {len(todo)} of {n} users outside the buildings at "

@@ -1,0 +1,157 @@
+"""Faults: signals during sweep and replay, a sweep worker killed mid-run, a full disk."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+from netsim.sweep import load_sweep, run_sweep
+
+ROOT = Path(__file__).resolve().parents[2]
+URBAN = ROOT / "scenarios" / "urban.toml"
+
+SWEEP = """
+[sweep]
+name = "f"
+base = "BASE"
+seeds = SEEDS
+duration_s = 30.0
+[set]
+"users.count" = 12
+[grid]
+"planner.kind" = ["centroid", "exact"]
+"""
+
+
+def sweep_file(tmp_path: Path, seeds: int) -> Path:
+    p = tmp_path / "s.toml"
+    p.write_text(SWEEP.replace("BASE", str(URBAN)).replace("SEEDS", str(seeds)))
+    return p
+
+
+def rows(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_during_sweep_keeps_finished_rows_and_resumes(tmp_path, sig):
+    path, out = sweep_file(tmp_path, 10), tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "netsim", "sweep", str(path), "--serial", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        stdin=subprocess.DEVNULL,
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and (
+        not (out / "results.csv").exists() or len(rows(out / "results.csv")) < 2
+    ):
+        time.sleep(0.1)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + sig, err
+    assert "interrupted" in err and "Traceback" not in err
+    done = rows(out / "results.csv")
+    assert 2 <= len(done) < 20 and all(r["status"] == "ok" for r in done)
+    assert (out / "results.parquet").exists()
+    ran, skipped, failed = run_sweep(load_sweep(path), out, serial=True)  # resume
+    assert (ran, skipped, failed) == (20 - len(done), len(done), 0)
+    assert len({r["run_id"] for r in rows(out / "results.csv")}) == 20
+
+
+def test_sigint_during_replay_leaves_a_readable_rrd(tmp_path):
+    log = tmp_path / "run.mcap"
+    assert (
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "netsim",
+                "run",
+                str(URBAN),
+                "--duration",
+                "3600",
+                "--out",
+                str(log),
+                "-q",
+                "--set",
+                "planner.kind=centroid",
+            ],
+            stdin=subprocess.DEVNULL,
+        ).returncode
+        == 0
+    )
+    rrd = tmp_path / "run.rrd"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "netsim", "replay", str(log), "--save", str(rrd)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        stdin=subprocess.DEVNULL,
+    )
+    deadline = time.time() + 60
+    while time.time() < deadline and not rrd.exists():  # the recording is open: conversion under way
+        time.sleep(0.02)
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (out, err)
+    assert "interrupted" in err and "Traceback" not in err
+    from rerun.chunk import RrdReader
+
+    assert list(RrdReader(str(rrd)).stream().to_chunks())
+
+
+def test_a_killed_sweep_worker_loses_no_row(tmp_path):
+    sw = load_sweep(sweep_file(tmp_path, 6))
+    out = tmp_path / "out"
+    result: list = []
+    thread = threading.Thread(target=lambda: result.append(run_sweep(sw, out, workers=2)))
+    thread.start()
+    deadline = time.time() + 120
+    while time.time() < deadline and (
+        not (out / "results.csv").exists() or len(rows(out / "results.csv")) < 1
+    ):
+        time.sleep(0.05)
+    workers = [
+        p
+        for p in psutil.Process().children(recursive=True)
+        if "spawn" in " ".join(p.cmdline()) or "multiprocessing" in " ".join(p.cmdline())
+    ]
+    assert workers, "no worker process found"
+    os.kill(workers[-1].pid, signal.SIGKILL)
+    thread.join(timeout=300)
+    assert result, "the sweep did not finish"
+    got = rows(out / "results.csv")
+    ids = [r["run_id"] for r in got]
+    assert len(ids) == len(set(ids)) == 12  # no row lost or duplicated
+    failed = [r for r in got if r["status"] != "ok"]
+    if failed:  # recorded as failed, then re-run on resume
+        assert run_sweep(sw, out, workers=2)[0] == len(failed)
+        final = {r["run_id"]: r for r in rows(out / "results.csv")}
+        assert len(final) == 12 and all(r["status"] == "ok" for r in final.values())
+
+
+def test_full_disk_is_one_line(tmp_path):
+    r = subprocess.run(
+        [sys.executable, "-m", "netsim", "run", str(URBAN), "--duration", "30", "--out", "/dev/full"],
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        timeout=120,
+    )
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        "netsim: /dev/full: cannot write the log: No space left on device"
+    ]

@@ -1,0 +1,242 @@
+"""Fuzzing the scenario and sweep loaders and the log reader: valid, or one clean error; never a crash."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from netsim.config import load_scenario
+from netsim.errors import ConfigError
+from netsim.log import LogFormatError, open_log
+from netsim.sweep import load_sweep
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
+SWEEPS = sorted((ROOT / "scenarios" / "paper").glob("fig3*.toml"))
+SECTIONS = [
+    "scenario",
+    "region",
+    "users",
+    "uavs",
+    "buildings",
+    "radio",
+    "traffic",
+    "association",
+    "planner",
+    "junk",
+]
+KEYS = [
+    "seed",
+    "duration_s",
+    "tick_s",
+    "epoch_s",
+    "count",
+    "urllc_fraction",
+    "speed_mps",
+    "antennas",
+    "coverage_radius_m",
+    "altitude_m",
+    "max_speed_mps",
+    "kind",
+    "size_m",
+    "height_m",
+    "two_d",
+    "shadowing",
+    "alpha_db",
+    "name",
+    "placement",
+    "mobility",
+    "bogus",
+    "file",
+]
+
+
+def toml_scalar(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else ("inf" if v == math.inf else "-inf" if v == -math.inf else repr(v))
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_scalar(x) for x in v) + "]"
+    return '"' + str(v).replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+
+
+scalars = st.one_of(
+    st.integers(-(10**20), 10**20),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.booleans(),
+    st.text(max_size=12),
+    st.sampled_from(["paper", "exact", "hotspots", "manhattan", "random_walk", "file"]),
+)
+values = st.one_of(scalars, st.lists(scalars, max_size=4))
+documents = st.dictionaries(
+    st.sampled_from(SECTIONS), st.dictionaries(st.sampled_from(KEYS), values, max_size=6), max_size=6
+)
+
+
+def expect_clean(path: Path, fn) -> None:
+    try:
+        fn(path)
+    except ConfigError as exc:
+        msg = str(exc)
+        assert msg.startswith(str(path)), msg
+        assert "\n" not in msg
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(documents)
+def test_random_toml_documents(tmp_path, doc):
+    text = "\n".join(
+        f"[{sec}]\n" + "\n".join(f"{k} = {toml_scalar(v)}" for k, v in body.items())
+        for sec, body in doc.items()
+    )
+    path = tmp_path / "fuzz.toml"
+    path.write_text(text + "\n")
+    expect_clean(path, load_scenario)
+
+
+def mutate(data: bytes, draw) -> bytes:
+    kind = draw(
+        st.sampled_from(
+            [
+                "delete-line",
+                "duplicate-line",
+                "replace-value",
+                "truncate",
+                "bytes",
+                "empty",
+                "unknown-key",
+                "nan",
+            ]
+        )
+    )
+    lines = data.split(b"\n")
+    i = draw(st.integers(0, max(len(lines) - 1, 0)))
+    if kind == "delete-line":
+        del lines[i]
+    elif kind == "duplicate-line":
+        lines.insert(i, lines[i])
+    elif kind == "replace-value" and b"=" in lines[i]:
+        key = lines[i].split(b"=")[0]
+        lines[i] = (
+            key
+            + b"= "
+            + draw(
+                st.sampled_from(
+                    [
+                        b"-1",
+                        b"1e400",
+                        b'"x"',
+                        b"[1, 2, 3]",
+                        b"true",
+                        b"-inf",
+                        b"nan",
+                        b"99999999999999999999",
+                        b"0",
+                        b"{}",
+                    ]
+                )
+            )
+        )
+    elif kind == "truncate":
+        return data[: draw(st.integers(0, len(data)))]
+    elif kind == "bytes":
+        pos = draw(st.integers(0, len(data)))
+        return data[:pos] + draw(st.binary(min_size=1, max_size=8)) + data[pos:]
+    elif kind == "empty":
+        return b""
+    elif kind == "unknown-key":
+        lines.insert(i, b"surprise_key = 1")
+    elif kind == "nan" and b"=" in lines[i]:
+        lines[i] = lines[i].split(b"=")[0] + b"= nan"
+    return b"\n".join(lines)
+
+
+@pytest.mark.parametrize("source", SCENARIOS, ids=lambda p: p.stem)
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_mutated_scenario_files(tmp_path, source, data):
+    path = tmp_path / source.name
+    path.write_bytes(mutate(source.read_bytes(), data.draw))
+    (tmp_path / "data").mkdir(exist_ok=True)
+    if source.stem == "campus":
+        (tmp_path / "data" / "campus.geojson").write_bytes(
+            (ROOT / "scenarios" / "data" / "campus.geojson").read_bytes()
+        )
+    expect_clean(path, load_scenario)
+
+
+@pytest.mark.parametrize("source", SWEEPS, ids=lambda p: p.stem)
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_mutated_sweep_files(tmp_path, source, data):
+    path = source.parent / f".fuzz-{source.name}"  # beside the real one, so that `base` resolves
+    try:
+        path.write_bytes(mutate(source.read_bytes(), data.draw))
+        expect_clean(path, load_sweep)
+    finally:
+        path.unlink(missing_ok=True)
+
+
+def test_directories_and_missing_files(tmp_path):
+    expect_clean(tmp_path, load_scenario)
+    expect_clean(tmp_path / "none.toml", load_scenario)
+    expect_clean(tmp_path, load_sweep)
+
+
+@pytest.fixture(scope="module")
+def real_log(tmp_path_factory) -> bytes:
+    import subprocess
+    import sys
+
+    out = tmp_path_factory.mktemp("fuzzlog") / "run.mcap"
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "netsim",
+            "run",
+            str(ROOT / "scenarios" / "urban.toml"),
+            "--duration",
+            "12",
+            "--out",
+            str(out),
+            "-q",
+            "--set",
+            "planner.kind=centroid",
+        ],
+        check=True,
+    )
+    return out.read_bytes()
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_damaged_logs_read_partially_or_fail_cleanly(tmp_path, real_log, data):
+    blob = bytearray(real_log)
+    kind = data.draw(st.sampled_from(["truncate", "flip", "flips", "splice"]))
+    if kind == "truncate":
+        blob = blob[: data.draw(st.integers(0, len(blob)))]
+    elif kind in ("flip", "flips"):
+        for _ in range(1 if kind == "flip" else data.draw(st.integers(2, 20))):
+            i = data.draw(st.integers(0, len(blob) - 1))
+            blob[i] ^= 1 << data.draw(st.integers(0, 7))
+    else:
+        i = data.draw(st.integers(0, len(blob)))
+        blob = blob[:i] + bytearray(data.draw(st.binary(max_size=64))) + blob[i:]
+    path = tmp_path / "damaged.mcap"
+    path.write_bytes(bytes(blob))
+    try:
+        run = open_log(path)
+    except LogFormatError as exc:
+        assert str(exc).startswith(str(path)) and "\n" not in str(exc)
+        return
+    assert isinstance(run.messages, dict)
+    for rec in run.records():  # every message that was read decodes into its typed record
+        assert rec.time_ns >= 0
