@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_helpers import netsim
 from mcap.reader import make_reader
 
 from netsim import __version__
@@ -18,18 +19,6 @@ from netsim.record import ALL_RECORDS
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 URBAN = ROOT / "scenarios" / "urban.toml"
-
-
-def netsim(*args: str, cwd: Path | None = None, **kw) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "netsim", *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=300,
-        stdin=subprocess.DEVNULL,
-        **kw,
-    )
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS, ids=lambda p: p.stem)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import netsim
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
@@ -22,17 +23,6 @@ from netsim.world import inside_footprint
 ROOT = Path(__file__).resolve().parents[2]
 URBAN = ROOT / "scenarios" / "urban.toml"
 DOWNTOWN = ROOT / "scenarios" / "downtown.toml"
-
-
-def netsim(*args: str, **kw) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "netsim", *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        stdin=subprocess.DEVNULL,
-        **kw,
-    )
 
 
 @pytest.fixture(scope="module")

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import netsim
 from rerun.chunk import RrdReader
 
 from netsim.log import open_log
@@ -18,17 +19,6 @@ from netsim.log import open_log
 ROOT = Path(__file__).resolve().parents[2]
 URBAN = ROOT / "scenarios" / "urban.toml"
 CAMPUS = ROOT / "scenarios" / "campus.toml"
-
-
-def netsim(*args: str, env: dict | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "netsim", *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        stdin=subprocess.DEVNULL,
-        env=env,
-    )
 
 
 @pytest.fixture(scope="module")
