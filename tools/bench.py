@@ -1,5 +1,6 @@
 """netsim benchmarks: prints medians of repeated runs (and ratios where a comparison is asked).
 
+    python tools/bench.py los          # LoS segment queries per second, 500-building city; ratio to the loop
     python tools/bench.py geometry     # time per call of each primitive; MEB for n = 10, 100, 1000
     python tools/bench.py plan         # planning time per epoch at l = 8, 16, 32, 64; ratio to the loop
     python tools/bench.py log          # share of the urban run's wall time spent writing the log
@@ -273,7 +274,36 @@ duration_s = 30.0
     print(f"  speed-up 2 workers / 1 worker: x{rates[2] / rates[1]:.2f}")
 
 
+def bench_los() -> None:
+    sys.path.insert(0, str(ROOT / "tools"))
+    import reference_los
+
+    from netsim.config.schema import BuildingsSection
+    from netsim.world import generate_buildings, line_of_sight
+
+    rng = np.random.default_rng(0)
+    size = (1000.0, 1000.0)
+    city = generate_buildings(
+        BuildingsSection(count=500, size_m=(10.0, 30.0), height_m=(10.0, 40.0)), size, rng
+    )
+    n = 200_000
+    ue = np.column_stack([rng.uniform(0, 1000, (n, 2)), np.full(n, 1.5)])
+    uav = np.column_stack([np.clip(ue[:, :2] + rng.uniform(-46, 46, (n, 2)), 0, 1000), np.full(n, 60.0)])
+    t = median_time(lambda: line_of_sight(city, uav, ue), repeat=5, number=1)
+    m = 2000
+    boxes = city.boxes.tolist()
+    a, b = uav[:m].tolist(), ue[:m].tolist()
+    t_ref = median_time(lambda: reference_los.line_of_sight(a, b, boxes), repeat=3, number=1)
+    same = reference_los.line_of_sight(a, b, boxes) == line_of_sight(city, uav[:m], ue[:m]).tolist()
+    fast, slow = n / t, m / t_ref
+    print("LoS segment queries against a 500-building city (1 km², UAV at 60 m to users within 46 m; median)")
+    print(f"  netsim.world.line_of_sight, batches of {n:,}: {fast / 1e6:6.2f} M queries/s")
+    print(f"  reference (tools/reference_los.py, one Python test per pair): {slow / 1e3:6.2f} k queries/s")
+    print(f"  ratio x{fast / slow:,.0f}; same answers on {m} segments: {same}")
+
+
 BENCHES: dict[str, Callable[[], None]] = {
+    "los": bench_los,
     "log": bench_log,
     "sweep": bench_sweep,
     "replay": bench_replay,

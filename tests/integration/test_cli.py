@@ -18,10 +18,12 @@ from netsim.record import ALL_RECORDS
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
+# the metropolis takes about a minute even for 30 simulated seconds: a slow test
+RUNNABLE = [pytest.param(p, marks=pytest.mark.slow) if p.stem == "metro" else p for p in SCENARIOS]
 URBAN = ROOT / "scenarios" / "urban.toml"
 
 
-@pytest.mark.parametrize("scenario", SCENARIOS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("scenario", RUNNABLE, ids=lambda p: p.stem)
 def test_run_each_scenario_prints_results(scenario, tmp_path):
     r = netsim("run", str(scenario), "--duration", "30", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
