@@ -122,3 +122,60 @@ def test_bad_log_is_one_line(tmp_path):
     bad.write_bytes(b"not an mcap file at all")
     r = netsim("replay", str(bad), "--save", str(tmp_path / "x.rrd"))
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_serve_binds_loopback_only_and_stops_on_sigint(replayed, tmp_path):
+    import urllib.request
+
+    import psutil
+
+    run, _ = replayed
+    port, web = _free_port(), _free_port()
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache")}
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "netsim",
+            "replay",
+            str(run.path),
+            "--serve",
+            "--port",
+            str(port),
+            "--web-port",
+            str(web),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        env=env,
+    )
+    try:
+        line = proc.stdout.readline()
+        assert f"http://127.0.0.1:{web}/" in line
+        deadline, listening = time.time() + 30, []
+        while time.time() < deadline:
+            listening = [
+                c.laddr
+                for c in psutil.net_connections("tcp")
+                if c.status == psutil.CONN_LISTEN and c.laddr.port in (port, web)
+            ]
+            if len(listening) >= 2:
+                break
+            time.sleep(0.2)
+        assert listening and all(a.ip == "127.0.0.1" for a in listening), listening
+        with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10) as resp:
+            assert resp.status == 200
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=30)
+    assert proc.returncode == 130
