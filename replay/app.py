@@ -100,6 +100,24 @@ def replay_command(
     return 0
 
 
+def _stop_group(proc: subprocess.Popen[bytes]) -> None:
+    """SIGTERM the child's whole process group; SIGKILL what is left after 5 s."""
+    for sig, wait in ((signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            break
+        deadline = time.monotonic() + wait
+        while time.monotonic() < deadline:
+            proc.poll()  # reap the group leader, so that a zombie does not count as alive
+            try:
+                os.killpg(proc.pid, 0)
+            except ProcessLookupError:
+                return
+            time.sleep(0.05)
+    proc.wait(timeout=5)
+
+
 def _serve(rrd: Path, port: int, web_port: int) -> int:
     cmd = [
         rerun_binary(),
@@ -112,8 +130,15 @@ def _serve(rrd: Path, port: int, web_port: int) -> int:
         str(web_port),
         str(rrd),
     ]
+    # `rerun` on PATH is a Python wrapper around the real binary: run both in their own process
+    # group, so that stopping the server stops every process of it
     proc = subprocess.Popen(
-        cmd, env=private_env(), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+        cmd,
+        env=private_env(),
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
     )
     url = f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp://127.0.0.1:{port}/proxy"
     print(f"serving the web viewer at {url} (Ctrl-C to stop)", flush=True)
@@ -125,8 +150,7 @@ def _serve(rrd: Path, port: int, web_port: int) -> int:
     try:
         code = proc.wait()
     except _Stop as halt:
-        proc.terminate()
-        proc.wait(timeout=10)
+        _stop_group(proc)
         print("netsim: stopped the Rerun server", file=sys.stderr)
         return halt.code
     finally:

@@ -56,6 +56,13 @@ def segments_hit_boxes(p: FloatArray, q: FloatArray, lo: FloatArray, hi: FloatAr
     p, q = canonical(p, q)
     d = q - p
     flat = d == 0.0
+    if not flat.any():  # the common case (a UAV above a user): no axis-parallel component
+        with np.errstate(over="ignore"):
+            t1 = (lo - p) / d
+            t2 = (hi - p) / d
+        t_in = np.maximum(np.minimum(t1, t2).max(axis=1), 0.0)
+        t_out = np.minimum(np.maximum(t1, t2).min(axis=1), 1.0)
+        return np.asarray(t_in <= t_out)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         safe = np.where(flat, 1.0, d)
         t1 = (lo - p) / safe

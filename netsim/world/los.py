@@ -32,9 +32,9 @@ def blocked(buildings: Buildings, p: FloatArray, q: FloatArray) -> BoolArray:
         return out
     seg, bld = buildings.index.candidates(p, q)
     if len(seg):
-        boxes = buildings.boxes
-        cols_lo, cols_hi = ([0, 1, 2], [3, 4, 5]) if dim == 3 else ([0, 1], [3, 4])
-        hit = segments_hit_boxes(p[seg], q[seg], boxes[bld][:, cols_lo], boxes[bld][:, cols_hi])
+        box = buildings.boxes[bld]
+        lo, hi = (box[:, :3], box[:, 3:]) if dim == 3 else (box[:, [0, 1]], box[:, [3, 4]])
+        hit = segments_hit_boxes(p[seg], q[seg], lo, hi)
         out[seg[hit]] = True
     prisms = buildings.prisms
     if prisms is not None:

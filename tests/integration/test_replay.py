@@ -179,3 +179,10 @@ def test_serve_binds_loopback_only_and_stops_on_sigint(replayed, tmp_path):
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=30)
     assert proc.returncode == 130
+    time.sleep(0.5)
+    left = [
+        p
+        for p in psutil.process_iter(["cmdline"])
+        if f"--web-viewer-port {web}" in " ".join(p.info["cmdline"] or [])
+    ]
+    assert not left, "the Rerun server outlived netsim replay --serve"
