@@ -16,14 +16,7 @@ import numpy as np
 
 from netsim.config.schema import PlannerSection
 from netsim.planning.base import Plan, Snapshot
-from netsim.planning.coverage import (
-    candidate_cells,
-    choose,
-    coverage_matrix,
-    embb_throughput,
-    los_distance_limit,
-    point_sets,
-)
+from netsim.planning.common import coverage, finish
 
 
 class Exact:
@@ -36,25 +29,9 @@ class Exact:
 
     def plan(self, snap: Snapshot) -> Plan:
         t0 = time.perf_counter()
-        cfg = self.cfg
-        cells = candidate_cells(snap, cfg.cell_m)
-        urllc = point_sets(snap.urllc_pos, snap.urllc_radius, cfg.cell_m, snap.buildings)
-        limit = los_distance_limit(snap.channel, snap.urllc_rate_bps, cfg.reliability_epsilon)
-        cov = coverage_matrix(snap, cells, urllc, limit)
+        cells, cov = coverage(snap, self.cfg, snap.urllc_pos, snap.urllc_radius)
         count = cov.sum(axis=1)
         best = int(count.max()) if len(count) else 0
         zu = np.flatnonzero(count == best)
         stage = "exhaustive" if best > 0 else "none"
-        embb = point_sets(snap.embb_pos, snap.embb_radius, cfg.cell_m, snap.buildings)
-        t = embb_throughput(snap, cells[zu], embb, cfg.embb_average, cfg.cell_m)
-        k = zu[choose(cells[zu], t, snap.position)]
-        return Plan(
-            target=cells[k].copy(),
-            stage=stage,
-            zone_size=len(cells),
-            best_size=len(zu),
-            urllc_covered=tuple(int(i) for i in snap.urllc_ids[cov[k]]),
-            embb_throughput_bps=float(t[np.flatnonzero(zu == k)[0]]),
-            candidates=cells[zu].copy(),
-            wall_time_s=time.perf_counter() - t0,
-        )
+        return finish(snap, self.cfg, cells, cov, zu, stage, len(cells), t0)

@@ -35,15 +35,7 @@ from netsim.geometry.apollonius import apollonius_circle
 from netsim.geometry.disks import Disk
 from netsim.geometry.meb import min_enclosing_ball
 from netsim.planning.base import Plan, Snapshot
-from netsim.planning.coverage import (
-    PointSets,
-    candidate_cells,
-    choose,
-    coverage_matrix,
-    embb_throughput,
-    los_distance_limit,
-    point_sets,
-)
+from netsim.planning.common import coverage, finish
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -110,36 +102,12 @@ class Paper:
     def __init__(self, cfg: PlannerSection) -> None:
         self.cfg = cfg
 
-    def _setup(
-        self, snap: Snapshot, pos: FloatArray, rad: FloatArray
-    ) -> tuple[FloatArray, PointSets, BoolArray]:
-        cfg = self.cfg
-        cells = candidate_cells(snap, cfg.cell_m)
-        sets = point_sets(pos, rad, cfg.cell_m, snap.buildings)
-        limit = los_distance_limit(snap.channel, snap.urllc_rate_bps, cfg.reliability_epsilon)
-        return cells, sets, coverage_matrix(snap, cells, sets, limit)
-
     def plan(self, snap: Snapshot) -> Plan:
         t0 = time.perf_counter()
-        cfg = self.cfg
-        cells, _, cov = self._setup(snap, snap.urllc_pos, snap.urllc_radius)
-        zu, stage, z_size = algorithm1(
-            cells, cov, snap.urllc_pos, snap.urllc_radius, snap.coverage_radius_m, cfg.zone
-        )
-        embb = point_sets(snap.embb_pos, snap.embb_radius, cfg.cell_m, snap.buildings)
-        t = embb_throughput(snap, cells[zu], embb, cfg.embb_average, cfg.cell_m)
-        j = choose(cells[zu], t, snap.position)
-        k = zu[j]
-        return Plan(
-            target=cells[k].copy(),
-            stage=stage,
-            zone_size=z_size,
-            best_size=len(zu),
-            urllc_covered=tuple(int(i) for i in snap.urllc_ids[cov[k]]),
-            embb_throughput_bps=float(t[j]),
-            candidates=cells[zu].copy(),
-            wall_time_s=time.perf_counter() - t0,
-        )
+        pos, rad = snap.urllc_pos, snap.urllc_radius
+        cells, cov = coverage(snap, self.cfg, pos, rad)
+        zu, stage, z_size = algorithm1(cells, cov, pos, rad, snap.coverage_radius_m, self.cfg.zone)
+        return finish(snap, self.cfg, cells, cov, zu, stage, z_size, t0)
 
 
 class Benchmark(Paper):
@@ -149,21 +117,8 @@ class Benchmark(Paper):
 
     def plan(self, snap: Snapshot) -> Plan:
         t0 = time.perf_counter()
-        cfg = self.cfg
         pos = np.vstack([snap.urllc_pos, snap.embb_pos])
         rad = np.concatenate([snap.urllc_radius, snap.embb_radius])
-        cells, _, cov = self._setup(snap, pos, rad)
-        zu, stage, z_size = algorithm1(cells, cov, pos, rad, snap.coverage_radius_m, cfg.zone)
-        j = choose(cells[zu], np.zeros(len(zu)), snap.position)
-        k = zu[j]
-        n_urllc = len(snap.urllc_pos)
-        return Plan(
-            target=cells[k].copy(),
-            stage=stage,
-            zone_size=z_size,
-            best_size=len(zu),
-            urllc_covered=tuple(int(i) for i in snap.urllc_ids[cov[k, :n_urllc]]),
-            embb_throughput_bps=0.0,
-            candidates=cells[zu].copy(),
-            wall_time_s=time.perf_counter() - t0,
-        )
+        cells, cov = coverage(snap, self.cfg, pos, rad)
+        zu, stage, z_size = algorithm1(cells, cov, pos, rad, snap.coverage_radius_m, self.cfg.zone)
+        return finish(snap, self.cfg, cells, cov, zu, stage, z_size, t0, embb_stage=False)

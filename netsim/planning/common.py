@@ -1,0 +1,68 @@
+"""The steps every paper-style planner shares: covered(z, i) over A, then Algorithm 2 and the Plan."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numpy.typing import NDArray
+
+from netsim.config.schema import PlannerSection
+from netsim.planning.base import Plan, Snapshot
+from netsim.planning.coverage import (
+    candidate_cells,
+    choose,
+    coverage_matrix,
+    embb_throughput,
+    los_distance_limit,
+    point_sets,
+)
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
+
+
+def coverage(
+    snap: Snapshot, cfg: PlannerSection, pos: FloatArray, rad: FloatArray
+) -> tuple[FloatArray, BoolArray]:
+    """The candidate cells of A and covered(z, i) for the users (pos, rad): (N, 2), (N, n)."""
+    cells = candidate_cells(snap, cfg.cell_m)
+    sets = point_sets(pos, rad, cfg.cell_m, snap.buildings)
+    limit = los_distance_limit(snap.channel, snap.urllc_rate_bps, cfg.reliability_epsilon)
+    return cells, coverage_matrix(snap, cells, sets, limit)
+
+
+def finish(
+    snap: Snapshot,
+    cfg: PlannerSection,
+    cells: FloatArray,
+    cov: BoolArray,
+    zu: IntArray,
+    stage: str,
+    zone_size: int,
+    t0: float,
+    embb_stage: bool = True,
+) -> Plan:
+    """Algorithm 2 over Z_u (or none), the tie-break, and the Plan with its diagnostics.
+
+    The first ``len(snap.urllc_pos)`` columns of ``cov`` are the URLLC users.
+    """
+    if embb_stage:
+        embb = point_sets(snap.embb_pos, snap.embb_radius, cfg.cell_m, snap.buildings)
+        t = embb_throughput(snap, cells[zu], embb, cfg.embb_average, cfg.cell_m)
+    else:
+        t = np.zeros(len(zu))
+    j = choose(cells[zu], t, snap.position)
+    k = zu[j]
+    n_urllc = len(snap.urllc_pos)
+    return Plan(
+        target=cells[k].copy(),
+        stage=stage,
+        zone_size=zone_size,
+        best_size=len(zu),
+        urllc_covered=tuple(int(i) for i in snap.urllc_ids[cov[k, :n_urllc]]),
+        embb_throughput_bps=float(t[j]),
+        candidates=cells[zu].copy(),
+        wall_time_s=time.perf_counter() - t0,
+    )
