@@ -47,30 +47,23 @@ def group(
     return g
 
 
-def plot_classes(rows, x: str, xlabel: str, title: str, path: Path) -> None:
+def _errorbars(ax, series: dict[float, list[float]], **style) -> None:
+    """One curve: the mean over seeds at each x, with its 95 % confidence interval."""
+    xs = sorted(series)
+    m = [mean_ci(series[v]) for v in xs]
+    ax.errorbar(xs, [a for a, _ in m], yerr=[c for _, c in m], capsize=3, **style)
+
+
+def _figure(xlabel: str, ylabel: str, title: str, path: Path, draw) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    colors = {"sum": "black", "URLLC": "tab:green", "eMBB": "tab:blue"}
-    for metric, label in CLASSES:
-        for (planner,), series in sorted(group(rows, ("planner.kind",), x, metric).items()):
-            xs = sorted(series)
-            m = [mean_ci(series[v]) for v in xs]
-            ax.errorbar(
-                xs,
-                [a for a, _ in m],
-                yerr=[c for _, c in m],
-                capsize=3,
-                color=colors[label],
-                ls="-" if planner == "paper" else "--",
-                marker="o" if planner == "paper" else "s",
-                label=f"{label} ({'proposed' if planner == 'paper' else planner})",
-            )
+    draw(ax)
     ax.set_xlabel(xlabel)
-    ax.set_ylabel("throughput [Mbit/s]")
+    ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.legend(fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
@@ -78,37 +71,48 @@ def plot_classes(rows, x: str, xlabel: str, title: str, path: Path) -> None:
     plt.close(fig)
 
 
+def plot_classes(rows, x: str, xlabel: str, title: str, path: Path) -> None:
+    colors = {"sum": "black", "URLLC": "tab:green", "eMBB": "tab:blue"}
+
+    def draw(ax) -> None:
+        for metric, label in CLASSES:
+            for (planner,), series in sorted(group(rows, ("planner.kind",), x, metric).items()):
+                paper = planner == "paper"
+                _errorbars(
+                    ax,
+                    series,
+                    color=colors[label],
+                    ls="-" if paper else "--",
+                    marker="o" if paper else "s",
+                    label=f"{label} ({'proposed' if paper else planner})",
+                )
+
+    _figure(xlabel, "throughput [Mbit/s]", title, path, draw)
+
+
 def plot_fig3c(rows, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.5))
     names = {"paper": "proposed", "benchmark": "existing (benchmark)", "exact": "exact"}
     colors = {"paper": "tab:red", "benchmark": "tab:gray", "exact": "tab:purple"}
-    for (users, planner), series in sorted(
-        group(rows, ("users.count", "planner.kind"), "users.speed_mps", "mean_sum_mbps").items()
-    ):
-        xs = sorted(series)
-        m = [mean_ci(series[v]) for v in xs]
-        ax.errorbar(
-            xs,
-            [a for a, _ in m],
-            yerr=[c for _, c in m],
-            capsize=3,
-            color=colors[planner],
-            ls="-" if users == "20" else ":",
-            marker="o",
-            label=f"{names[planner]}, {users} users",
-        )
-    ax.set_xlabel("user velocity v_max [m/s]")
-    ax.set_ylabel("sum throughput [Mbit/s]")
-    ax.set_title("Fig. 3(c): sum throughput against user velocity")
-    ax.legend(fontsize=7, ncol=2)
-    ax.grid(alpha=0.3)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    keys = ("users.count", "planner.kind")
+
+    def draw(ax) -> None:
+        for (users, planner), series in sorted(group(rows, keys, "users.speed_mps", "mean_sum_mbps").items()):
+            _errorbars(
+                ax,
+                series,
+                color=colors[planner],
+                ls="-" if users == "20" else ":",
+                marker="o",
+                label=f"{names[planner]}, {users} users",
+            )
+
+    _figure(
+        "user velocity v_max [m/s]",
+        "sum throughput [Mbit/s]",
+        "Fig. 3(c): sum throughput against user velocity",
+        path,
+        draw,
+    )
 
 
 def fmt(m: tuple[float, float]) -> str:
