@@ -20,3 +20,37 @@ def netsim(*args: str, cwd: Path | None = None, env: dict | None = None, timeout
         timeout=timeout,
         stdin=subprocess.DEVNULL,
     )
+
+
+def start_netsim(*args: str, env: dict | None = None) -> subprocess.Popen:
+    """``python -m netsim ARGS`` in the background, output piped (text mode), no stdin."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "netsim", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        env=env,
+    )
+
+
+def wait_for_size(path: Path, size: int, timeout: float = 60) -> None:
+    """Wait until ``path`` exists and holds at least ``size`` bytes (or the timeout passes)."""
+    import time
+
+    deadline = time.time() + timeout
+    while time.time() < deadline and (not path.exists() or path.stat().st_size < size):
+        time.sleep(0.05)
+
+
+def killed_run(scenario: Path, out: Path, size: int) -> None:
+    """Start a long run logging to ``out``, SIGKILL it once the log holds ``size`` bytes."""
+    import os
+    import signal
+
+    proc = start_netsim(
+        "run", str(scenario), "--duration", "30000", "--out", str(out), "--set", "planner.kind=centroid"
+    )
+    wait_for_size(out, size)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=30)

@@ -4,15 +4,11 @@ from __future__ import annotations
 
 import json
 import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from cli_helpers import netsim
+from cli_helpers import killed_run, netsim
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
@@ -115,26 +111,7 @@ def test_same_seed_gives_byte_identical_payloads(tmp_path):
 
 def test_sigkill_leaves_a_log_analysable_up_to_its_last_chunk(tmp_path):
     out = tmp_path / "killed.mcap"
-    cmd = [
-        sys.executable,
-        "-m",
-        "netsim",
-        "run",
-        str(URBAN),
-        "--duration",
-        "30000",
-        "--out",
-        str(out),
-        "--set",
-        "planner.kind=centroid",
-    ]
-    quiet = subprocess.DEVNULL
-    proc = subprocess.Popen(cmd, stdout=quiet, stderr=quiet, stdin=quiet)
-    deadline = time.time() + 60
-    while time.time() < deadline and (not out.exists() or out.stat().st_size < 300_000):
-        time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait(timeout=30)
+    killed_run(URBAN, out, 300_000)
     with open(out, "rb") as f:  # no footer: the stock seeking reader gives up
         try:
             summary = make_reader(f).get_summary()

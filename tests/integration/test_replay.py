@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from cli_helpers import netsim
+from cli_helpers import killed_run, netsim
 from rerun.chunk import RrdReader
 
 from netsim.log import open_log
@@ -82,29 +82,7 @@ def test_blueprint_and_timelines_are_present(replayed):
 
 def test_polygon_city_and_killed_run_replay(tmp_path):
     log = tmp_path / "campus.mcap"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "netsim",
-            "run",
-            str(CAMPUS),
-            "--duration",
-            "30000",
-            "--out",
-            str(log),
-            "--set",
-            "planner.kind=centroid",
-        ],
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    deadline = time.time() + 60
-    while time.time() < deadline and (not log.exists() or log.stat().st_size < 200_000):
-        time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait(timeout=30)
+    killed_run(CAMPUS, log, 200_000)
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
     r = netsim("replay", str(log), env=env)  # no display: saves next to the log
