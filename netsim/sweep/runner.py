@@ -209,8 +209,9 @@ def run_sweep(
     results = Results(out, columns(sweep))
     results.open()
     done = {k for k, r in read_rows(results.csv_path).items() if r.get("status") == "ok"}
-    tasks = [t for t in sweep.tasks() if t.run_id not in done]
-    skipped = len(sweep.tasks()) - len(tasks)
+    every = sweep.tasks()
+    tasks = [t for t in every if t.run_id not in done]
+    skipped = len(every) - len(tasks)
     log_dir = None
     if keep_logs:
         (out / "logs").mkdir(parents=True, exist_ok=True)
