@@ -9,6 +9,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
+from netsim import kernels
 from netsim.analysis.summary import ROWS, RunSummary
 from netsim.config import LoadedScenario, load_scenario
 from netsim.config.schema import Scenario
@@ -93,6 +94,8 @@ def run_command(
     console = Console()
     err = Console(stderr=True)
     show_bar = not quiet and sys.stderr.isatty()
+    if show_bar and not kernels.cached():  # a terminal only: scripted runs keep a clean stderr
+        err.print("netsim: compiling the LoS kernels (first run after an install, ~20 s; cached after)")
     try:
         with interruptible():
             result = _simulate(world, sink, sc, show_bar, err, reproducible)

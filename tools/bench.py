@@ -6,7 +6,8 @@
     python tools/bench.py log          # share of the urban run's wall time spent writing the log
     python tools/bench.py replay       # time to turn the urban run's log into a Rerun recording
     python tools/bench.py sweep        # sweep runs per minute on 1 and 2 Dask workers
-    python tools/bench.py run          # real-time factor of `netsim run` on the shipped scenarios
+    python tools/bench.py run          # urban per planner: real-time factor (log written) and profile
+    python tools/bench.py scale        # metro: RTF, peak memory, growth (docs/performance/scaling.png)
     python tools/bench.py all
 
 Machines are shared and noisy: figures are medians of several repetitions, and
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -91,24 +93,99 @@ def bench_geometry() -> None:
         print(f"  n = {n:5d}: {fmt(statistics.median(times))} (median over 20 random sets)")
 
 
-def bench_run() -> None:
-    from netsim.config import load_scenario
+RUN_KINDS = ("paper", "benchmark", "exact", "centroid", "hover")
+
+
+def _timed_run(sc, loaded, log_path: Path | None):  # type: ignore[no-untyped-def]
+    """One run with the wall time split by phase (the log's own time apart); returns
+    (wall seconds, {part: seconds})."""
     from netsim.engine import Simulation, build_world
     from netsim.record import NullSink
+    from netsim.record.mcap_sink import McapSink
 
-    print("netsim run, no log (median of 3; real-time factor = simulated s / wall s)")
-    for path in sorted((ROOT / "scenarios").glob("*.toml")):
-        sc = load_scenario(path).config
-        walls = []
-        for _ in range(3):
-            world = build_world(sc)
+    parts: dict[str, float] = {}
+
+    class TimedSink:
+        def __init__(self, inner) -> None:  # type: ignore[no-untyped-def]
+            self.inner = inner
+
+        def _timed(self, fn, *args):  # type: ignore[no-untyped-def]
             t0 = time.perf_counter()
-            Simulation(world, NullSink()).run()
-            walls.append(time.perf_counter() - t0)
+            fn(*args)
+            parts["log writing"] = parts.get("log writing", 0.0) + time.perf_counter() - t0
+
+        def emit(self, record) -> None:  # type: ignore[no-untyped-def]
+            self._timed(self.inner.emit, record)
+
+        def epoch_done(self, time_ns: int) -> None:
+            self._timed(self.inner.epoch_done, time_ns)
+
+        def close(self) -> None:
+            self._timed(self.inner.close)
+
+    class PhaseClock(Simulation):
+        # The time from one phase's start to the next is that phase's (SimPy's own
+        # scheduling between them included); the log's share is taken out of it.
+        def _mark(self, phase: str, uav: int = -1) -> None:
+            now = time.perf_counter()
+            logged = parts.get("log writing", 0.0)
+            if self._phase is not None:
+                parts[self._phase] = parts.get(self._phase, 0.0) + (now - self._t) - (logged - self._logged)
+            self._phase, self._t, self._logged = phase, now, logged
+
+    inner = McapSink.open(log_path, loaded) if log_path is not None else NullSink()
+    world = build_world(sc)
+    sim = PhaseClock(world, TimedSink(inner))
+    sim._phase, sim._t, sim._logged = None, 0.0, 0.0  # type: ignore[attr-defined]
+    t0 = time.perf_counter()
+    sim.run()
+    wall = time.perf_counter() - t0
+    if sim._phase is not None:  # type: ignore[attr-defined]
+        accounted = sum(parts.values())
+        parts[sim._phase] = parts.get(sim._phase, 0.0) + max(wall - accounted, 0.0)  # type: ignore[attr-defined]
+    return wall, parts
+
+
+def bench_run() -> None:
+    import tempfile
+
+    from netsim.config import load_scenario
+
+    loaded = load_scenario(ROOT / "scenarios" / "urban.toml")
+    sim_s = loaded.config.scenario.duration_s
+    print("netsim run scenarios/urban.toml per planner, MCAP log written (median of 5;")
+    print("real-time factor = simulated s / wall s), and where the wall time goes")
+    names = ("plan", "associate", "move", "measure", "collect", "log writing")
+    print(f"  {'planner':10s} {'wall':>8s} {'RTF':>7s}  " + " ".join(f"{n:>11s}" for n in names))
+    for kind in RUN_KINDS:
+        sc = loaded.config.model_copy(
+            update={"planner": loaded.config.planner.model_copy(update={"kind": kind})}
+        )
+        walls, shares = [], []
+        with tempfile.TemporaryDirectory() as d:
+            for k in range(5):
+                wall, parts = _timed_run(sc, loaded, Path(d) / f"run{k}.mcap")
+                walls.append(wall)
+                shares.append({n: parts.get(n, 0.0) / wall for n in names})
         wall = statistics.median(walls)
-        sim_s = sc.scenario.duration_s
-        name, kind = path.name, sc.planner.kind
-        print(f"  {name:15s} {kind:10s} {sim_s:6.0f} s in {wall:6.2f} s: x{sim_s / wall:,.0f}")
+        share = {n: statistics.median(s[n] for s in shares) for n in names}
+        cols = " ".join(f"{share[n]:>11.1%}" for n in names)
+        print(f"  {kind:10s} {wall:7.2f}s {sim_s / wall:6.0f}x  {cols}")
+    print("  (plan: snapshot + planner; measure: links, LoS, SINR, records; each phase's share")
+    print("   includes SimPy's scheduling after it; log writing: encoding + MCAP + zstd)")
+    print("  end to end, `netsim run scenarios/urban.toml --set planner.kind=exact` (process")
+    print("  start, imports and cached kernels included; median of 3):")
+    for kind in ("paper", "exact"):
+        walls = []
+        with tempfile.TemporaryDirectory() as d:
+            for _ in range(3):
+                cmd = [sys.executable, "-m", "netsim", "run", str(ROOT / "scenarios" / "urban.toml"), "-q"]
+                cmd += ["--out", str(Path(d) / "u.mcap"), "--set", f"planner.kind={kind}"]
+                t0 = time.perf_counter()
+                subprocess.run(cmd, check=True)
+                walls.append(time.perf_counter() - t0)
+        wall = statistics.median(walls)
+        print(f"  {kind:10s} {wall:7.2f}s {sim_s / wall:6.0f}x")
 
 
 def plan_snapshot(served: int, reach: float | None = None, seed: int = 0):
@@ -162,13 +239,17 @@ def bench_plan() -> None:
     print("planning time per epoch, one UAV of the urban scenario (A: V_max·Δt = 30 m, 1 m cells;")
     print("40 % of the served users URLLC; median of 5)")
     print(f"  {'served l':>8s} " + " ".join(f"{k:>12s}" for k in kinds))
-    for served in (8, 16, 32, 64):
+    sizes = (8, 16, 32, 64)
+    times: dict[str, list[float]] = {k: [] for k in kinds}
+    for served in sizes:
         snap = plan_snapshot(served)
-        row = []
         for kind in kinds:
             planner = make_planner(PlannerSection(kind=kind))  # type: ignore[arg-type]
-            row.append(fmt(median_time(lambda p=planner, s=snap: p.plan(s), repeat=5, number=1)))
-        print(f"  {served:8d} " + " ".join(f"{t:>12s}" for t in row))
+            times[kind].append(median_time(lambda p=planner, s=snap: p.plan(s), repeat=5, number=1))
+        print(f"  {served:8d} " + " ".join(f"{fmt(times[k][-1]):>12s}" for k in kinds))
+    slopes = [float(np.polyfit(np.log(sizes), np.log(times[k]), 1)[0]) for k in kinds]
+    print(f"  {'exponent':>8s} " + " ".join(f"{e:12.2f}" for e in slopes))
+    print("  (fitted slope of log(time) on log(l); the paper's triple loop alone is l^3)")
     print("ratio to the per-cell Python reference loop (tools/reference_planner.py) on the same")
     print("snapshot with A shrunk to 6 m (113 cells) so that the loop finishes; median of 3")
     print(f"  {'served l':>8s} " + " ".join(f"{k:>12s}" for k in kinds))
@@ -302,6 +383,92 @@ def bench_los() -> None:
     print(f"  ratio x{fast / slow:,.0f}; same answers on {m} segments: {same}")
 
 
+SCALE_CHILD = """
+import resource, sys, time
+from pathlib import Path
+from netsim.config import load_scenario
+from netsim.engine import Simulation, build_world
+from netsim.record.mcap_sink import McapSink
+loaded = load_scenario(sys.argv[1], sys.argv[3:])
+t0 = time.perf_counter()
+Simulation(build_world(loaded.config), McapSink.open(Path(sys.argv[2]), loaded)).run()
+wall = time.perf_counter() - t0
+print(wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+"""
+
+
+def _scale_run(overrides: list[str]) -> tuple[float, float]:
+    """One metro run in a fresh process (log written): (wall s of the run, peak RSS MiB)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        out = subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                SCALE_CHILD,
+                str(ROOT / "scenarios" / "metro.toml"),
+                str(Path(d) / "m.mcap"),
+                *overrides,
+            ],
+            check=True,
+            capture_output=True,
+            text=True,
+        ).stdout.split()
+    return float(out[0]), float(out[1])
+
+
+def bench_scale(repeat: int = 3, growth_s: float = 30.0) -> None:
+    import matplotlib
+    import matplotlib.ticker
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    print("metro (scenarios/metro.toml: 2 km x 2 km, 1,000 users, 20 UAVs x 16, 2,000 buildings,")
+    print(f"planner exact), MCAP log written, each run in a fresh process; median of {repeat}")
+    _scale_run(["scenario.duration_s=3"])  # compiles the kernels into the cache if an edit invalidated it
+    for dur in (150.0, 300.0, 600.0):
+        runs = [_scale_run([f"scenario.duration_s={dur}"]) for _ in range(repeat if dur == 600.0 else 1)]
+        wall = statistics.median(r[0] for r in runs)
+        mem = max(r[1] for r in runs)
+        print(
+            f"  {dur:5.0f} simulated s in {wall:6.1f} s: real-time factor x{dur / wall:5.1f},"
+            f" peak RSS {mem:6.0f} MiB"
+        )
+    print(f"growth of the run time ({growth_s:.0f} simulated s per run, one factor varied, the others as")
+    print("in metro.toml; fitted exponent = slope of log(wall) on log(size))")
+    axes = {
+        "users": ("users.count", [250, 500, 1000, 2000]),
+        "UAVs": ("uavs.count", [5, 10, 20, 40]),
+        "buildings": ("buildings.count", [250, 500, 1000, 2000]),
+    }
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for label, (key, sizes) in axes.items():
+        walls = []
+        for n in sizes:
+            runs = [_scale_run([f"{key}={n}", f"scenario.duration_s={growth_s}"]) for _ in range(repeat)]
+            walls.append(statistics.median(r[0] for r in runs))
+        slope = float(np.polyfit(np.log(sizes), np.log(walls), 1)[0])
+        row = ", ".join(f"{n}: {w:.2f} s" for n, w in zip(sizes, walls, strict=True))
+        print(f"  {label:10s} exponent {slope:4.2f}   ({row})")
+        ax.loglog(np.array(sizes) / sizes[2], walls, "o-", label=f"{label} (exponent {slope:.2f})")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+        axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.set_xticks([0.25, 0.5, 1, 2])
+    ax.set_xlabel("size relative to metro.toml (1,000 users, 20 UAVs, 2,000 buildings)")
+    ax.set_ylabel(f"wall time of {growth_s:.0f} simulated s (s)")
+    ax.set_title("netsim run time against problem size (planner exact)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    out = ROOT / "docs" / "performance" / "scaling.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    print(f"  plot: {out.relative_to(ROOT)}")
+
+
 BENCHES: dict[str, Callable[[], None]] = {
     "los": bench_los,
     "log": bench_log,
@@ -310,6 +477,7 @@ BENCHES: dict[str, Callable[[], None]] = {
     "geometry": bench_geometry,
     "plan": bench_plan,
     "run": bench_run,
+    "scale": bench_scale,
 }
 
 

@@ -108,6 +108,32 @@ def lattice_in_disks(centers: ArrayLike, radii: ArrayLike, cell: float = 1.0) ->
     return pts[in_disks(pts, c, r)]
 
 
+def lattice_in_each_disk(
+    centers: ArrayLike, radii: ArrayLike, cell: float = 1.0
+) -> tuple[FloatArray, NDArray[np.int64]]:
+    """The lattice centres of each disk k, flattened: ``points[start[k]:start[k + 1]]``.
+
+    Disk by disk the same points, in the same order, as :func:`lattice_in_disk`; one
+    vectorised pass for all disks.
+    """
+    c, r = _as(centers, radii)
+    ok = r >= 0
+    rr = np.where(ok, r, 0.0)
+    lo = np.floor((c - rr[:, None]) / cell - 0.5).astype(np.int64)
+    hi = np.ceil((c + rr[:, None]) / cell - 0.5).astype(np.int64)
+    nx, ny = hi[:, 0] - lo[:, 0] + 1, hi[:, 1] - lo[:, 1] + 1
+    n = np.where(ok, nx * ny, 0)
+    k = np.repeat(np.arange(len(c)), n)
+    local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+    ix = lo[k, 0] + local // ny[k]
+    iy = lo[k, 1] + local % ny[k]
+    pts = np.column_stack([(ix + 0.5) * cell, (iy + 0.5) * cell])
+    d2 = (pts[:, 0] - c[k, 0]) ** 2 + (pts[:, 1] - c[k, 1]) ** 2
+    keep = d2 <= r[k] * r[k] + _EPS * np.maximum(r[k], 1.0)
+    counts = np.bincount(k[keep], minlength=len(c))
+    return pts[keep], np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+
+
 def lattice_in_disk(center: ArrayLike, radius: float, cell: float = 1.0) -> FloatArray:
     """Lattice centres inside one closed disk: (m, 2)."""
     c = np.asarray(center, dtype=np.float64).reshape(1, 2)

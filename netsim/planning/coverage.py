@@ -14,9 +14,11 @@ Definitions (``docs/planners.md``, MODEL.md §8):
   D_o(iz) = {w ∈ Q'_i : |w − z| ≤ R} (``overlap``), or that sum over |Q'_i|
   (``area``); T_iz = 0 when D_o is empty. LoS or NLoS by the LoS query.
 
-Every LoS question of a call is one batched query: for each (cell, user) pair,
-the buildings whose index cells meet the bounding box of the cell and the
-user's disk are the only ones tested, against each point of the user's set.
+Every LoS question of a call is one compiled pass (:mod:`netsim.kernels`): for
+each (cell, user) pair, the buildings whose index cells meet the bounding box of
+the cell and the user's disk, and that can shadow the disk from the cell, are the
+only ones tested, against each point of the user's set (coverage stops at the
+first blocked point).
 """
 
 from __future__ import annotations
@@ -25,11 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal, stats
 
-from netsim.geometry.polygons import segments_hit_prisms
-from netsim.geometry.segments import segments_hit_boxes
-from netsim.geometry.zones import lattice_in_disk
+from netsim import kernels
+from netsim.geometry.zones import lattice_in_disk, lattice_in_each_disk
 from netsim.planning.base import Snapshot
 from netsim.radio.channel import Channel
 from netsim.world.buildings import Buildings
@@ -68,19 +68,22 @@ def candidate_cells(snap: Snapshot, cell: float) -> FloatArray:
 
 
 def point_sets(pos: FloatArray, radius: FloatArray, cell: float, buildings: Buildings) -> PointSets:
-    """Q_i for each user: lattice centres of its disk outside footprints, plus its position."""
-    chunks: list[FloatArray] = []
-    for e, r in zip(pos, radius, strict=True):
-        lat = lattice_in_disk(e, float(r), cell)
-        if len(lat):
-            lat = lat[~inside_footprint(buildings, lat)]
-        chunks.append(np.vstack([e[None, :], lat]))
-    counts = np.array([len(c) for c in chunks], dtype=np.int64)
+    """Q_i for each user: its position, then the lattice centres of its disk outside footprints."""
+    pos = np.asarray(pos, np.float64).reshape(-1, 2)
+    radius = np.asarray(radius, np.float64).reshape(-1)
+    lat, lat_start = lattice_in_each_disk(pos, radius, cell)
+    owner = np.repeat(np.arange(len(pos)), np.diff(lat_start))
+    if len(lat):
+        free = ~inside_footprint(buildings, lat)
+        lat, owner = lat[free], owner[free]
+    # each set: e_i, then its free lattice points (owner is sorted, so a stable merge keeps order)
+    counts = np.bincount(owner, minlength=len(pos)) + 1
     start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    points = np.vstack(chunks) if chunks else np.zeros((0, 2))
-    return PointSets(
-        points, start, np.asarray(pos, np.float64).reshape(-1, 2), np.asarray(radius, np.float64)
-    )
+    points = np.zeros((int(start[-1]), 2))
+    points[start[:-1]] = pos
+    slot = np.arange(len(lat)) - np.repeat(np.cumsum(counts - 1) - (counts - 1), counts - 1)
+    points[start[owner] + 1 + slot] = lat
+    return PointSets(points, start, pos, radius)
 
 
 def expand_pairs(sets: PointSets, pair_set: IntArray) -> tuple[IntArray, IntArray]:
@@ -92,129 +95,24 @@ def expand_pairs(sets: PointSets, pair_set: IntArray) -> tuple[IntArray, IntArra
     return pair, first + offs
 
 
-def grouped_blocked(
-    buildings: Buildings,
-    src: FloatArray,
-    src_z: float,
-    sets: PointSets,
-    pt_z: float,
-    pair_src: IntArray,
-    pair_set: IntArray,
-) -> tuple[IntArray, IntArray]:
-    """Batched LoS from sources to whole point sets.
-
-    For pairs k = (source ``pair_src[k]``, set ``pair_set[k]``), returns the
-    blocked segments (source at ``src_z``) → (point of the set at ``pt_z``) as
-    (pair index, index of the point within its set); a pair may repeat.
-    Only (pair, building) combinations that pass :func:`can_shadow` are tested.
-    """
-    out_pair: list[IntArray] = []
-    out_local: list[IntArray] = []
-    if len(pair_set) == 0 or len(buildings) == 0:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    s = src[pair_src]
-    c = sets.center[pair_set]
-    r = sets.radius[pair_set][:, None] + 1e-9
-    lo = np.minimum(s, c - r)
-    hi = np.maximum(s, c + r)
-    for kind in ("boxes", "prisms"):
-        if kind == "boxes":
-            index = buildings.index
-            if len(buildings.boxes) == 0:
-                continue
-        else:
-            if buildings.prisms is None:
-                continue
-            index = buildings.prisms.index
-        q_pair, bld = index.candidates_in_boxes(lo, hi)
-        if len(q_pair) == 0:
-            continue
-        width = np.int64(bld.max()) + 1
-        key = np.unique(q_pair * width + bld)
-        q_pair, bld = key // width, key % width
-        bounds = buildings.boxes[bld] if kind == "boxes" else buildings.prisms.bounds[bld]  # type: ignore[union-attr]
-        keep = can_shadow(s[q_pair], src_z, c[q_pair], r[q_pair, 0], pt_z, bounds)
-        q_pair, bld = q_pair[keep], bld[keep]
-        if len(q_pair) == 0:
-            continue
-        n_pts = sets.count[pair_set[q_pair]]
-        cand = np.repeat(np.arange(len(q_pair)), n_pts)
-        local = np.arange(int(n_pts.sum())) - np.repeat(np.cumsum(n_pts) - n_pts, n_pts)
-        pts = sets.start[pair_set[q_pair]][cand] + local
-        a = np.column_stack([s[q_pair][cand], np.full(len(cand), src_z)])
-        b = np.column_stack([sets.points[pts], np.full(len(cand), pt_z)])
-        b_idx = bld[cand]
-        if kind == "boxes":
-            box = buildings.boxes[b_idx]
-            hit = segments_hit_boxes(a, b, box[:, :3], box[:, 3:])
-        else:
-            pr = buildings.prisms
-            assert pr is not None
-            hit = segments_hit_prisms(a, b, pr.tri[b_idx], pr.height[b_idx])
-        out_pair.append(q_pair[cand[hit]])
-        out_local.append(local[hit])
-    if not out_pair:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    return np.concatenate(out_pair), np.concatenate(out_local)
-
-
-def can_shadow(
-    src: FloatArray,
-    src_z: float,
-    centre: FloatArray,
-    radius: FloatArray,
-    pt_z: float,
-    box: FloatArray,
-) -> BoolArray:
-    """Can building ``box`` block any segment from the source to a point of disk(centre, radius)?
-
-    Two exact necessary conditions, so culling with them never changes a result:
-
-    - plan view: every such segment lies in the capsule of radius ``radius`` around
-      the segment source→centre, so the footprint must come within ``radius`` of it;
-    - height: a segment descending from ``src_z`` to ``pt_z`` over a horizontal run L
-      is above a roof of height H until the fraction t_H = (src_z − H)/(src_z − pt_z),
-      so the footprint's farthest point from the source must be at least t_H·L away,
-      with L ≥ |centre − source| − radius.
-    """
-    lo, hi = box[:, [0, 1]], box[:, [3, 4]]
-    d_far = np.hypot(
-        np.maximum(np.abs(lo[:, 0] - src[:, 0]), np.abs(hi[:, 0] - src[:, 0])),
-        np.maximum(np.abs(lo[:, 1] - src[:, 1]), np.abs(hi[:, 1] - src[:, 1])),
+def _query(
+    snap: Snapshot, src: FloatArray, sets: PointSets, pair_src: IntArray, pair_set: IntArray
+) -> kernels.SetQuery:
+    """Segments from UAV positions ``src[pair_src[k]]`` to the points of set ``pair_set[k]``,
+    for one compiled pass (netsim.kernels) that tests only the buildings that can shadow the
+    pair's disk."""
+    return kernels.SetQuery(
+        src,
+        snap.altitude_m,
+        sets.points,
+        sets.start,
+        sets.center,
+        sets.radius,
+        snap.user_height_m,
+        pair_src,
+        pair_set,
+        kernels.obstacles(snap.buildings),
     )
-    run = np.hypot(centre[:, 0] - src[:, 0], centre[:, 1] - src[:, 1]) - radius
-    with np.errstate(invalid="ignore"):
-        t_h = (src_z - box[:, 5]) / (src_z - pt_z)
-    high_enough = (t_h > 0) & (t_h * run > d_far * (1 + 1e-12) + 1e-9)
-    return ~high_enough & (_segment_box_distance(src, centre, lo, hi) <= radius * (1 + 1e-12) + 1e-9)
-
-
-def _point_box_distance(p: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
-    dx = np.maximum(np.maximum(lo[:, 0] - p[:, 0], 0.0), p[:, 0] - hi[:, 0])
-    dy = np.maximum(np.maximum(lo[:, 1] - p[:, 1], 0.0), p[:, 1] - hi[:, 1])
-    return np.hypot(dx, dy)
-
-
-def _point_segment_distance(p: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
-    ab = b - a
-    den = np.sum(ab * ab, axis=1)
-    t = np.clip(np.sum((p - a) * ab, axis=1) / np.where(den > 0, den, 1.0), 0.0, 1.0)
-    foot = a + ab * t[:, None]
-    return np.hypot(p[:, 0] - foot[:, 0], p[:, 1] - foot[:, 1])
-
-
-def _segment_box_distance(a: FloatArray, b: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
-    """Plan-view distance between segments a→b and axis-aligned rectangles (0 if they meet)."""
-    d = np.minimum(_point_box_distance(a, lo, hi), _point_box_distance(b, lo, hi))
-    for cx, cy in (
-        (lo[:, 0], lo[:, 1]),
-        (hi[:, 0], lo[:, 1]),
-        (hi[:, 0], hi[:, 1]),
-        (lo[:, 0], hi[:, 1]),
-    ):
-        d = np.minimum(d, _point_segment_distance(np.column_stack([cx, cy]), a, b))
-    meets = segments_hit_boxes(a, b, lo, hi)
-    return np.where(meets, 0.0, d)
 
 
 def los_distance_limit(channel: Channel, rate_req_bps: float, epsilon: float) -> float:
@@ -224,6 +122,8 @@ def los_distance_limit(channel: Channel, rate_req_bps: float, epsilon: float) ->
     snr_needed = gamma
     if epsilon < 1.0:
         k = channel.rician_k
+        from scipy import stats  # imported here: scipy.stats costs ~0.4 s at start-up
+
         x_eps = stats.ncx2.ppf(epsilon, 2, 2 * k) / (2 * (k + 1)) if k > 0 else -np.log1p(-epsilon)
         snr_needed = max(gamma, gamma / x_eps) if x_eps > 0 else np.inf
     budget = channel.tx_power_dbm + channel.tx_gain_dbi + channel.rx_gain_dbi - channel.noise_dbm
@@ -246,21 +146,11 @@ def coverage_matrix(snap: Snapshot, cells: FloatArray, sets: PointSets, d3_limit
     zi, ui = np.nonzero(ok)
     if len(zi) == 0:
         return cov
-    # rate: the farthest point of Q_i must be within the horizontal limit
+    # rate: every point of Q_i within the horizontal limit (sure when its farthest point is)
     sure = d[zi, ui] + sets.radius[ui] <= np.sqrt(h_limit2)
-    good = np.ones(len(zi), dtype=bool)
-    unsure = np.flatnonzero(~sure)
-    if len(unsure):
-        pair, point = expand_pairs(sets, ui[unsure])
-        far = np.sum((cells[zi[unsure]][pair] - sets.points[point]) ** 2, axis=1) > h_limit2
-        bad = np.zeros(len(unsure), dtype=bool)
-        bad[pair[far]] = True
-        good[unsure[bad]] = False
-    zi, ui = zi[good], ui[good]
-    bpair, _ = grouped_blocked(snap.buildings, cells, snap.altitude_m, sets, snap.user_height_m, zi, ui)
-    seen = np.zeros(len(zi), dtype=bool)
-    seen[bpair] = True
-    cov[zi[~seen], ui[~seen]] = True
+    limit2 = np.where(sure, -1.0, h_limit2)
+    bad = kernels.sets_blocked(_query(snap, cells, sets, zi, ui), limit2)
+    cov[zi[~bad], ui[~bad]] = True
     return cov
 
 
@@ -271,10 +161,10 @@ def embb_throughput(
 
     ``method = "direct"`` sums over every (cell, point) pair; ``"lattice"`` (the
     default for more than a few cells) uses that cells and points lie on one
-    lattice: the LoS-rate sums and the counts |D_o| are one FFT convolution per
-    user with a kernel of rates by lattice offset, then the few blocked points
-    are corrected exactly and the off-lattice points (e_0, e_i) are added
-    directly. Both give the same T up to float rounding (~1e-12 relative).
+    lattice: a point's rate is a table look-up by its lattice offset from the cell
+    (LoS or NLoS by the segment test, in one compiled pass over the pairs), and
+    only the off-lattice points (e_0, e_i) are evaluated directly. Both give the
+    same T up to float rounding (~1e-12 relative).
     """
     if method == "direct" or len(cells) < 64 or len(sets) == 0:
         return _embb_direct(snap, cells, sets, average)
@@ -298,50 +188,30 @@ def _embb_lattice(
     if len(lat) == 0:
         return total
     k_r = int(np.floor(R / cell)) + 1
-    lo = idx[lat].min(axis=0) - k_r
-    shape = tuple(int(v) for v in (idx[lat].max(axis=0) + k_r - lo + 1))
-    # kernel of LoS rates (real part) and of D_o membership (imaginary part), by lattice offset
-    off_k = np.arange(-k_r, k_r + 1)
-    gx, gy = np.meshgrid(off_k * cell, off_k * cell, indexing="ij")
-    d2k = gx * gx + gy * gy
+    # rates by lattice offset (cell to point), LoS and NLoS, inside D_o only
+    off_k = np.arange(-k_r, k_r + 1) * cell
+    d2k = off_k[:, None] ** 2 + off_k[None, :] ** 2
     inside_k = d2k <= R * R * (1 + 1e-12)
-    rate_k = np.where(inside_k, ch.rate_bps(ch.mean_snr_db(np.sqrt(d2k + dh * dh), True)), 0.0)
-    kernel = (rate_k + 1j * inside_k)[None, :, :]
-    grid = np.zeros((n, *shape))
-    for i in range(n):
-        pts = sets.points[sets.start[i] + 1 : sets.start[i + 1]]  # the lattice points of Q'_i
-        if len(pts) == 0:
-            continue
-        pi = np.rint(pts / cell - 0.5).astype(np.int64) - lo
-        ok = np.all((pi >= 0) & (pi < np.array(shape)), axis=1)
-        grid[i, pi[ok, 0], pi[ok, 1]] = 1.0
-    conv = signal.fftconvolve(grid, kernel, mode="same", axes=(1, 2))
-    ci = idx[lat] - lo
-    los_sum = conv[:, ci[:, 0], ci[:, 1]].real.T  # (cells, users)
-    count = np.rint(conv[:, ci[:, 0], ci[:, 1]].imag.T)
-    # the user's own position e_i (point 0 of its set), and the exact corrections for blocked points
+    dist_k = np.sqrt(d2k + dh * dh)
+    rate_los = np.where(inside_k, ch.rate_bps(ch.mean_snr_db(dist_k, True)), 0.0)
+    rate_nlos = np.where(inside_k, ch.rate_bps(ch.mean_snr_db(dist_k, False)), 0.0)
     zc = cells[lat]
     d2e = (zc[:, None, 0] - sets.center[None, :, 0]) ** 2 + (zc[:, None, 1] - sets.center[None, :, 1]) ** 2
     e_in = d2e <= R * R * (1 + 1e-12)
     zi, ui = np.nonzero(d2e <= (R + sets.radius[None, :] + 1e-9) ** 2)
-    bpair, blocal = grouped_blocked(snap.buildings, zc, snap.altitude_m, sets, snap.user_height_m, zi, ui)
+    point_idx = np.rint(sets.points / cell - 0.5).astype(np.int64)
+    pair_sum, pair_count, own_blocked = kernels.lattice_sums(
+        _query(snap, zc, sets, zi, ui), idx[lat], point_idx, (rate_los, rate_nlos, inside_k)
+    )
+    sums = np.zeros((len(lat), n))
+    count = np.zeros((len(lat), n))
+    sums[zi, ui] = pair_sum
+    count[zi, ui] = pair_count
+    # the user's own position e_i (point 0 of its set, off the lattice)
     e_los = np.ones_like(e_in)
-    own = blocal == 0
-    e_los[zi[bpair[own]], ui[bpair[own]]] = False
-    e_rate = np.where(e_in, ch.rate_bps(ch.mean_snr_db(np.sqrt(d2e + dh * dh), e_los)), 0.0)
-    sums = los_sum + e_rate
-    count = count + e_in
-    # blocked lattice points inside D_o: replace their LoS rate by the NLoS one (each once)
-    key = np.unique(bpair[~own] * (np.int64(sets.points.shape[0]) + 1) + blocal[~own])
-    bp, bl = key // (sets.points.shape[0] + 1), key % (sets.points.shape[0] + 1)
-    w = sets.points[sets.start[ui[bp]] + bl]
-    z = zc[zi[bp]]
-    d2 = np.sum((z - w) ** 2, axis=1)
-    inside = d2 <= R * R * (1 + 1e-12)
-    bp, d2 = bp[inside], d2[inside]
-    dist = np.sqrt(d2 + dh * dh)
-    delta = ch.rate_bps(ch.mean_snr_db(dist, True)) - ch.rate_bps(ch.mean_snr_db(dist, False))
-    np.subtract.at(sums, (zi[bp], ui[bp]), delta)
+    e_los[zi[own_blocked], ui[own_blocked]] = False
+    sums += np.where(e_in, ch.rate_bps(ch.mean_snr_db(np.sqrt(d2e + dh * dh), e_los)), 0.0)
+    count += e_in
     denom = np.broadcast_to(sets.count[None, :], sums.shape) if average == "area" else np.maximum(count, 1)
     t = np.where(count > 0, sums / denom, 0.0)
     total[lat] = t.sum(axis=1)
@@ -360,10 +230,7 @@ def _embb_direct(snap: Snapshot, cells: FloatArray, sets: PointSets, average: st
     near = d <= snap.coverage_radius_m + sets.radius[ui] + 1e-9
     zi, ui = zi[near], ui[near]
     pair, point = expand_pairs(sets, ui)
-    first = np.concatenate([[0], np.cumsum(sets.count[ui])[:-1]]).astype(np.int64)
-    bpair, blocal = grouped_blocked(snap.buildings, cells, snap.altitude_m, sets, snap.user_height_m, zi, ui)
-    blocked = np.zeros(len(pair), dtype=bool)
-    blocked[first[bpair] + blocal] = True
+    blocked = kernels.points_blocked(_query(snap, cells, sets, zi, ui))
     d2 = np.sum((cells[zi][pair] - sets.points[point]) ** 2, axis=1)
     inside = d2 <= snap.coverage_radius_m**2 * (1 + 1e-12)  # the points of D_o(iz)
     sub_pair = pair[inside]

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import stats
 
 from netsim.config.schema import RadioSection
 
@@ -130,6 +129,8 @@ def sample_power_gain(los: BoolArray, k: float, rng: np.random.Generator) -> Flo
 
 def gain_cdf(x: ArrayLike, los: ArrayLike, k: float) -> FloatArray:
     """P(|g|² ≤ x): noncentral χ² for Rician (via 2(K+1)|g|²), exponential for Rayleigh."""
+    from scipy import stats  # imported here: scipy.stats costs ~0.4 s at start-up
+
     x = np.asarray(x, dtype=np.float64)
     los_b = np.broadcast_to(np.asarray(los, dtype=bool), x.shape)
     rice = stats.ncx2.cdf(2.0 * (k + 1.0) * x, df=2, nc=2.0 * k) if k > 0 else 1.0 - np.exp(-x)

@@ -1,8 +1,9 @@
 """Line of sight and walking-path queries against the buildings, batched.
 
-Both are one vectorised call for many segments: a broad phase on the grid
-index (only buildings in the cells a segment's bounding box touches), then the
-exact closed slab test of :func:`netsim.geometry.segments_hit_boxes`.
+Both are one call for many segments: a broad phase on the grid index (only
+buildings in the cells a segment's bounding box touches), then the exact closed
+slab test of :func:`netsim.geometry.segments_hit_boxes` (compiled, in
+:mod:`netsim.kernels`, with the same arithmetic).
 """
 
 from __future__ import annotations
@@ -10,8 +11,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from netsim.geometry.polygons import points_in_triangles, segments_hit_prisms
-from netsim.geometry.segments import points_in_boxes, segments_hit_boxes
+from netsim import kernels
+from netsim.geometry.polygons import points_in_triangles
+from netsim.geometry.segments import points_in_boxes
 from netsim.world.buildings import Buildings
 
 FloatArray = NDArray[np.float64]
@@ -22,27 +24,15 @@ def blocked(buildings: Buildings, p: FloatArray, q: FloatArray) -> BoolArray:
     """Does segment k from ``p[k]`` to ``q[k]`` touch any building?
 
     ``p`` and ``q`` are (M, 3) for the 3-D line-of-sight test or (M, 2) for a
-    ground path (footprints only). Grazing contact blocks.
+    ground path (footprints only). Grazing contact blocks. One compiled pass
+    (:func:`netsim.kernels.blocked_segments`): each segment tests the buildings
+    in the index cells of its bounding box and stops at the first hit.
     """
-    p = np.asarray(p, dtype=np.float64)
-    q = np.asarray(q, dtype=np.float64)
-    m, dim = p.shape
-    out = np.zeros(m, dtype=bool)
-    if m == 0 or len(buildings) == 0:
-        return out
-    seg, bld = buildings.index.candidates(p, q)
-    if len(seg):
-        box = buildings.boxes[bld]
-        lo, hi = (box[:, :3], box[:, 3:]) if dim == 3 else (box[:, [0, 1]], box[:, [3, 4]])
-        hit = segments_hit_boxes(p[seg], q[seg], lo, hi)
-        out[seg[hit]] = True
-    prisms = buildings.prisms
-    if prisms is not None:
-        seg, piece = prisms.index.candidates(p, q)
-        if len(seg):
-            hit = segments_hit_prisms(p[seg], q[seg], prisms.tri[piece], prisms.height[piece])
-            out[seg[hit]] = True
-    return out
+    p = kernels.ro(p)
+    q = kernels.ro(q)
+    if len(p) == 0 or len(buildings) == 0:
+        return np.zeros(len(p), dtype=bool)
+    return kernels.blocked_segments(p, q, kernels.obstacles(buildings))
 
 
 def line_of_sight(buildings: Buildings, a: FloatArray, b: FloatArray) -> BoolArray:

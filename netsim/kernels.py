@@ -1,0 +1,633 @@
+"""Compiled (numba) inner loops of line of sight and planning coverage.
+
+Everything here walks segments one at a time with early exits, where the
+numpy versions in :mod:`netsim.geometry` expand every (segment, candidate
+building) pair into temporaries. The arithmetic of each test is the numpy
+one, operation for operation (no fast-math), so both give the same booleans:
+``tests/unit/test_kernels.py`` checks the slab and prism tests against
+:func:`netsim.geometry.segments_hit_boxes` and
+:func:`netsim.geometry.polygons.segments_hit_prisms` bit for bit, including
+grazing contacts, axis-parallel segments and infinitely tall buildings.
+
+Obstacles are passed as one tuple (see :func:`obstacles`): the box buildings
+with their grid index, and the triangular prisms of polygon buildings with
+theirs. Compiled code is cached next to this file (``cache=True``), so only
+the first run after an install pays the compilation (a few seconds).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numba as nb
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+_jit: Any = nb.njit(cache=True, nogil=True)
+_inline: Any = nb.njit(cache=True, nogil=True, inline="always")  # small helpers in hot loops
+
+
+def cached() -> bool:
+    """Is compiled code for this module on disk (so a run starts without compiling)?"""
+    from pathlib import Path
+
+    return any((Path(__file__).parent / "__pycache__").glob("kernels.*.nbi"))
+
+
+def ro(a: Any, dtype: Any = np.float64) -> Any:
+    """A C-contiguous read-only view: every kernel input has one type, so each kernel is
+    compiled once (numba specialises on layout and on writability)."""
+    v = np.ascontiguousarray(a, dtype=dtype).view()
+    v.setflags(write=False)
+    return v
+
+
+_EMPTY_TRI = ro(np.zeros((0, 3, 2)))
+_EMPTY_1 = ro(np.zeros(0))
+_EMPTY_6 = ro(np.zeros((0, 6)))
+_EMPTY_I = ro(np.zeros(0), np.int64)
+_ONE_CELL = ro(np.zeros(2), np.int64)
+
+
+def obstacles(buildings: Any) -> tuple[Any, ...]:
+    """The flat tuple the kernels take: boxes + index, then prisms + index."""
+    bi = buildings.index
+    pr = buildings.prisms
+    if pr is None:
+        prism_part: tuple[Any, ...] = (_EMPTY_TRI, _EMPTY_1, _EMPTY_6, 1.0, 1, 1, _ONE_CELL, _EMPTY_I)
+    else:
+        pi = pr.index
+        prism_part = (
+            ro(pr.tri),
+            ro(pr.height),
+            ro(pr.bounds),
+            float(pi.cell_m),
+            int(pi.nx),
+            int(pi.ny),
+            ro(pi.cell_start, np.int64),
+            ro(pi.items, np.int64),
+        )
+    box_part = (
+        ro(buildings.boxes),
+        float(bi.cell_m),
+        int(bi.nx),
+        int(bi.ny),
+        ro(bi.cell_start, np.int64),
+        ro(bi.items, np.int64),
+    )
+    return (*box_part, *prism_part)
+
+
+# ---------------------------------------------------------------- exact tests
+
+
+@_jit
+def _canonical(px, py, pz, qx, qy, qz, use_z):
+    """The lexicographically smaller end first (see netsim.geometry.segments.canonical)."""
+    swap = px > qx or (px == qx and (py > qy or (py == qy and use_z and pz > qz)))
+    if swap:
+        return qx, qy, qz, px, py, pz
+    return px, py, pz, qx, qy, qz
+
+
+@_jit
+def _slab(t_enter, t_exit, p, d, lo, hi):
+    if d == 0.0:
+        if lo <= p and p <= hi:
+            return t_enter, t_exit
+        return np.inf, -np.inf
+    t1 = (lo - p) / d
+    t2 = (hi - p) / d
+    tmin = min(t1, t2)
+    tmax = max(t1, t2)
+    if tmin > t_enter:
+        t_enter = tmin
+    if tmax < t_exit:
+        t_exit = tmax
+    return t_enter, t_exit
+
+
+@_jit
+def _apart(a, b):
+    """a > b by a margin far above the rounding of the slab arithmetic on them."""
+    return a - b > 1e-9 * (1.0 + abs(a) + abs(b))
+
+
+@_inline
+def hit_box(px, py, pz, qx, qy, qz, boxes, j, use_z):
+    """Closed test of the segment against box ``boxes[j]``; ``use_z = False`` is the
+    footprint-only (2-D) test."""
+    px, py, pz, qx, qy, qz = _canonical(px, py, pz, qx, qy, qz, use_z)
+    dx, dy, dz = qx - px, qy - py, qz - pz
+    if dx != 0.0 and dy != 0.0 and (dz != 0.0 or not use_z):
+        # no axis-parallel component (the common case): branch-free min/max, as numpy's fast path
+        a, b = (boxes[j, 0] - px) / dx, (boxes[j, 3] - px) / dx
+        c, d = (boxes[j, 1] - py) / dy, (boxes[j, 4] - py) / dy
+        t_in = max(min(a, b), min(c, d))
+        t_out = min(max(a, b), max(c, d))
+        if use_z:
+            e, f = (boxes[j, 2] - pz) / dz, (boxes[j, 5] - pz) / dz
+            t_in = max(t_in, min(e, f))
+            t_out = min(t_out, max(e, f))
+        return max(t_in, 0.0) <= min(t_out, 1.0)
+    t0, t1 = _slab(0.0, 1.0, px, dx, boxes[j, 0], boxes[j, 3])
+    t0, t1 = _slab(t0, t1, py, dy, boxes[j, 1], boxes[j, 4])
+    if use_z:
+        t0, t1 = _slab(t0, t1, pz, dz, boxes[j, 2], boxes[j, 5])
+    return t0 <= t1
+
+
+@_inline
+def hit_prism(px, py, pz, qx, qy, qz, tris, heights, i, use_z):
+    """Closed segment test against the prism ``tris[i] × [0, heights[i]]`` (counter-clockwise)."""
+    px, py, pz, qx, qy, qz = _canonical(px, py, pz, qx, qy, qz, use_z)
+    dx, dy = qx - px, qy - py
+    t_enter, t_exit = 0.0, 1.0
+    for k in range(3):
+        j = (k + 1) % 3
+        ex = tris[i, j, 0] - tris[i, k, 0]
+        ey = tris[i, j, 1] - tris[i, k, 1]
+        c = ex * (py - tris[i, k, 1]) - ey * (px - tris[i, k, 0])
+        s = ex * dy - ey * dx
+        if s == 0.0:
+            if c < 0.0:
+                return False
+        else:
+            t = -c / s
+            if s > 0.0:
+                if t > t_enter:
+                    t_enter = t
+            elif t < t_exit:
+                t_exit = t
+    if use_z:
+        t_enter, t_exit = _slab(t_enter, t_exit, pz, qz - pz, 0.0, heights[i])
+    return t_enter <= t_exit
+
+
+@_jit
+def _cell_range(lo, hi, cell_m, n):
+    a = min(max(math.floor(lo / cell_m), 0.0), n - 1.0)
+    b = min(max(math.floor(hi / cell_m), 0.0), n - 1.0)
+    return int(a), int(b)
+
+
+@_jit
+def _hits_any(px, py, pz, qx, qy, qz, use_z, obs):
+    """Does the segment touch any obstacle in the index cells of its bounding box?
+
+    (Boxes and prisms have a loop each: one loop over both kinds measured ~15 % slower.)"""
+    boxes, cm, nx, ny, start, items, tri, height, _b, pcm, pnx, pny, pstart, pitems = obs
+    if len(boxes):
+        ix0, ix1 = _cell_range(min(px, qx), max(px, qx), cm, nx)
+        iy0, iy1 = _cell_range(min(py, qy), max(py, qy), cm, ny)
+        for ix in range(ix0, ix1 + 1):
+            for iy in range(iy0, iy1 + 1):
+                for k in range(start[ix * ny + iy], start[ix * ny + iy + 1]):
+                    if hit_box(px, py, pz, qx, qy, qz, boxes, items[k], use_z):
+                        return True
+    if len(tri):
+        ix0, ix1 = _cell_range(min(px, qx), max(px, qx), pcm, pnx)
+        iy0, iy1 = _cell_range(min(py, qy), max(py, qy), pcm, pny)
+        for ix in range(ix0, ix1 + 1):
+            for iy in range(iy0, iy1 + 1):
+                for k in range(pstart[ix * pny + iy], pstart[ix * pny + iy + 1]):
+                    if hit_prism(px, py, pz, qx, qy, qz, tri, height, pitems[k], use_z):
+                        return True
+    return False
+
+
+@_jit
+def blocked_segments(p, q, obs):
+    """Segment k from p[k] to q[k], (M, 2) ground paths or (M, 3): does it touch a building?"""
+    m = p.shape[0]
+    use_z = p.shape[1] == 3
+    out = np.zeros(m, dtype=np.bool_)
+    for k in range(m):
+        pz = p[k, 2] if use_z else 0.0
+        qz = q[k, 2] if use_z else 0.0
+        out[k] = _hits_any(p[k, 0], p[k, 1], pz, q[k, 0], q[k, 1], qz, use_z, obs)
+    return out
+
+
+# ------------------------------------------------- culling for whole point sets
+
+
+@_jit
+def _point_box_distance(x, y, lo0, lo1, hi0, hi1):
+    dx = max(max(lo0 - x, 0.0), x - hi0)
+    dy = max(max(lo1 - y, 0.0), y - hi1)
+    return math.hypot(dx, dy)
+
+
+@_jit
+def _point_segment_distance(x, y, ax, ay, bx, by):
+    abx, aby = bx - ax, by - ay
+    den = abx * abx + aby * aby
+    t = ((x - ax) * abx + (y - ay) * aby) / (den if den > 0 else 1.0)
+    t = min(max(t, 0.0), 1.0)
+    return math.hypot(x - (ax + abx * t), y - (ay + aby * t))
+
+
+@_jit
+def _cross(ox, oy, ax, ay, bx, by):
+    return (ax - ox) * (by - oy) - (ay - oy) * (bx - ox)
+
+
+@_inline
+def shadow_misses(sx, sy, src_z, cx, cy, r, pt_z, bounds, j, work, box_out, m):
+    """Does the shadow of box ``bounds[j]``, cast from (s, src_z) onto the plane z = pt_z,
+    miss disk(c, r) by more than any rounding of the exact segment tests?
+
+    The segments from the source to the plane that meet the box are those whose foot
+    lies in the central projection of the box's part between pt_z and src_z: the
+    convex hull of its footprint scaled about s by f(z) = (src_z − pt_z)/(src_z − z)
+    at the part's bottom and top. A box reaching the source's height has an unbounded
+    shadow and never misses. Used only to cull, with a margin, so it never drops a hit.
+    When it does not miss, ``box_out[m]`` is the shadow's bounding box (x0, y0, x1, y1)
+    grown by the margin (infinite when unbounded). ``work`` is scratch, shape (4, 17).
+    """
+    scale = 1.0 + abs(cx) + abs(cy) + abs(sx) + abs(sy) + r
+    margin = 1e-7 * scale
+    z_lo = max(bounds[j, 2], pt_z)
+    z_hi = min(bounds[j, 5], src_z)
+    if z_lo - z_hi > 1e-9 * (1.0 + abs(z_lo)):
+        return True
+    if not (src_z - z_hi > 1e-6 * (1.0 + abs(src_z))):
+        box_out[m, 0], box_out[m, 1], box_out[m, 2], box_out[m, 3] = -np.inf, -np.inf, np.inf, np.inf
+        return False
+    f_lo = (src_z - pt_z) / (src_z - z_lo)
+    f_hi = (src_z - pt_z) / (src_z - z_hi)
+    x0 = min(sx + f_lo * (bounds[j, 0] - sx), sx + f_hi * (bounds[j, 0] - sx)) - margin
+    x1 = max(sx + f_lo * (bounds[j, 3] - sx), sx + f_hi * (bounds[j, 3] - sx)) + margin
+    y0 = min(sy + f_lo * (bounds[j, 1] - sy), sy + f_hi * (bounds[j, 1] - sy)) - margin
+    y1 = max(sy + f_lo * (bounds[j, 4] - sy), sy + f_hi * (bounds[j, 4] - sy)) + margin
+    if cx + r < x0 or cx - r > x1 or cy + r < y0 or cy - r > y1:
+        return True
+    box_out[m, 0], box_out[m, 1], box_out[m, 2], box_out[m, 3] = x0, y0, x1, y1
+    px, py, hx, hy = work[0], work[1], work[2], work[3]
+    n = 0
+    for f in (f_lo, f_hi):
+        for x in (bounds[j, 0], bounds[j, 3]):
+            for y in (bounds[j, 1], bounds[j, 4]):
+                # insertion by (x, y) for the monotone chain
+                vx, vy = sx + f * (x - sx), sy + f * (y - sy)
+                k = n
+                while k > 0 and (px[k - 1] > vx or (px[k - 1] == vx and py[k - 1] > vy)):
+                    px[k] = px[k - 1]
+                    py[k] = py[k - 1]
+                    k -= 1
+                px[k] = vx
+                py[k] = vy
+                n += 1
+    h = 0
+    for i in range(8):  # lower hull
+        while h >= 2 and _cross(hx[h - 2], hy[h - 2], hx[h - 1], hy[h - 1], px[i], py[i]) <= 0:
+            h -= 1
+        hx[h] = px[i]
+        hy[h] = py[i]
+        h += 1
+    low = h + 1
+    for i in range(6, -1, -1):  # upper hull
+        while h >= low and _cross(hx[h - 2], hy[h - 2], hx[h - 1], hy[h - 1], px[i], py[i]) <= 0:
+            h -= 1
+        hx[h] = px[i]
+        hy[h] = py[i]
+        h += 1
+    h -= 1  # the last point repeats the first; the hull is hx[0:h], counter-clockwise
+    inside = h >= 3
+    d = np.inf
+    for i in range(max(h, 1)):
+        k = (i + 1) % max(h, 1)
+        if inside and _cross(hx[i], hy[i], hx[k], hy[k], cx, cy) < 0:
+            inside = False
+        d = min(d, _point_segment_distance(cx, cy, hx[i], hy[i], hx[k], hy[k]))
+    return not inside and d > r + margin
+
+
+@_inline
+def _overlaps(bounds, j, lox, loy, hix, hiy):
+    """Plan-view box j meets the query box, up to a margin above rounding (never culls a hit)."""
+    return not (
+        _apart(bounds[j, 0], hix)
+        or _apart(lox, bounds[j, 3])
+        or _apart(bounds[j, 1], hiy)
+        or _apart(loy, bounds[j, 4])
+    )
+
+
+@_jit
+def _near(obs, cx, cy, r, reach, src_z, pt_z, stamp, tag, out, n):
+    """Append to ``out`` (from ``n``) the obstacles that can block a segment from a point at
+    src_z within horizontal distance ``reach`` of a point of disk(c, r) at pt_z; returns n.
+
+    A segment descending over a horizontal run L is at or below a roof of height H only
+    within u·L of its ground end, u = (H − pt_z)/(src_z − pt_z), so the footprint must
+    come within u·reach + r of c (a roof at or above src_z: reach + r)."""
+    boxes, cm, nx, ny, start, items, _t, _h, bounds, pcm, pnx, pny, pstart, pitems = obs
+    far = reach + r + 1e-6 * (1.0 + reach + r)
+    for kind in range(2):
+        geo, cell_m, gx, gy, gs, gi, base = (
+            (boxes, cm, nx, ny, start, items, 0)
+            if kind == 0
+            else (bounds, pcm, pnx, pny, pstart, pitems, len(boxes))
+        )
+        if len(geo) == 0:
+            continue
+        ix0, ix1 = _cell_range(cx - far, cx + far, cell_m, gx)
+        iy0, iy1 = _cell_range(cy - far, cy + far, cell_m, gy)
+        for ix in range(ix0, ix1 + 1):
+            for iy in range(iy0, iy1 + 1):
+                c = ix * gy + iy
+                for k in range(gs[c], gs[c + 1]):
+                    j = gi[k]
+                    if stamp[base + j] == tag:
+                        continue
+                    stamp[base + j] = tag
+                    roof = geo[j, 5]
+                    if roof < pt_z - 1e-9 * (1.0 + abs(pt_z)):
+                        continue
+                    u = 1.0 if roof >= src_z else (roof - pt_z) / (src_z - pt_z)
+                    rho = u * reach + r + 1e-6 * (1.0 + reach + r)
+                    if _point_box_distance(cx, cy, geo[j, 0], geo[j, 1], geo[j, 3], geo[j, 4]) <= rho:
+                        if n == len(out):
+                            grown = np.empty(2 * len(out), np.int64)
+                            grown[:n] = out
+                            out = grown
+                        out[n] = j if kind == 0 else -1 - j
+                        n += 1
+    return out, n
+
+
+@_jit
+def _shortlists(src, src_z, center, radius, pt_z, pair_src, pair_set, obs):
+    """Per point set, the obstacles that can block any of its pairs (see :func:`_near`),
+    as CSR arrays (start, items); items are k for box k and −1 − k for prism k."""
+    n_sets = len(center)
+    reach = np.full(n_sets, -1.0)
+    for k in range(len(pair_set)):
+        i = pair_set[k]
+        d = math.hypot(src[pair_src[k], 0] - center[i, 0], src[pair_src[k], 1] - center[i, 1]) + radius[i]
+        reach[i] = max(reach[i], d)
+    stamp = np.full(max(len(obs[0]) + len(obs[8]), 1), -1, np.int64)
+    items = np.empty(64, np.int64)
+    first = np.zeros(n_sets + 1, np.int64)
+    n = 0
+    for i in range(n_sets):
+        if reach[i] >= 0:
+            items, n = _near(
+                obs, center[i, 0], center[i, 1], radius[i], reach[i], src_z, pt_z, stamp, i, items, n
+            )
+        first[i + 1] = n
+    return first, items
+
+
+@_inline
+def _gather(sx, sy, src_z, cx, cy, r, pt_z, obs, near, a, b, buf, shadow, work):
+    """Of the set's shortlist ``near[a:b]``, the obstacles that can shadow segments from s to
+    disk(c, r): written to ``buf`` (same encoding), their shadows' bounding boxes to
+    ``shadow``; returns how many."""
+    boxes, bounds = obs[0], obs[8]
+    n = 0
+    lox, hix = min(sx, cx - r), max(sx, cx + r)
+    loy, hiy = min(sy, cy - r), max(sy, cy + r)
+    for m in range(a, b):
+        j = near[m]
+        geo = boxes if j >= 0 else bounds
+        g = j if j >= 0 else -1 - j
+        if _overlaps(geo, g, lox, loy, hix, hiy) and not shadow_misses(
+            sx, sy, src_z, cx, cy, r, pt_z, geo, g, work, shadow, n
+        ):
+            buf[n] = j
+            n += 1
+    return n
+
+
+@_inline
+def _hits_some(px, py, pz, qx, qy, qz, boxes, tri, height, buf, shadow, n):
+    """Does the segment to ground point q touch one of obstacles ``buf[:n]``? Those whose
+    (grown) shadow box does not hold q cannot, and are skipped. (A test against the
+    shadow's hull before the exact one was measured slower than the exact test alone.)"""
+    for m in range(n):
+        if qx < shadow[m, 0] or qx > shadow[m, 2] or qy < shadow[m, 1] or qy > shadow[m, 3]:
+            continue
+        j = buf[m]
+        if j >= 0:
+            if hit_box(px, py, pz, qx, qy, qz, boxes, j, True):
+                return True
+        elif hit_prism(px, py, pz, qx, qy, qz, tri, height, -1 - j, True):
+            return True
+    return False
+
+
+@_jit
+def _scratch(src, src_z, center, radius, pt_z, pair_src, pair_set, obs):
+    """Per call: the sets' shortlists, and buffers for one pair's survivors and shadows."""
+    near_start, near = _shortlists(src, src_z, center, radius, pt_z, pair_src, pair_set, obs)
+    size = max(len(obs[0]) + len(obs[6]), 1)
+    return (
+        near_start,
+        near,
+        np.zeros(size, np.int64),
+        np.empty((size, 4)),
+        np.empty((4, 17)),
+    )
+
+
+@_inline
+def _survivors(k, src, src_z, center, radius, pt_z, pair_src, pair_set, obs, scratch):
+    """How many obstacles can shadow pair k's set from its source (they go to scratch)."""
+    near_start, near, buf, shadow, work = scratch
+    i = pair_set[k]
+    sx, sy = src[pair_src[k], 0], src[pair_src[k], 1]
+    a, b = near_start[i], near_start[i + 1]
+    return _gather(
+        sx,
+        sy,
+        src_z,
+        center[i, 0],
+        center[i, 1],
+        radius[i] + 1e-9,
+        pt_z,
+        obs,
+        near,
+        a,
+        b,
+        buf,
+        shadow,
+        work,
+    )
+
+
+@_inline
+def _point_hit(k, j, src, src_z, points, pt_z, pair_src, obs, scratch, n):
+    """Is the segment from pair k's source to point j blocked by one of the n survivors?"""
+    sx, sy = src[pair_src[k], 0], src[pair_src[k], 1]
+    qx, qy = points[j, 0], points[j, 1]
+    return _hits_some(sx, sy, src_z, qx, qy, pt_z, obs[0], obs[6], obs[7], scratch[2], scratch[3], n)
+
+
+@_jit
+def _set_blocked(src, src_z, points, start, center, radius, pt_z, pair_src, pair_set, limit2, obs, out):
+    scratch = _scratch(src, src_z, center, radius, pt_z, pair_src, pair_set, obs)
+    boxes, tri, height = obs[0], obs[6], obs[7]
+    buf, shadow = scratch[2], scratch[3]
+    for k in range(len(pair_set)):
+        i = pair_set[k]
+        if limit2[k] >= 0.0:
+            sx, sy = src[pair_src[k], 0], src[pair_src[k], 1]
+            for j in range(start[i], start[i + 1]):
+                dx, dy = sx - points[j, 0], sy - points[j, 1]
+                if dx * dx + dy * dy > limit2[k]:
+                    out[k] = True
+                    break
+            if out[k]:
+                continue
+        n = _survivors(k, src, src_z, center, radius, pt_z, pair_src, pair_set, obs, scratch)
+        if n == 0:
+            continue
+        sx, sy = src[pair_src[k], 0], src[pair_src[k], 1]
+        for j in range(start[i], start[i + 1]):
+            if _hits_some(
+                sx, sy, src_z, points[j, 0], points[j, 1], pt_z, boxes, tri, height, buf, shadow, n
+            ):
+                out[k] = True
+                break
+
+
+@dataclass(frozen=True)
+class SetQuery:
+    """Pairs k = (source ``pair_src[k]``, point set ``pair_set[k]``): segments from the
+    source ``src[pair_src[k]]`` at height ``src_z`` to the points of set i at ``pt_z``.
+
+    Sets are ``points[start[i]:start[i + 1]]``, each inside disk(center[i], radius[i]);
+    ``obs`` is :func:`obstacles` of the city.
+    """
+
+    src: FloatArray
+    src_z: float
+    points: FloatArray
+    start: IntArray
+    center: FloatArray
+    radius: FloatArray
+    pt_z: float
+    pair_src: IntArray
+    pair_set: IntArray
+    obs: tuple[Any, ...]
+
+    def args(self) -> tuple[Any, ...]:
+        """The kernels' leading arguments, as read-only contiguous arrays."""
+        return (
+            ro(self.src),
+            float(self.src_z),
+            ro(self.points),
+            ro(self.start, np.int64),
+            ro(self.center),
+            ro(self.radius),
+            float(self.pt_z),
+            ro(self.pair_src, np.int64),
+            ro(self.pair_set, np.int64),
+        )
+
+
+def sets_blocked(q: SetQuery, limit2: FloatArray | None = None) -> BoolArray:
+    """Per pair: is any of its segments blocked, or, where ``limit2[k] ≥ 0``, is any point
+    of the set farther than √limit2[k] horizontally from the source?"""
+    out = np.zeros(len(q.pair_set), dtype=np.bool_)
+    if len(q.pair_set):
+        lim = np.full(len(q.pair_set), -1.0) if limit2 is None else limit2
+        _set_blocked(*q.args(), ro(lim), q.obs, out)
+    return out
+
+
+@_jit
+def _point_blocked(src, src_z, points, start, center, radius, pt_z, pair_src, pair_set, first, obs, out):
+    scratch = _scratch(src, src_z, center, radius, pt_z, pair_src, pair_set, obs)
+    for k in range(len(pair_set)):
+        i = pair_set[k]
+        n = _survivors(k, src, src_z, center, radius, pt_z, pair_src, pair_set, obs, scratch)
+        if n == 0:
+            continue
+        for j in range(start[i], start[i + 1]):
+            out[first[k] + j - start[i]] = _point_hit(
+                k, j, src, src_z, points, pt_z, pair_src, obs, scratch, n
+            )
+
+
+def points_blocked(q: SetQuery) -> BoolArray:
+    """Per point of every pair's set, flat and pair-major (each set in its order): blocked?"""
+    n = (q.start[1:] - q.start[:-1])[q.pair_set]
+    first = np.concatenate([[0], np.cumsum(n)[:-1]]).astype(np.int64)
+    out = np.zeros(int(n.sum()), dtype=np.bool_)
+    if len(q.pair_set):
+        _point_blocked(*q.args(), ro(first, np.int64), q.obs, out)
+    return out
+
+
+@_jit
+def _lattice_sums(
+    cells,
+    cell_idx,
+    src_z,
+    points,
+    point_idx,
+    start,
+    center,
+    radius,
+    pt_z,
+    pair_src,
+    pair_set,
+    tables,
+    obs,
+    sums,
+    count,
+    own_blocked,
+):
+    rate_los, rate_nlos, inside = tables
+    k_r = (len(inside) - 1) // 2
+    w = 2 * k_r + 1
+    scratch = _scratch(cells, src_z, center, radius, pt_z, pair_src, pair_set, obs)
+    for k in range(len(pair_set)):
+        i = pair_set[k]
+        z = pair_src[k]
+        n = _survivors(k, cells, src_z, center, radius, pt_z, pair_src, pair_set, obs, scratch)
+        if n:
+            own_blocked[k] = _point_hit(k, start[i], cells, src_z, points, pt_z, pair_src, obs, scratch, n)
+        acc = 0.0
+        hits = 0
+        for j in range(start[i] + 1, start[i + 1]):
+            ox = point_idx[j, 0] - cell_idx[z, 0] + k_r
+            oy = point_idx[j, 1] - cell_idx[z, 1] + k_r
+            if ox < 0 or oy < 0 or ox >= w or oy >= w or not inside[ox, oy]:
+                continue
+            hits += 1
+            if n and _point_hit(k, j, cells, src_z, points, pt_z, pair_src, obs, scratch, n):
+                acc += rate_nlos[ox, oy]
+            else:
+                acc += rate_los[ox, oy]
+        sums[k] = acc
+        count[k] = hits
+
+
+def lattice_sums(
+    q: SetQuery, cell_idx: IntArray, point_idx: IntArray, tables: tuple[FloatArray, FloatArray, BoolArray]
+) -> tuple[FloatArray, IntArray, BoolArray]:
+    """Algorithm 2's sums for pairs (lattice cell, user): the sources are cells whose lattice
+    indices are ``cell_idx``, and every point of a set after the first lies on that lattice
+    (indices ``point_idx``). ``tables`` = (LoS rate, NLoS rate, inside D_o), square, indexed
+    by the lattice offset from cell to point plus k_r. Per pair: the sum of the LoS or NLoS
+    rate (by the segment test) over the points with ``inside`` at their offset, how many
+    those are, and whether the set's first point (the user's own position, off the
+    lattice) is blocked."""
+    k = len(q.pair_set)
+    sums, count, own = np.zeros(k), np.zeros(k, np.int64), np.zeros(k, dtype=np.bool_)
+    if k:
+        src, z0, pts, st, cen, rad, z1, ps, pset = q.args()
+        args = (src, ro(cell_idx, np.int64), z0, pts, ro(point_idx, np.int64), st, cen, rad, z1, ps, pset)
+        _lattice_sums(*args, (ro(tables[0]), ro(tables[1]), ro(tables[2], np.bool_)), q.obs, sums, count, own)
+    return sums, count, own

@@ -1,0 +1,158 @@
+"""The compiled kernels against the numpy tests they replace, bit for bit.
+
+The cities and segments are drawn on a coarse lattice (halves of a metre, roofs at
+half and three quarters of the source height), so grazing contacts, segments along
+faces, axis-parallel segments and shadow edges through lattice points are common:
+exactly the cases where a different order of operations, or a cull without a
+margin, would change an answer.
+"""
+
+import numpy as np
+import pytest
+
+from netsim import kernels
+from netsim.geometry import segments_hit_boxes
+from netsim.geometry.polygons import segments_hit_prisms
+from netsim.planning.coverage import PointSets, point_sets
+from netsim.world import Buildings, blocked
+
+SRC_Z, PT_Z = 60.0, 0.0
+
+
+def lattice_city(rng, n, size=60.0, tall=False):
+    x0 = rng.integers(0, int(2 * size) - 20, n) / 2
+    y0 = rng.integers(0, int(2 * size) - 20, n) / 2
+    w = rng.integers(1, 20, n) / 2
+    d = rng.integers(1, 20, n) / 2
+    roof = rng.choice([30.0, 45.0, np.inf if tall else 45.0, 60.0 if tall else 30.0], n)
+    boxes = np.column_stack([x0, y0, np.zeros(n), x0 + w, y0 + d, roof])
+    return Buildings.from_boxes(boxes, (size, size), cell_m=float(rng.choice([3.0, 7.5, 100.0])))
+
+
+def lattice_points(rng, n, size=60.0, z=None):
+    xy = rng.integers(0, int(2 * size), (n, 2)) / 2
+    if z is None:
+        return xy
+    return np.column_stack([xy, np.full(n, z)])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_blocked_segments_equal_the_numpy_slab_test(seed):
+    rng = np.random.default_rng(seed)
+    city = lattice_city(rng, 25, tall=seed % 2 == 1)
+    n = 3000
+    p = lattice_points(rng, n, z=SRC_Z)
+    q = lattice_points(rng, n, z=PT_Z)
+    # some axis-parallel, vertical and degenerate segments, and some at roof height
+    q[:300, 0] = p[:300, 0]
+    q[300:600, :2] = p[300:600, :2]
+    q[600:700] = p[600:700]
+    p[700:900, 2] = q[700:900, 2] = 30.0
+    boxes = city.boxes
+    every = segments_hit_boxes(
+        np.repeat(p, len(boxes), 0),
+        np.repeat(q, len(boxes), 0),
+        np.tile(boxes[:, :3], (n, 1)),
+        np.tile(boxes[:, 3:], (n, 1)),
+    ).reshape(n, len(boxes))
+    assert np.array_equal(blocked(city, p, q), every.any(axis=1))
+    # ground paths (footprints only)
+    every2 = segments_hit_boxes(
+        np.repeat(p[:, :2], len(boxes), 0),
+        np.repeat(q[:, :2], len(boxes), 0),
+        np.tile(boxes[:, [0, 1]], (n, 1)),
+        np.tile(boxes[:, [3, 4]], (n, 1)),
+    ).reshape(n, len(boxes))
+    assert np.array_equal(blocked(city, p[:, :2], q[:, :2]), every2.any(axis=1))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_prism_kernel_equals_the_numpy_prism_test(seed):
+    rng = np.random.default_rng(100 + seed)
+    polys = []
+    for _ in range(12):
+        c = rng.integers(10, 110, 2) / 2
+        k = int(rng.integers(3, 7))
+        ang = np.sort(rng.uniform(0, 2 * np.pi, k))
+        rad = rng.integers(2, 12, k) / 2
+        polys.append(np.round((c + np.column_stack([np.cos(ang), np.sin(ang)]) * rad[:, None]) * 2) / 2)
+    good = []
+    for poly in polys:
+        try:
+            Buildings.from_polygons([poly], np.array([30.0]), (60.0, 60.0))
+            good.append(poly)
+        except ValueError:
+            continue
+    city = Buildings.from_polygons(good, rng.choice([30.0, 45.0], len(good)), (60.0, 60.0))
+    pr = city.prisms
+    n = 2000
+    p = lattice_points(rng, n, z=SRC_Z)
+    q = lattice_points(rng, n, z=PT_Z)
+    q[:200, 1] = p[:200, 1]
+    t = len(pr.tri)
+    every = segments_hit_prisms(
+        np.repeat(p, t, 0), np.repeat(q, t, 0), np.tile(pr.tri, (n, 1, 1)), np.tile(pr.height, n)
+    ).reshape(n, t)
+    assert np.array_equal(blocked(city, p, q), every.any(axis=1))
+
+
+def brute_force_points(city, src, sets: PointSets, pair_src, pair_set):
+    """Per (pair, point): any building hit, by the numpy slab test over every building."""
+    out = []
+    boxes = city.boxes
+    for s, i in zip(pair_src, pair_set, strict=True):
+        pts = sets.points[sets.start[i] : sets.start[i + 1]]
+        m = len(pts)
+        a = np.tile(np.append(src[s], SRC_Z), (m * len(boxes), 1))
+        b = np.column_stack([np.repeat(pts, len(boxes), 0), np.full(m * len(boxes), PT_Z)])
+        hit = segments_hit_boxes(a, b, np.tile(boxes[:, :3], (m, 1)), np.tile(boxes[:, 3:], (m, 1)))
+        out.append(hit.reshape(m, len(boxes)).any(axis=1))
+    return np.concatenate(out) if out else np.zeros(0, bool)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_point_set_kernels_never_cull_a_hit(seed):
+    """The shortlists and shadow culls are exact: same answers as testing every building."""
+    rng = np.random.default_rng(200 + seed)
+    city = lattice_city(rng, 20, tall=seed % 3 == 2)
+    users = lattice_points(rng, 12)
+    radius = rng.integers(0, 12, 12) / 2
+    sets = point_sets(users, radius, 1.0, city)
+    src = lattice_points(rng, 40)
+    pair_src = np.repeat(np.arange(len(src)), len(users))
+    pair_set = np.tile(np.arange(len(users)), len(src))
+    obs = kernels.obstacles(city)
+    q = kernels.SetQuery(
+        src, SRC_Z, sets.points, sets.start, sets.center, sets.radius, PT_Z, pair_src, pair_set, obs
+    )
+    per_point = kernels.points_blocked(q)
+    expected = brute_force_points(city, src, sets, pair_src, pair_set)
+    assert np.array_equal(per_point, expected)
+    per_set = kernels.sets_blocked(q)
+    first = np.concatenate([[0], np.cumsum(sets.count[pair_set])[:-1]])
+    assert np.array_equal(per_set, np.logical_or.reduceat(expected, first))
+
+
+def test_shadow_cull_keeps_a_grazing_contact():
+    """A roof edge whose shadow passes exactly through a lattice point still blocks it."""
+    # source above (0, 0); roof at half the height: the shadow of the roof edge x = 10
+    # lies at x = 20 on the ground, through the point (20, 0.5).
+    city = Buildings.from_boxes(np.array([[5.0, -5.0, 0.0, 10.0, 5.0, 30.0]]), (60.0, 60.0))
+    sets = PointSets(np.array([[20.0, 0.5]]), np.array([0, 1]), np.array([[20.0, 0.5]]), np.array([0.0]))
+    obs = kernels.obstacles(city)
+    q = kernels.SetQuery(
+        np.array([[0.0, 0.5]]),
+        SRC_Z,
+        sets.points,
+        sets.start,
+        sets.center,
+        sets.radius,
+        PT_Z,
+        np.array([0]),
+        np.array([0]),
+        obs,
+    )
+    hit = kernels.points_blocked(q)
+    assert hit.tolist() == [True]
+    a, b = np.array([[0.0, 0.5, SRC_Z]]), np.array([[20.0, 0.5, PT_Z]])
+    assert segments_hit_boxes(a, b, city.boxes[:, :3], city.boxes[:, 3:]).tolist() == [True]
