@@ -9,10 +9,17 @@ one, operation for operation (no fast-math), so both give the same booleans:
 :func:`netsim.geometry.polygons.segments_hit_prisms` bit for bit, including
 grazing contacts, axis-parallel segments and infinitely tall buildings.
 
+The point-set kernels (coverage and Algorithm 2, :class:`SetQuery`) cull the
+buildings per (cell, user) pair with exact tests (a per-user shortlist by roof
+height, the pair's bounding box, the building's shadow on the users' plane),
+each with a margin far above rounding, so culling never changes an answer
+(checked against testing every building, boxes and prisms).
+
 Obstacles are passed as one tuple (see :func:`obstacles`): the box buildings
 with their grid index, and the triangular prisms of polygon buildings with
 theirs. Compiled code is cached next to this file (``cache=True``), so only
-the first run after an install pays the compilation (a few seconds).
+the first run after an install pays the compilation (~20 s on the reference
+machine; docs/performance.md).
 """
 
 from __future__ import annotations

@@ -66,24 +66,27 @@ def test_blocked_segments_equal_the_numpy_slab_test(seed):
     assert np.array_equal(blocked(city, p[:, :2], q[:, :2]), every2.any(axis=1))
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_prism_kernel_equals_the_numpy_prism_test(seed):
-    rng = np.random.default_rng(100 + seed)
-    polys = []
-    for _ in range(12):
+def polygon_city(rng, n=12, heights=(30.0, 45.0)):
+    """Simple polygons with lattice vertices (some fail the simplicity check and are skipped)."""
+    good = []
+    for _ in range(n):
         c = rng.integers(10, 110, 2) / 2
         k = int(rng.integers(3, 7))
         ang = np.sort(rng.uniform(0, 2 * np.pi, k))
         rad = rng.integers(2, 12, k) / 2
-        polys.append(np.round((c + np.column_stack([np.cos(ang), np.sin(ang)]) * rad[:, None]) * 2) / 2)
-    good = []
-    for poly in polys:
+        poly = np.round((c + np.column_stack([np.cos(ang), np.sin(ang)]) * rad[:, None]) * 2) / 2
         try:
             Buildings.from_polygons([poly], np.array([30.0]), (60.0, 60.0))
-            good.append(poly)
         except ValueError:
             continue
-    city = Buildings.from_polygons(good, rng.choice([30.0, 45.0], len(good)), (60.0, 60.0))
+        good.append(poly)
+    return Buildings.from_polygons(good, rng.choice(heights, len(good)), (60.0, 60.0))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_prism_kernel_equals_the_numpy_prism_test(seed):
+    rng = np.random.default_rng(100 + seed)
+    city = polygon_city(rng)
     pr = city.prisms
     n = 2000
     p = lattice_points(rng, n, z=SRC_Z)
@@ -97,24 +100,38 @@ def test_prism_kernel_equals_the_numpy_prism_test(seed):
 
 
 def brute_force_points(city, src, sets: PointSets, pair_src, pair_set):
-    """Per (pair, point): any building hit, by the numpy slab test over every building."""
+    """Per (pair, point): any building hit, by the numpy slab and prism tests over every one."""
     out = []
-    boxes = city.boxes
+    boxes, pr = city.boxes, city.prisms
     for s, i in zip(pair_src, pair_set, strict=True):
         pts = sets.points[sets.start[i] : sets.start[i + 1]]
         m = len(pts)
-        a = np.tile(np.append(src[s], SRC_Z), (m * len(boxes), 1))
-        b = np.column_stack([np.repeat(pts, len(boxes), 0), np.full(m * len(boxes), PT_Z)])
-        hit = segments_hit_boxes(a, b, np.tile(boxes[:, :3], (m, 1)), np.tile(boxes[:, 3:], (m, 1)))
-        out.append(hit.reshape(m, len(boxes)).any(axis=1))
+        hit = np.zeros(m, bool)
+        if len(boxes):
+            a = np.tile(np.append(src[s], SRC_Z), (m * len(boxes), 1))
+            b = np.column_stack([np.repeat(pts, len(boxes), 0), np.full(m * len(boxes), PT_Z)])
+            h = segments_hit_boxes(a, b, np.tile(boxes[:, :3], (m, 1)), np.tile(boxes[:, 3:], (m, 1)))
+            hit |= h.reshape(m, len(boxes)).any(axis=1)
+        if pr is not None:
+            t = len(pr.tri)
+            a = np.tile(np.append(src[s], SRC_Z), (m * t, 1))
+            b = np.column_stack([np.repeat(pts, t, 0), np.full(m * t, PT_Z)])
+            h = segments_hit_prisms(a, b, np.tile(pr.tri, (m, 1, 1)), np.tile(pr.height, m))
+            hit |= h.reshape(m, t).any(axis=1)
+        out.append(hit)
     return np.concatenate(out) if out else np.zeros(0, bool)
 
 
-@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("seed", range(12))
 def test_point_set_kernels_never_cull_a_hit(seed):
-    """The shortlists and shadow culls are exact: same answers as testing every building."""
+    """The shortlists and shadow culls are exact: same answers as testing every building
+    (boxes, boxes as tall as the UAV or infinitely tall, and polygon prisms)."""
     rng = np.random.default_rng(200 + seed)
-    city = lattice_city(rng, 20, tall=seed % 3 == 2)
+    city = (
+        polygon_city(rng, heights=(30.0, 45.0, 60.0))
+        if seed >= 8
+        else lattice_city(rng, 20, tall=seed % 3 == 2)
+    )
     users = lattice_points(rng, 12)
     radius = rng.integers(0, 12, 12) / 2
     sets = point_sets(users, radius, 1.0, city)
