@@ -432,79 +432,87 @@ def _hits_some(px, py, pz, qx, qy, qz, boxes, tri, height, buf, shadow, n):
     return False
 
 
-@_jit
-def _scratch(src, src_z, center, radius, pt_z, pair_src, pair_set, obs):
-    """Per call: the sets' shortlists, and buffers for one pair's survivors and shadows."""
-    near_start, near = _shortlists(src, src_z, center, radius, pt_z, pair_src, pair_set, obs)
-    size = max(len(obs[0]) + len(obs[6]), 1)
-    return (
-        near_start,
-        near,
-        np.zeros(size, np.int64),
-        np.empty((size, 4)),
-        np.empty((4, 17)),
-    )
-
-
-@_inline
-def _survivors(k, src, src_z, center, radius, pt_z, pair_src, pair_set, obs, scratch):
-    """How many obstacles can shadow pair k's set from its source (they go to scratch)."""
-    near_start, near, buf, shadow, work = scratch
-    i = pair_set[k]
-    sx, sy = src[pair_src[k], 0], src[pair_src[k], 1]
-    a, b = near_start[i], near_start[i + 1]
-    return _gather(
-        sx,
-        sy,
-        src_z,
-        center[i, 0],
-        center[i, 1],
-        radius[i] + 1e-9,
-        pt_z,
-        obs,
-        near,
-        a,
-        b,
-        buf,
-        shadow,
-        work,
-    )
-
-
-@_inline
-def _point_hit(k, j, src, src_z, points, pt_z, pair_src, obs, scratch, n):
-    """Is the segment from pair k's source to point j blocked by one of the n survivors?"""
-    sx, sy = src[pair_src[k], 0], src[pair_src[k], 1]
-    qx, qy = points[j, 0], points[j, 1]
-    return _hits_some(sx, sy, src_z, qx, qy, pt_z, obs[0], obs[6], obs[7], scratch[2], scratch[3], n)
+ANY_BLOCKED, EACH_POINT, LATTICE_SUMS = 0, 1, 2  # the modes of _pairs
 
 
 @_jit
-def _set_blocked(src, src_z, points, start, center, radius, pt_z, pair_src, pair_set, limit2, obs, out):
-    scratch = _scratch(src, src_z, center, radius, pt_z, pair_src, pair_set, obs)
+def _pairs(mode, src, src_z, points, start, center, radius, pt_z, pair_src, pair_set, extra, obs, out):
+    """The one kernel behind :func:`sets_blocked` (mode ANY_BLOCKED), :func:`points_blocked`
+    (EACH_POINT) and :func:`lattice_sums` (LATTICE_SUMS): for every pair, the obstacles
+    that can shadow its set, then its points against them. One kernel, so the culling
+    chain is compiled once.
+
+    ``extra`` = (limit2, first, cell_idx, point_idx, rate_los, rate_nlos, inside); ``out``
+    = (bool per pair or per point, sums per pair, counts per pair)."""
+    limit2, first, cell_idx, point_idx, rate_los, rate_nlos, inside = extra
+    flags, sums, counts = out
     boxes, tri, height = obs[0], obs[6], obs[7]
-    buf, shadow = scratch[2], scratch[3]
+    near_start, near = _shortlists(src, src_z, center, radius, pt_z, pair_src, pair_set, obs)
+    size = max(len(boxes) + len(tri), 1)
+    buf, shadow, work = np.zeros(size, np.int64), np.empty((size, 4)), np.empty((4, 17))
+    k_r = (len(inside) - 1) // 2
+    w = 2 * k_r + 1
     for k in range(len(pair_set)):
-        i = pair_set[k]
-        if limit2[k] >= 0.0:
-            sx, sy = src[pair_src[k], 0], src[pair_src[k], 1]
+        i, z = pair_set[k], pair_src[k]
+        sx, sy = src[z, 0], src[z, 1]
+        if mode == ANY_BLOCKED and limit2[k] >= 0.0:  # the rate: every point within the limit
             for j in range(start[i], start[i + 1]):
                 dx, dy = sx - points[j, 0], sy - points[j, 1]
                 if dx * dx + dy * dy > limit2[k]:
-                    out[k] = True
+                    flags[k] = True
                     break
-            if out[k]:
+            if flags[k]:
                 continue
-        n = _survivors(k, src, src_z, center, radius, pt_z, pair_src, pair_set, obs, scratch)
-        if n == 0:
+        r = radius[i] + 1e-9
+        a, b = near_start[i], near_start[i + 1]
+        n = _gather(sx, sy, src_z, center[i, 0], center[i, 1], r, pt_z, obs, near, a, b, buf, shadow, work)
+        if n == 0 and mode != LATTICE_SUMS:
             continue
-        sx, sy = src[pair_src[k], 0], src[pair_src[k], 1]
+        acc = 0.0
+        hits = 0
         for j in range(start[i], start[i + 1]):
-            if _hits_some(
+            ox = oy = 0
+            if mode == LATTICE_SUMS and j > start[i]:  # a lattice point: its rate by offset
+                ox = point_idx[j, 0] - cell_idx[z, 0] + k_r
+                oy = point_idx[j, 1] - cell_idx[z, 1] + k_r
+                if ox < 0 or oy < 0 or ox >= w or oy >= w or not inside[ox, oy]:
+                    continue
+            hit = n > 0 and _hits_some(
                 sx, sy, src_z, points[j, 0], points[j, 1], pt_z, boxes, tri, height, buf, shadow, n
-            ):
-                out[k] = True
-                break
+            )
+            if mode == ANY_BLOCKED:
+                if hit:
+                    flags[k] = True
+                    break
+            elif mode == EACH_POINT:
+                flags[first[k] + j - start[i]] = hit
+            elif j == start[i]:  # the user's own position, off the lattice
+                flags[k] = hit
+            else:
+                hits += 1
+                acc += rate_nlos[ox, oy] if hit else rate_los[ox, oy]
+        if mode == LATTICE_SUMS:
+            sums[k] = acc
+            counts[k] = hits
+
+
+_NO_TABLE = (ro(np.zeros((1, 1))), ro(np.zeros((1, 1))), ro(np.zeros((1, 1)), np.bool_))
+_NO_INT2 = ro(np.zeros((1, 2)), np.int64)
+
+
+def _extra(
+    limit2: Any = None, first: Any = None, cell_idx: Any = None, point_idx: Any = None, tables: Any = None
+) -> tuple[Any, ...]:
+    rl, rn, inside = _NO_TABLE if tables is None else (ro(tables[0]), ro(tables[1]), ro(tables[2], np.bool_))
+    return (
+        ro(np.zeros(1) if limit2 is None else limit2),
+        ro(np.zeros(1) if first is None else first, np.int64),
+        _NO_INT2 if cell_idx is None else ro(cell_idx, np.int64),
+        _NO_INT2 if point_idx is None else ro(point_idx, np.int64),
+        rl,
+        rn,
+        inside,
+    )
 
 
 @dataclass(frozen=True)
@@ -545,25 +553,12 @@ class SetQuery:
 def sets_blocked(q: SetQuery, limit2: FloatArray | None = None) -> BoolArray:
     """Per pair: is any of its segments blocked, or, where ``limit2[k] ≥ 0``, is any point
     of the set farther than √limit2[k] horizontally from the source?"""
-    out = np.zeros(len(q.pair_set), dtype=np.bool_)
-    if len(q.pair_set):
-        lim = np.full(len(q.pair_set), -1.0) if limit2 is None else limit2
-        _set_blocked(*q.args(), ro(lim), q.obs, out)
+    k = len(q.pair_set)
+    out = np.zeros(k, dtype=np.bool_)
+    if k:
+        lim = np.full(k, -1.0) if limit2 is None else limit2
+        _pairs(ANY_BLOCKED, *q.args(), _extra(limit2=lim), q.obs, (out, np.zeros(1), np.zeros(1, np.int64)))
     return out
-
-
-@_jit
-def _point_blocked(src, src_z, points, start, center, radius, pt_z, pair_src, pair_set, first, obs, out):
-    scratch = _scratch(src, src_z, center, radius, pt_z, pair_src, pair_set, obs)
-    for k in range(len(pair_set)):
-        i = pair_set[k]
-        n = _survivors(k, src, src_z, center, radius, pt_z, pair_src, pair_set, obs, scratch)
-        if n == 0:
-            continue
-        for j in range(start[i], start[i + 1]):
-            out[first[k] + j - start[i]] = _point_hit(
-                k, j, src, src_z, points, pt_z, pair_src, obs, scratch, n
-            )
 
 
 def points_blocked(q: SetQuery) -> BoolArray:
@@ -572,53 +567,8 @@ def points_blocked(q: SetQuery) -> BoolArray:
     first = np.concatenate([[0], np.cumsum(n)[:-1]]).astype(np.int64)
     out = np.zeros(int(n.sum()), dtype=np.bool_)
     if len(q.pair_set):
-        _point_blocked(*q.args(), ro(first, np.int64), q.obs, out)
+        _pairs(EACH_POINT, *q.args(), _extra(first=first), q.obs, (out, np.zeros(1), np.zeros(1, np.int64)))
     return out
-
-
-@_jit
-def _lattice_sums(
-    cells,
-    cell_idx,
-    src_z,
-    points,
-    point_idx,
-    start,
-    center,
-    radius,
-    pt_z,
-    pair_src,
-    pair_set,
-    tables,
-    obs,
-    sums,
-    count,
-    own_blocked,
-):
-    rate_los, rate_nlos, inside = tables
-    k_r = (len(inside) - 1) // 2
-    w = 2 * k_r + 1
-    scratch = _scratch(cells, src_z, center, radius, pt_z, pair_src, pair_set, obs)
-    for k in range(len(pair_set)):
-        i = pair_set[k]
-        z = pair_src[k]
-        n = _survivors(k, cells, src_z, center, radius, pt_z, pair_src, pair_set, obs, scratch)
-        if n:
-            own_blocked[k] = _point_hit(k, start[i], cells, src_z, points, pt_z, pair_src, obs, scratch, n)
-        acc = 0.0
-        hits = 0
-        for j in range(start[i] + 1, start[i + 1]):
-            ox = point_idx[j, 0] - cell_idx[z, 0] + k_r
-            oy = point_idx[j, 1] - cell_idx[z, 1] + k_r
-            if ox < 0 or oy < 0 or ox >= w or oy >= w or not inside[ox, oy]:
-                continue
-            hits += 1
-            if n and _point_hit(k, j, cells, src_z, points, pt_z, pair_src, obs, scratch, n):
-                acc += rate_nlos[ox, oy]
-            else:
-                acc += rate_los[ox, oy]
-        sums[k] = acc
-        count[k] = hits
 
 
 def lattice_sums(
@@ -634,7 +584,6 @@ def lattice_sums(
     k = len(q.pair_set)
     sums, count, own = np.zeros(k), np.zeros(k, np.int64), np.zeros(k, dtype=np.bool_)
     if k:
-        src, z0, pts, st, cen, rad, z1, ps, pset = q.args()
-        args = (src, ro(cell_idx, np.int64), z0, pts, ro(point_idx, np.int64), st, cen, rad, z1, ps, pset)
-        _lattice_sums(*args, (ro(tables[0]), ro(tables[1]), ro(tables[2], np.bool_)), q.obs, sums, count, own)
+        extra = _extra(cell_idx=cell_idx, point_idx=point_idx, tables=tables)
+        _pairs(LATTICE_SUMS, *q.args(), extra, q.obs, (own, sums, count))
     return sums, count, own
