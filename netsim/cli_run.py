@@ -95,7 +95,7 @@ def run_command(
     err = Console(stderr=True)
     show_bar = not quiet and sys.stderr.isatty()
     if show_bar and not kernels.cached():  # a terminal only: scripted runs keep a clean stderr
-        err.print("netsim: compiling the LoS kernels (first run after an install, ~20 s; cached after)")
+        err.print("netsim: compiling the LoS kernels (first run after an install, ~10 s; cached after)")
     try:
         with interruptible():
             result = _simulate(world, sink, sc, show_bar, err, reproducible)

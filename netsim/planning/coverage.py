@@ -15,10 +15,10 @@ Definitions (``docs/planners.md``, MODEL.md §8):
   (``area``); T_iz = 0 when D_o is empty. LoS or NLoS by the LoS query.
 
 Every LoS question of a call is one compiled pass (:mod:`netsim.kernels`): for
-each (cell, user) pair, the buildings whose index cells meet the bounding box of
-the cell and the user's disk, and that can shadow the disk from the cell, are the
-only ones tested, against each point of the user's set (coverage stops at the
-first blocked point).
+each (cell, user) pair, only the buildings that can shadow the user's disk from
+the cell (exact culls: roof height, bounding box, the building's shadow) are
+tested, against each point of the user's set; coverage stops at the first
+blocked point.
 """
 
 from __future__ import annotations

@@ -140,3 +140,18 @@ def test_lattice_is_global_and_closed():
     coarse = lattice_in_disk((10.0, 10.0), 5.0, cell=2.0)
     assert np.all(np.isclose((coarse / 2.0 - 0.5) % 1, 0))
     assert len(lattice_in_disks([(0, 0), (5, 0)], [1, 1])) == 0  # disjoint
+
+
+def test_lattice_in_each_disk_equals_one_disk_at_a_time():
+    from netsim.geometry.zones import lattice_in_disk, lattice_in_each_disk
+
+    rng = np.random.default_rng(7)
+    centers = rng.uniform(0, 100, (60, 2))
+    radii = rng.uniform(0, 8, 60)
+    radii[:3] = [0.0, 0.3, 0.5]  # no lattice point, a tiny disk, a disk through four centres
+    centers[2] = [10.0, 10.0]
+    points, start = lattice_in_each_disk(centers, radii, 1.0)
+    assert start[0] == 0 and start[-1] == len(points)
+    for k in range(len(centers)):
+        one = lattice_in_disk(centers[k], radii[k], 1.0)
+        assert np.array_equal(points[start[k] : start[k + 1]], one), k
