@@ -418,13 +418,37 @@ def _scale_run(overrides: list[str]) -> tuple[float, float]:
     return float(out[0]), float(out[1])
 
 
-def bench_scale(repeat: int = 3, growth_s: float = 30.0) -> None:
+def plot_scaling(results: dict[str, tuple[list[int], list[float]]], growth_s: float) -> Path:
+    """The log-log plot of docs/performance/scaling.png: wall time against each factor."""
     import matplotlib
-    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for label, (sizes, walls) in results.items():
+        slope = float(np.polyfit(np.log(sizes), np.log(walls), 1)[0])
+        ax.loglog(np.array(sizes) / sizes[2], walls, "o-", label=f"{label} (exponent {slope:.2f})")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+        axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.set_xticks([0.25, 0.5, 1, 2])
+    lo, hi = min(min(w) for _, w in results.values()), max(max(w) for _, w in results.values())
+    ax.set_yticks([t for t in (0.5, 1, 1.5, 2, 3, 4, 5, 7, 10, 15, 20, 30) if lo / 1.2 <= t <= hi * 1.2])
+    ax.set_xlabel("size relative to metro.toml (1,000 users, 20 UAVs, 2,000 buildings)")
+    ax.set_ylabel(f"wall time of {growth_s:.0f} simulated s (s)")
+    ax.set_title("netsim run time against problem size (planner exact)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    out = ROOT / "docs" / "performance" / "scaling.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    return out
+
+
+def bench_scale(repeat: int = 3, growth_s: float = 30.0) -> None:
     print("metro (scenarios/metro.toml: 2 km x 2 km, 1,000 users, 20 UAVs x 16, 2,000 buildings,")
     print(f"planner exact), MCAP log written, each run in a fresh process; median of {repeat}")
     _scale_run(["scenario.duration_s=3"])  # compiles the kernels into the cache if an edit invalidated it
@@ -443,7 +467,7 @@ def bench_scale(repeat: int = 3, growth_s: float = 30.0) -> None:
         "UAVs": ("uavs.count", [5, 10, 20, 40]),
         "buildings": ("buildings.count", [250, 500, 1000, 2000]),
     }
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    results: dict[str, tuple[list[int], list[float]]] = {}
     for label, (key, sizes) in axes.items():
         walls = []
         for n in sizes:
@@ -452,20 +476,8 @@ def bench_scale(repeat: int = 3, growth_s: float = 30.0) -> None:
         slope = float(np.polyfit(np.log(sizes), np.log(walls), 1)[0])
         row = ", ".join(f"{n}: {w:.2f} s" for n, w in zip(sizes, walls, strict=True))
         print(f"  {label:10s} exponent {slope:4.2f}   ({row})")
-        ax.loglog(np.array(sizes) / sizes[2], walls, "o-", label=f"{label} (exponent {slope:.2f})")
-    for axis in (ax.xaxis, ax.yaxis):
-        axis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
-        axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-    ax.set_xticks([0.25, 0.5, 1, 2])
-    ax.set_xlabel("size relative to metro.toml (1,000 users, 20 UAVs, 2,000 buildings)")
-    ax.set_ylabel(f"wall time of {growth_s:.0f} simulated s (s)")
-    ax.set_title("netsim run time against problem size (planner exact)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    out = ROOT / "docs" / "performance" / "scaling.png"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
+        results[label] = (sizes, walls)
+    out = plot_scaling(results, growth_s)
     print(f"  plot: {out.relative_to(ROOT)}")
 
 
