@@ -96,6 +96,23 @@ def bench_geometry() -> None:
 RUN_KINDS = ("paper", "benchmark", "exact", "centroid", "hover")
 
 
+def netsim_run(out: Path, *overrides: str) -> None:
+    """`netsim run scenarios/urban.toml -q --out OUT --set ...` in a fresh process."""
+    cmd = [
+        sys.executable,
+        "-m",
+        "netsim",
+        "run",
+        str(ROOT / "scenarios" / "urban.toml"),
+        "-q",
+        "--out",
+        str(out),
+    ]
+    for o in overrides:
+        cmd += ["--set", o]
+    subprocess.run(cmd, check=True)
+
+
 def _timed_run(sc, loaded, log_path: Path | None):  # type: ignore[no-untyped-def]
     """One run with the wall time split by phase (the log's own time apart); returns
     (wall seconds, {part: seconds})."""
@@ -179,10 +196,8 @@ def bench_run() -> None:
         walls = []
         with tempfile.TemporaryDirectory() as d:
             for _ in range(3):
-                cmd = [sys.executable, "-m", "netsim", "run", str(ROOT / "scenarios" / "urban.toml"), "-q"]
-                cmd += ["--out", str(Path(d) / "u.mcap"), "--set", f"planner.kind={kind}"]
                 t0 = time.perf_counter()
-                subprocess.run(cmd, check=True)
+                netsim_run(Path(d) / "u.mcap", f"planner.kind={kind}")
                 walls.append(time.perf_counter() - t0)
         wall = statistics.median(walls)
         print(f"  {kind:10s} {wall:7.2f}s {sim_s / wall:6.0f}x")
@@ -293,7 +308,6 @@ def bench_log() -> None:
 
 
 def bench_replay() -> None:
-    import subprocess
     import tempfile
 
     from netsim.log import open_log
@@ -302,21 +316,7 @@ def bench_replay() -> None:
     print("netsim replay of the full urban run (300 s, 600 ticks) to an .rrd (median of 5)")
     with tempfile.TemporaryDirectory() as d:
         log = Path(d) / "urban.mcap"
-        subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "netsim",
-                "run",
-                str(ROOT / "scenarios" / "urban.toml"),
-                "--out",
-                str(log),
-                "-q",
-                "--set",
-                "planner.kind=exact",
-            ],
-            check=True,
-        )
+        netsim_run(log, "planner.kind=exact")
         t_read = median_time(lambda: open_log(log), repeat=5, number=1)
         run = open_log(log)
         t_conv = median_time(lambda: save_rrd(run, Path(d) / "urban.rrd"), repeat=5, number=1)
