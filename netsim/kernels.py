@@ -62,33 +62,25 @@ _EMPTY_I = ro(np.zeros(0), np.int64)
 _ONE_CELL = ro(np.zeros(2), np.int64)
 
 
+def _index_fields(index: Any) -> tuple[Any, ...]:
+    """A grid index as the kernels read it: (cell_m, nx, ny, cell_start, items)."""
+    return (
+        float(index.cell_m),
+        int(index.nx),
+        int(index.ny),
+        ro(index.cell_start, np.int64),
+        ro(index.items, np.int64),
+    )
+
+
 def obstacles(buildings: Any) -> tuple[Any, ...]:
     """The flat tuple the kernels take: boxes + index, then prisms + index."""
-    bi = buildings.index
     pr = buildings.prisms
     if pr is None:
         prism_part: tuple[Any, ...] = (_EMPTY_TRI, _EMPTY_1, _EMPTY_6, 1.0, 1, 1, _ONE_CELL, _EMPTY_I)
     else:
-        pi = pr.index
-        prism_part = (
-            ro(pr.tri),
-            ro(pr.height),
-            ro(pr.bounds),
-            float(pi.cell_m),
-            int(pi.nx),
-            int(pi.ny),
-            ro(pi.cell_start, np.int64),
-            ro(pi.items, np.int64),
-        )
-    box_part = (
-        ro(buildings.boxes),
-        float(bi.cell_m),
-        int(bi.nx),
-        int(bi.ny),
-        ro(bi.cell_start, np.int64),
-        ro(bi.items, np.int64),
-    )
-    return (*box_part, *prism_part)
+        prism_part = (ro(pr.tri), ro(pr.height), ro(pr.bounds), *_index_fields(pr.index))
+    return (ro(buildings.boxes), *_index_fields(buildings.index), *prism_part)
 
 
 # ---------------------------------------------------------------- exact tests
