@@ -212,5 +212,38 @@ def sweep(
         sys.exit(sweep_command(sweep_file, workers, scheduler, out, keep_logs, serial))
 
 
+@main.command()
+@click.argument("results", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--by", "by", default="planner.kind", show_default=True, help="The key whose values are compared."
+)
+@click.option("--baseline", default=None, help="The value of KEY the others are compared with.")
+@click.option("--metric", "metrics", multiple=True, help="A metric to compare (repeatable).")
+@click.option("--json", "as_json", is_flag=True, help="Print the comparisons as a JSON list.")
+@click.option(
+    "--plot",
+    type=click.Path(path_type=Path, dir_okay=False),
+    default=None,
+    help="Draw the metric against a grid key with CI bands (PNG).",
+)
+@click.option("--x", "x_key", default=None, help="The grid key on the plot's x axis.")
+@click.option("--force", is_flag=True, help="Overwrite an existing --plot file.")
+def compare(
+    results: tuple[Path, ...],
+    by: str,
+    baseline: str | None,
+    metrics: tuple[str, ...],
+    as_json: bool,
+    plot: Path | None,
+    x_key: str | None,
+    force: bool,
+) -> None:
+    """Paired comparison of runs by seed: a sweep's results (folder, Parquet, CSV) or MCAP logs."""
+    from netsim.cli_compare import compare_command
+
+    with _user_errors():
+        sys.exit(compare_command(results, by, baseline, metrics, as_json, plot, x_key, force))
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -14,7 +14,7 @@ from netsim.log.reader import RunLog
 
 def summarize_log(run: RunLog) -> RunSummary:
     """The run's summary recomputed from its records (equal to what ``netsim run`` printed)."""
-    s = Summarizer(run.scenario.scenario.tick_s)
+    s = Summarizer(run.scenario.scenario.tick_s, run.scenario.scenario.warmup_s)
     for rec in run.records():
         s.emit(rec)
     return s.summary()

@@ -24,7 +24,8 @@ from netsim.record.records import (
 class RunSummary:
     """End-of-run metrics. Throughputs are means over measurement ticks."""
 
-    simulated_s: float
+    simulated_s: float  # measured time: the run less its warm-up
+    warmup_s: float  # simulated before the measurement started
     ticks: int
     mean_sum_mbps: float
     mean_urllc_mbps: float
@@ -41,7 +42,8 @@ class RunSummary:
 
 
 ROWS: tuple[tuple[str, str, str], ...] = (
-    ("simulated_s", "simulated time", "s"),
+    ("simulated_s", "measured time", "s"),
+    ("warmup_s", "warm-up (not measured)", "s"),
     ("mean_sum_mbps", "sum throughput", "Mbit/s"),
     ("mean_urllc_mbps", "URLLC throughput", "Mbit/s"),
     ("mean_embb_mbps", "eMBB throughput", "Mbit/s"),
@@ -65,8 +67,10 @@ def jain(x: np.ndarray) -> float:
 class Summarizer:
     """Accumulates a :class:`RunSummary` from a stream of records, in O(users) memory."""
 
-    def __init__(self, tick_s: float) -> None:
+    def __init__(self, tick_s: float, warmup_s: float = 0.0) -> None:
         self.tick_s = tick_s
+        self.warmup_s = warmup_s
+        self.warmup_ns = round(warmup_s * 1e9)
         self.ticks = 0
         self.sum_bps = 0.0
         self.urllc_bps = 0.0
@@ -81,6 +85,8 @@ class Summarizer:
         self.flown = 0.0
 
     def emit(self, record: Record) -> None:
+        if record.time_ns < self.warmup_ns:  # the warm-up is recorded, never measured
+            return
         if isinstance(record, MetricsRecord):
             self.ticks += 1
             self.sum_bps += record.sum_bps
@@ -116,6 +122,7 @@ class Summarizer:
         n_urllc = self.urllc_user_ticks / n
         return RunSummary(
             simulated_s=self.ticks * self.tick_s,
+            warmup_s=self.warmup_s,
             ticks=self.ticks,
             mean_sum_mbps=self.sum_bps / n / 1e6,
             mean_urllc_mbps=self.urllc_bps / n / 1e6,

@@ -30,12 +30,17 @@ Finite = Annotated[float, Field(ge=-1000, le=1000, allow_inf_nan=False)]
 Range = tuple[NonNeg, NonNeg]
 
 
+WARMUP_S = 0.0
+
+
 class ScenarioSection(_Section):
     name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")] = "scenario"
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
     duration_s: Annotated[float, Field(gt=0, le=10 * 86400, allow_inf_nan=False)] = 300.0
     tick_s: Annotated[float, Field(ge=0.001, le=3600, allow_inf_nan=False)] = 0.5
     epoch_s: Annotated[float, Field(ge=0.001, le=3600, allow_inf_nan=False)] = 3.0
+    # simulated, logged and replayed, but left out of every metric (docs/statistics.md)
+    warmup_s: Annotated[float, Field(ge=0, le=10 * 86400, allow_inf_nan=False)] = WARMUP_S
 
 
 class RegionSection(_Section):
@@ -75,6 +80,9 @@ class UsersSection(_Section):
     height_m: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 1.5
     min_separation_m: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 0.5
     placement: Literal["uniform", "hotspots"] = "uniform"
+    # "stationary": each mobility model starts in its stationary regime; "uniform": every user
+    # starts at a uniform point with a fresh model state (inside the transient)
+    start: Literal["stationary", "uniform"] = "stationary"
     hotspots: Annotated[int, Field(ge=1, le=10_000)] = 3
     hotspot_radius_m: Pos = 40.0
     mobility: Literal["random_waypoint", "random_walk", "gauss_markov", "constant_velocity"] = (
@@ -157,6 +165,8 @@ class PlannerSection(_Section):
     zone: Literal["apollonius", "meb"] = "apollonius"
     embb_average: Literal["overlap", "area"] = "overlap"
     reliability_epsilon: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 1.0
+    # what r_i = |v|·Δt is made of: the slot's own velocity (an oracle), v_max, or the last slot's
+    radius_source: Literal["slot", "max", "last"] = "slot"
 
 
 class Scenario(_Section):
@@ -185,7 +195,8 @@ def _to_ms(value_s: float) -> float:
 def check_scenario(sc: Scenario) -> None:
     """Cross-field rules. Raises :class:`ConfigError` naming the key at fault."""
     s = sc.scenario
-    for key, value in (("tick_s", s.tick_s), ("epoch_s", s.epoch_s), ("duration_s", s.duration_s)):
+    timing = (("tick_s", s.tick_s), ("epoch_s", s.epoch_s), ("duration_s", s.duration_s))
+    for key, value in (*timing, ("warmup_s", s.warmup_s)):
         ms = _to_ms(value)
         if abs(ms - round(ms)) > 1e-6:
             raise ConfigError(f"scenario.{key}", f"must be a whole number of ms (got {value})")
@@ -198,6 +209,16 @@ def check_scenario(sc: Scenario) -> None:
         raise ConfigError(
             "scenario.duration_s",
             f"must be a multiple of scenario.epoch_s={s.epoch_s} (got {s.duration_s})",
+        )
+    if s.warmup_s > 0 and not _is_multiple(s.warmup_s, s.epoch_s):
+        raise ConfigError(
+            "scenario.warmup_s", f"must be a multiple of scenario.epoch_s={s.epoch_s} (got {s.warmup_s})"
+        )
+    if s.warmup_s >= s.duration_s:
+        raise ConfigError(
+            "scenario.warmup_s",
+            f"must be shorter than scenario.duration_s={s.duration_s} (got {s.warmup_s}): "
+            "nothing would be measured",
         )
     u, v, b = sc.users, sc.uavs, sc.buildings
     if u.speed_mps > v.max_speed_mps:
@@ -213,6 +234,13 @@ def check_scenario(sc: Scenario) -> None:
             "users.random_waypoint.min_speed_mps",
             f"must be <= users.speed_mps={u.speed_mps} (got {u.random_waypoint.min_speed_mps})",
         )
+    if u.mobility == "random_waypoint" and u.start == "stationary" and u.speed_mps > 0:
+        if min(rwp.min_speed_mps, u.speed_mps) <= 0:
+            raise ConfigError(
+                "users.random_waypoint.min_speed_mps",
+                "random waypoint with a zero minimum speed has no stationary regime (its mean speed "
+                "decays to 0): set it > 0, or users.start = 'uniform' to run the transient",
+            )
     if u.random_walk.min_speed_mps > u.speed_mps and "min_speed_mps" in u.random_walk.model_fields_set:
         raise ConfigError(
             "users.random_walk.min_speed_mps",

@@ -1,8 +1,9 @@
 """Scenario → world and initial state: the build step, with one RNG stream per component.
 
-Randomness: one root seed → ``SeedSequence(seed, spawn_key=(stream,))`` → a
-``Generator`` per component. Each stream has a fixed id, so adding a stream
-never changes the numbers another one draws.
+Randomness: every draw is a pure function of (seed, stream, entity, time)
+(:mod:`netsim.rng`), so two runs of one seed share their random numbers
+whatever their planners do. The city alone is drawn from a classic stream,
+``SeedSequence(seed, spawn_key=(0,))``: it is one object made before time starts.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from numpy.typing import NDArray
 from netsim.config.schema import Scenario
 from netsim.errors import ConfigError
 from netsim.radio.channel import Channel
+from netsim.rng import Draws
 from netsim.world.buildings import Buildings, generate_buildings
 from netsim.world.mobility import (
     Allocator,
@@ -28,20 +30,12 @@ from netsim.world.mobility import (
 
 FloatArray = NDArray[np.float64]
 
-STREAMS: dict[str, int] = {
-    "buildings": 0,
-    "hotspots": 1,
-    "placement": 2,
-    "kinds": 3,
-    "mobility": 4,
-    "shadowing": 5,
-    "fading": 6,
-}
+BUILDINGS_STREAM = 0
 
 
-def stream(seed: int, name: str) -> np.random.Generator:
-    """The random stream of one component for a root seed."""
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(STREAMS[name],)))
+def city_stream(seed: int) -> np.random.Generator:
+    """The random stream the city is drawn from, for a root seed."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(BUILDINGS_STREAM,)))
 
 
 @dataclass
@@ -57,9 +51,7 @@ class World:
     is_urllc: NDArray[np.bool_]
     ue_pos: FloatArray
     uav_pos: FloatArray
-    rng_mobility: np.random.Generator
-    rng_shadowing: np.random.Generator
-    rng_fading: np.random.Generator
+    draws: Draws
 
 
 def uav_start_positions(sc: Scenario, alloc: Allocator) -> FloatArray:
@@ -79,7 +71,7 @@ def uav_start_positions(sc: Scenario, alloc: Allocator) -> FloatArray:
 def build_world(sc: Scenario) -> World:
     seed = sc.scenario.seed
     size = sc.region.size_m
-    buildings = generate_buildings(sc.buildings, size, stream(seed, "buildings"))
+    buildings = generate_buildings(sc.buildings, size, city_stream(seed))
     if not sc.buildings.two_d and buildings.max_height >= sc.uavs.altitude_m:
         raise ConfigError(
             "uavs.altitude_m",
@@ -87,24 +79,26 @@ def build_world(sc: Scenario) -> World:
             f"tallest building ({buildings.max_height:.1f} m)",
         )
     area = Area(size, buildings)
-    alloc = make_allocator(sc.users, area, stream(seed, "hotspots"))
-    ue_pos = place_users(sc.users, alloc, stream(seed, "placement"))
+    draws = Draws.of(seed)
+    alloc = make_allocator(sc.users, area, draws)
+    ue_pos = place_users(sc.users, alloc, draws)
+    mobility = make_mobility(sc.users, alloc, draws)
+    if sc.users.start == "stationary":
+        ue_pos = mobility.start(ue_pos, sc.scenario.epoch_s, draws)
     n = sc.users.count
     n_urllc = round(n * sc.users.urllc_fraction)
     is_urllc = np.zeros(n, dtype=bool)
-    is_urllc[stream(seed, "kinds").permutation(n)[:n_urllc]] = True
-    rng_mob = stream(seed, "mobility")
+    # the n_urllc users with the smallest per-user draw: a permutation made of per-user numbers
+    is_urllc[np.argsort(draws.uniform("kinds", np.arange(n))[:, 0], kind="stable")[:n_urllc]] = True
     return World(
         config=sc,
         buildings=buildings,
         area=area,
         allocator=alloc,
         channel=Channel.from_config(sc.radio),
-        mobility=make_mobility(sc.users, alloc, rng_mob),
+        mobility=mobility,
         is_urllc=is_urllc,
         ue_pos=ue_pos,
         uav_pos=uav_start_positions(sc, alloc),
-        rng_mobility=rng_mob,
-        rng_shadowing=stream(seed, "shadowing"),
-        rng_fading=stream(seed, "fading"),
+        draws=draws,
     )

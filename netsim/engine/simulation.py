@@ -13,7 +13,11 @@ so at every instant:
 5. ``MEASURE``    (every tick) links are evaluated with fading and every state recorded.
 
 Ticks are at ``k·tick`` for ``0 ≤ k < duration/tick``; each measurement stands
-for the interval ``[t, t + tick)``.
+for the interval ``[t, t + tick)``. Random numbers are named, not consumed
+(:mod:`netsim.rng`): shadowing by (user, UAV, epoch), fading by (user, UAV,
+tick), so runs of one seed under two planners share them link by link. The
+first ``scenario.warmup_s`` are run and recorded like the rest but left out of
+the summary.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from numpy.typing import NDArray
 from netsim.analysis.summary import RunSummary, Summarizer
 from netsim.association import LinkTable, associate, count_handovers
 from netsim.engine.build import World, build_world
+from netsim.errors import ConfigError
 from netsim.planning import Plan, Planner, Snapshot, make_planner
 from netsim.record.records import (
     AssociationRecord,
@@ -77,7 +82,9 @@ class State:
     uav_vel: FloatArray
     uav_target: FloatArray
     serving: NDArray[np.int64]
-    shadow_z: FloatArray
+    shadow_z: FloatArray  # standard normal of each user's serving link this epoch (0 if unserved)
+    epoch_pos: FloatArray  # user positions at the last epoch (for radius_source = "last")
+    last_disp: FloatArray  # user displacement over the last slot [m] (NaN before the first)
     plans: list[Plan | None] = field(default_factory=list)
     events: list[tuple[int, str, int]] = field(default_factory=list)  # (t_ms, phase, uav) trace
 
@@ -105,7 +112,7 @@ class Simulation:
         self.world = world
         self.sc = sc
         self.planner = planner or make_planner(sc.planner)
-        self.summarizer = Summarizer(sc.scenario.tick_s)
+        self.summarizer = Summarizer(sc.scenario.tick_s, sc.scenario.warmup_s)
         self.sink = TeeSink([sink, self.summarizer])
         self.on_tick = on_tick
         self.trace = trace
@@ -122,6 +129,8 @@ class Simulation:
             uav_target=world.uav_pos.copy(),
             serving=np.full(n, -1, dtype=np.int64),
             shadow_z=np.zeros(n),
+            epoch_pos=world.ue_pos.copy(),
+            last_disp=np.full(n, np.nan),
             plans=[None] * k,
         )
         self.kinds = tuple("urllc" if u else "embb" for u in world.is_urllc)
@@ -164,7 +173,11 @@ class Simulation:
                 st.uav_pos = np.where(arrive[:, None], st.uav_target, st.uav_pos + step)
                 st.uav_vel[arrive] = 0.0
             if now % self.epoch_ms == 0:
-                st.ue_vel = w.mobility.step(st.ue_pos, self.sc.scenario.epoch_s, w.rng_mobility)
+                k = now // self.epoch_ms
+                if k > 0:
+                    st.last_disp = np.hypot(*(st.ue_pos - st.epoch_pos).T)
+                st.epoch_pos = st.ue_pos.copy()
+                st.ue_vel = w.mobility.step(st.ue_pos, self.sc.scenario.epoch_s, w.draws, k)
 
     def association_process(self) -> Generator[simpy.Event, Any, None]:
         st, sc = self.state, self.sc
@@ -177,7 +190,11 @@ class Simulation:
             )
             handovers = count_handovers(st.serving, new)
             st.serving = new
-            st.shadow_z = self.world.rng_shadowing.standard_normal(len(new))
+            # shadowing: one draw per (user, serving UAV, epoch), whoever else is served
+            ue = np.flatnonzero(new >= 0)
+            st.shadow_z = np.zeros(len(new))
+            epoch = int(self.env.now) // self.epoch_ms
+            st.shadow_z[ue] = self.world.draws.normal("shadowing", ue, time=epoch, sub=new[ue])[:, 0]
             n = len(new)
             self.sink.emit(
                 AssociationRecord(int(self.env.now) * MS_TO_NS, np.arange(n), new.copy(), handovers)
@@ -240,11 +257,13 @@ class Simulation:
             b = self._ue_xyz(ue)
             los = line_of_sight(w.buildings, a, b)
             dist = np.linalg.norm(a - b, axis=1)
-            sigma = np.where(los, ch.los_sigma_db, ch.nlos_sigma_db) if ch.shadowing else 0.0
-            mean_snr = ch.mean_snr_db(dist, los, sigma * st.shadow_z[ue])
-            gain = ch.sample_gain(los, w.rng_fading)
+            shadow_db = ch.shadowing_db(los, st.shadow_z[ue])
+            mean_snr = ch.mean_snr_db(dist, los, shadow_db)
+            tick = now_ms // self.tick_ms
+            gain = ch.gain(los, w.draws.normal("fading", ue, time=tick, sub=uav)[:, :2])
             with np.errstate(divide="ignore"):
-                snr = mean_snr + 10.0 * np.log10(gain)
+                fading_db = 10.0 * np.log10(gain)
+            snr = mean_snr + fading_db
             rate = ch.rate_bps(mean_snr, gain)
             urllc = w.is_urllc[ue]
             ok = urllc & los & (rate >= thr)
@@ -279,7 +298,7 @@ class Simulation:
                     served,
                 )
             )
-            emit(LinkState(t_ns, ue, uav, los, dist, snr, rate, ok))
+            emit(LinkState(t_ns, ue, uav, los, dist, snr, rate, ok, shadow_db, fading_db))
             emit(
                 MetricsRecord(
                     t_ns,
@@ -317,11 +336,27 @@ class Simulation:
         ok[ui, uj] = los & (rate_pairs >= sc.traffic.urllc_rate_bps)
         return LinkTable(eligible, ok, rate)
 
+    def user_radius(self) -> FloatArray:
+        """r_i, how far each user may go in the coming slot, as ``planner.radius_source`` says:
+        ``slot`` |v_next|·Δt (the slot's own velocity: an oracle), ``max`` v_max·Δt, ``last``
+        the displacement over the previous slot (v_max·Δt before there is one)."""
+        st, sc = self.state, self.sc
+        epoch_s = sc.scenario.epoch_s
+        source = sc.planner.radius_source
+        if source == "slot":
+            return np.asarray(np.hypot(st.ue_vel[:, 0], st.ue_vel[:, 1]) * epoch_s)
+        worst = np.full(len(st.ue_pos), sc.users.speed_mps * epoch_s)
+        if source == "max":
+            return worst
+        if source == "last":
+            return np.where(np.isnan(st.last_disp), worst, st.last_disp)
+        raise ConfigError("planner.radius_source", f"unknown radius source {source!r}")
+
     def snapshot(self, uav: int) -> Snapshot:
         st, sc, w = self.state, self.sc, self.world
         epoch_s = sc.scenario.epoch_s
         mine = st.serving == uav
-        radius = np.hypot(st.ue_vel[:, 0], st.ue_vel[:, 1]) * epoch_s
+        radius = self.user_radius()
         u = mine & w.is_urllc
         e = mine & ~w.is_urllc
         return Snapshot(

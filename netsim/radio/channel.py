@@ -1,6 +1,6 @@
 """Air-to-ground mmWave channel: path loss, shadowing, fading, link budget, rate, outage.
 
-Conventions (``docs/model.md``, ``../shared/MODEL.md`` §6–7):
+Conventions (``docs/model.md``):
 
 - Path loss, eq. (1): PL = α + 10β·log10(d) [dB], d the 3-D distance in m
   (clamped at 1 m, the reference distance of α).
@@ -78,16 +78,18 @@ class Channel:
         prx = self.tx_power_dbm + self.tx_gain_dbi + self.rx_gain_dbi - self.path_loss_db(d_m, los)
         return np.asarray(prx - np.asarray(shadow_db, dtype=np.float64) - self.noise_dbm)
 
-    def sample_shadowing_db(self, los: BoolArray, rng: np.random.Generator) -> FloatArray:
-        """One log-normal shadowing draw per link [dB]; zeros when shadowing is off."""
-        z = rng.standard_normal(len(los))
+    def shadowing_db(self, los: BoolArray, z: ArrayLike) -> FloatArray:
+        """Log-normal shadowing ξ = σ·z [dB] per link from standard normals ``z``
+        (σ of the link's LoS state); zeros when shadowing is off."""
+        z = np.asarray(z, dtype=np.float64)
         if not self.shadowing:
-            return np.zeros(len(los))
-        return np.where(los, self.los_sigma_db, self.nlos_sigma_db) * z
+            return np.zeros(len(z))
+        return np.asarray(np.where(los, self.los_sigma_db, self.nlos_sigma_db) * z)
 
-    def sample_gain(self, los: BoolArray, rng: np.random.Generator) -> FloatArray:
-        """|g|² per link, E|g|² = 1: Rician(K) where ``los``, Rayleigh elsewhere."""
-        return sample_power_gain(np.asarray(los, dtype=bool), self.rician_k, rng)
+    def gain(self, los: BoolArray, x: FloatArray) -> FloatArray:
+        """|g|² per link, E|g|² = 1, from two standard normals per link ``x`` (n, 2):
+        Rician(K) where ``los``, Rayleigh elsewhere (:func:`power_gain`)."""
+        return power_gain(np.asarray(los, dtype=bool), self.rician_k, x)
 
     def rate_bps(self, snr_db: ArrayLike, gain: ArrayLike = 1.0) -> FloatArray:
         return rate_bps(self.bandwidth_hz, snr_db, gain)
@@ -113,18 +115,23 @@ def rate_bps(bandwidth_hz: float, snr_db: ArrayLike, gain: ArrayLike = 1.0) -> F
     return np.asarray(bandwidth_hz * np.log2(1.0 + snr * np.asarray(gain)))
 
 
-def sample_power_gain(los: BoolArray, k: float, rng: np.random.Generator) -> FloatArray:
-    """|g|² samples with unit mean; the same number of normal draws whatever ``los`` is.
+def power_gain(los: BoolArray, k: float, x: FloatArray) -> FloatArray:
+    """|g|² with unit mean from two standard normals per link, ``x`` of shape (n, 2).
 
     g = √(K/(K+1))·e^{jφ} + √(1/(K+1))·CN(0, 1) on LoS (φ is irrelevant to |g|),
-    g = CN(0, 1) on NLoS.
+    g = CN(0, 1) on NLoS. The same two normals serve either state, so a link's
+    fading draw does not depend on its LoS state, only its law does.
     """
-    n = len(los)
-    x = rng.standard_normal((2, n)) * np.sqrt(0.5)
+    h = np.asarray(x, dtype=np.float64) * np.sqrt(0.5)
     k_eff = np.where(los, k, 0.0)
     los_amp = np.sqrt(k_eff / (k_eff + 1.0))
     diff = np.sqrt(1.0 / (k_eff + 1.0))
-    return np.asarray((los_amp + diff * x[0]) ** 2 + (diff * x[1]) ** 2)
+    return np.asarray((los_amp + diff * h[:, 0]) ** 2 + (diff * h[:, 1]) ** 2)
+
+
+def sample_power_gain(los: BoolArray, k: float, rng: np.random.Generator) -> FloatArray:
+    """|g|² samples from a classic generator (:func:`power_gain` of fresh normals)."""
+    return power_gain(los, k, rng.standard_normal((len(los), 2)))
 
 
 def gain_cdf(x: ArrayLike, los: ArrayLike, k: float) -> FloatArray:

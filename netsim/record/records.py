@@ -71,6 +71,8 @@ class LinkState(Record):
     snr_db: FloatArray  # instantaneous, with fading (and shadowing)
     rate_bps: FloatArray
     urllc_ok: BoolArray  # URLLC user with LoS and rate >= threshold (False for eMBB)
+    shadowing_db: FloatArray  # log-normal shadowing ξ [dB] of the link (a loss; 0 when off)
+    fading_db: FloatArray  # 10·log10 |g|², the small-scale fading power gain [dB]
 
 
 @dataclass(frozen=True)

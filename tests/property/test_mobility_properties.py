@@ -22,8 +22,11 @@ MODELS = ["random_waypoint", "random_walk", "gauss_markov", "constant_velocity"]
     speed=st.floats(0.0, 5.0),
     placement=st.sampled_from(["uniform", "hotspots"]),
     kind=st.sampled_from(["random", "manhattan", "file"]),
+    start=st.sampled_from(["stationary", "uniform"]),
 )
-def test_users_stay_in_region_out_of_buildings_under_vmax(model, seed, speed, placement, kind):
+def test_users_stay_in_region_out_of_buildings_under_vmax(model, seed, speed, placement, kind, start):
+    # a stationary random waypoint needs a minimum speed > 0; the uniform start takes 0 too
+    v_min = min(0.2, speed) if start == "stationary" else 0.0
     data = apply_overrides(
         {},
         [
@@ -35,7 +38,8 @@ def test_users_stay_in_region_out_of_buildings_under_vmax(model, seed, speed, pl
             "buildings.count=12",
             "users.count=25",
             "region.size_m=[300.0, 300.0]",
-            "users.random_waypoint.min_speed_mps=0.0",
+            f"users.start='{start}'",
+            f"users.random_waypoint.min_speed_mps={v_min}",
             "users.random_walk.min_speed_mps=0.0",
             f"buildings.file='{CAMPUS}'",
         ],
@@ -44,9 +48,9 @@ def test_users_stay_in_region_out_of_buildings_under_vmax(model, seed, speed, pl
     w = build_world(sc)
     pos = w.ue_pos.copy()
     slot = sc.scenario.epoch_s
-    rng = np.random.default_rng(seed)
-    for _ in range(25):
-        vel = w.mobility.step(pos, slot, rng)
+    assert np.all((pos >= 0) & (pos <= 300)) and not inside_footprint(w.buildings, pos).any()
+    for k in range(25):
+        vel = w.mobility.step(pos, slot, w.draws, k)
         assert np.all(np.hypot(vel[:, 0], vel[:, 1]) <= speed + 1e-9)
         # check the whole slot path at sub-steps, as the engine's ticks see it
         for frac in (0.25, 0.5, 0.75, 1.0):

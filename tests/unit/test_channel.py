@@ -52,9 +52,10 @@ def test_exact_outage_at_reference_points():
     assert CH.outage(nlos, False, 10e6) == pytest.approx(0.80, abs=0.005)
 
 
-def test_shadowing_off_is_zero_and_on_has_class_sigma(rng):
-    los = np.array([True] * 4 + [False] * 4)
-    assert np.all(CH.sample_shadowing_db(los, rng) == 0)
+def test_shadowing_off_is_zero_and_on_has_class_sigma():
+    los = np.array([True, True, False, False])
+    z = np.array([1.0, -0.5, 2.0, -1.0])
+    assert np.all(CH.shadowing_db(los, z) == 0)
     on = Channel.from_config(RadioSection(shadowing=True))
-    z = on.sample_shadowing_db(np.ones(20000, bool), rng)
-    assert z.std() == pytest.approx(3.1, rel=0.05)
+    # ξ = σ·z with Table I's σ: 3.1 dB on LoS links, 8.7 dB on NLoS links
+    assert on.shadowing_db(los, z) == pytest.approx([3.1, -1.55, 17.4, -8.7])

@@ -1,0 +1,331 @@
+"""netsim.analysis.compare and stats.paired_stats: hand-computed statistics, pairing by seed,
+key normalisation, the default baseline, and the refusals."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from netsim.analysis.compare import (
+    METRICS,
+    CompareError,
+    canonical,
+    compare_rows,
+    default_x_key,
+    load_rows,
+    typed,
+)
+from netsim.analysis.stats import mean_ci, paired_stats
+from netsim.errors import NetsimError
+
+T_975_3 = 3.182446305  # Student t quantile, 0.975, 3 degrees of freedom (tables)
+T_975_2 = 4.302652730  # ... 2 degrees of freedom
+
+
+# --- paired_stats ------------------------------------------------------------------------
+
+
+def test_paired_stats_of_1_2_3_4_by_hand():
+    st = paired_stats([1.0, 2.0, 3.0, 4.0])
+    sd = math.sqrt(5 / 3)  # deviations -1.5, -0.5, 0.5, 1.5: squares sum to 5, over n - 1 = 3
+    half = T_975_3 * sd / 2  # / sqrt(4)
+    assert st["n"] == 4
+    assert st["mean_diff"] == pytest.approx(2.5, abs=1e-12)
+    assert st["sd_diff"] == pytest.approx(sd, rel=1e-12)
+    assert st["ci_low"] == pytest.approx(2.5 - half, rel=1e-8)
+    assert st["ci_high"] == pytest.approx(2.5 + half, rel=1e-8)
+    assert st["ci_low"] == pytest.approx(0.445739743, abs=1e-8)
+    # t = 2.5 / (sd / 2) = sqrt(15); with 3 d.o.f. the t CDF has a closed form:
+    # F(t) = 1/2 + (t / (sqrt(3) (1 + t^2/3)) + atan(t / sqrt(3))) / pi, t/sqrt(3) = sqrt(5)
+    p = 1 - 2 / math.pi * (math.sqrt(5) / 6 + math.atan(math.sqrt(5)))
+    assert st["p_value"] == pytest.approx(p, rel=1e-8)
+    assert st["p_value"] == pytest.approx(0.030466292, abs=1e-8)
+    assert st["effect_size"] == pytest.approx(2.5 / sd, rel=1e-12)  # Cohen's d_z, 1.936...
+    assert st["p_wilcoxon"] == pytest.approx(2 / 16)  # exact: all 4 positive, 2 of 2^4 sign sets
+    # the bootstrap interval of the mean lies within the sample's range and holds the mean
+    assert st["boot_method"] == "BCa"
+    assert 1.0 <= st["boot_low"] < 2.5 < st["boot_high"] <= 4.0
+
+
+def test_wilcoxon_exact_p_by_hand():
+    assert paired_stats([1, 2, 3, 4, 5, 6])["p_wilcoxon"] == pytest.approx(2 / 64)  # 0.03125
+    # |d| ranks 1..5, the negative one has rank 2: W = min(13, 2) = 2; sign sets of {1..5}
+    # with a rank sum <= 2: {}, {1}, {2}: p = 2 * 3 / 32
+    assert paired_stats([1, -2, 3, 4, 5])["p_wilcoxon"] == pytest.approx(0.1875)
+
+
+def test_all_zero_differences_give_p_1():
+    st = paired_stats([0.0, 0.0, 0.0])
+    assert st["p_wilcoxon"] == 1.0
+    assert st["p_value"] == 1.0
+    assert st["mean_diff"] == 0.0
+    assert (st["ci_low"], st["ci_high"]) == (0.0, 0.0)
+    assert st["effect_size"] == 0.0
+
+
+def test_constant_nonzero_differences():
+    st = paired_stats([3.0, 3.0, 3.0])
+    assert (st["ci_low"], st["ci_high"], st["boot_low"], st["boot_high"]) == (3.0, 3.0, 3.0, 3.0)
+    assert st["boot_method"] == "none"
+    assert st["p_value"] == 0.0
+    assert math.isnan(st["effect_size"])
+    assert st["p_wilcoxon"] == pytest.approx(2 / 8)
+
+
+def test_bootstrap_is_deterministic():
+    d = [0.3, -0.1, 0.7, 0.2, 0.9, 0.4]
+    a, b = paired_stats(d), paired_stats(d)
+    assert (a["boot_low"], a["boot_high"]) == (b["boot_low"], b["boot_high"])
+    assert a["boot_low"] < a["mean_diff"] < a["boot_high"]
+
+
+def test_fewer_than_two_differences():
+    st = paired_stats([1.0])
+    assert st["n"] == 1 and st["mean_diff"] == 1.0
+    assert math.isnan(st["ci_low"]) and math.isnan(st["p_value"])
+
+
+def test_mean_ci_unchanged():
+    m, _, high = mean_ci([1.0, 2.0, 3.0, 4.0])
+    assert m == 2.5
+    assert high - m == pytest.approx(T_975_3 * math.sqrt(5 / 3) / 2, rel=1e-8)
+
+
+# --- values ------------------------------------------------------------------------------
+
+
+def test_canonical_numbers_and_strings():
+    assert canonical(46) == canonical(46.0) == canonical("46.0") == canonical(" 46 ") == "46"
+    assert canonical("46") == canonical("4.6e1") == "46"
+    assert canonical("0.50") == canonical(0.5) == "0.5"
+    assert canonical("46") != canonical("46.5")
+    assert canonical(True) == canonical("True") == canonical("true") == "true"
+    assert canonical("hover") == "hover"
+    assert canonical("[10.0, 30]") == canonical([10, 30.0]) == "[10, 30]"
+    assert canonical(None) == ""
+    assert typed("46") == 46 and typed("0.5") == 0.5 and typed("true") is True and typed("a") == "a"
+
+
+# --- compare_rows ------------------------------------------------------------------------
+
+
+def row(kind: str, seed: int, value: float, point: int | None = None, **extra: Any) -> dict[str, Any]:
+    r: dict[str, Any] = {"planner.kind": kind, "seed": str(seed), "status": "ok"}
+    if point is not None:
+        r["point"] = str(point)
+    r.update({m: "0.5" for m in METRICS})
+    r["mean_sum_mbps"] = str(value)
+    r.update(extra)
+    return r
+
+
+def test_pairs_by_seed_not_by_position():
+    # baseline 10 * seed, value 10 * seed + seed: d = seed = 1, 2, 3, 4; rows shuffled, so
+    # pairing by position would pair different seeds
+    rows = [
+        row("paper", 3, 33.0),
+        row("centroid", 1, 10.0),
+        row("paper", 1, 11.0),
+        row("centroid", 4, 40.0),
+        row("paper", 4, 44.0),
+        row("centroid", 2, 20.0),
+        row("paper", 2, 22.0),
+        row("centroid", 3, 30.0),
+    ]
+    (c,) = compare_rows(rows, ["planner.kind"], "planner.kind", "centroid", ["mean_sum_mbps"])
+    assert (c.value, c.baseline, c.metric, c.n) == ("paper", "centroid", "mean_sum_mbps", 4)
+    assert c.seeds == ("1", "2", "3", "4")
+    assert c.mean_diff == pytest.approx(2.5)
+    assert c.ci_low == pytest.approx(2.5 - T_975_3 * math.sqrt(5 / 3) / 2, rel=1e-8)
+    assert c.mean_baseline == pytest.approx(25.0)
+    assert c.mean_value == pytest.approx(27.5)
+    assert c.group == {"planner.kind": "paper"}
+
+
+def test_other_keys_are_held_fixed():
+    rows = []
+    for speed, gap in (("1", 5.0), ("2", -1.0)):
+        for s in (1, 2, 3):
+            rows.append(row("centroid", s, 100.0 + s, **{"users.speed_mps": speed}))
+            rows.append(row("paper", s, 100.0 + s + gap + 0.1 * s, **{"users.speed_mps": speed}))
+    keys = ["planner.kind", "users.speed_mps"]
+    out = compare_rows(rows, keys, "planner.kind", None, ["mean_sum_mbps"])
+    assert [(c.fixed, round(c.mean_diff, 9)) for c in out] == [
+        ((("users.speed_mps", "1"),), 5.2),
+        ((("users.speed_mps", "2"),), -0.8),
+    ]
+    # d = 5.1, 5.2, 5.3: sd 0.1, t CI 5.2 +- t(0.975, 2) 0.1 / sqrt 3
+    assert out[0].ci_high - out[0].mean_diff == pytest.approx(T_975_2 * 0.1 / math.sqrt(3), rel=1e-6)
+    # and by speed: 2 vs 1 with the planner fixed
+    by_speed = compare_rows(rows, keys, "users.speed_mps", "1", ["mean_sum_mbps"])
+    assert [(c.value, dict(c.fixed)["planner.kind"], round(c.mean_diff, 9)) for c in by_speed] == [
+        ("2", "centroid", 0.0),
+        ("2", "paper", -6.0),
+    ]
+    assert by_speed[0].p_wilcoxon == 1.0
+
+
+def test_46_and_46_point_0_are_one_group():
+    key = "uavs.coverage_radius_m"
+    rows = [row("centroid", s, 10.0 * s, **{key: 46}) for s in (1, 2, 3)]
+    rows += [row("paper", s, 10.0 * s + s, **{key: "46.0"}) for s in (1, 2, 3)]
+    (c,) = compare_rows(rows, ["planner.kind", key], "planner.kind", None, ["mean_sum_mbps"])
+    assert c.fixed == ((key, "46"),) and c.n == 3 and c.mean_diff == pytest.approx(2.0)
+    # and as the compared key: --baseline 46.0 finds 46
+    rows2 = [row("centroid", s, 1.0 * s, **{key: "46"}) for s in (1, 2)]
+    rows2 += [row("centroid", s, 2.0 * s, **{key: 38.0}) for s in (1, 2)]
+    (c2,) = compare_rows(rows2, ["planner.kind", key], key, "46.0", ["mean_sum_mbps"])
+    assert (c2.baseline, c2.value, c2.mean_diff) == ("46", "38", pytest.approx(1.5))
+
+
+def test_default_baseline_is_first_in_sweep_order():
+    rows = [row("paper", s, 1.0 + s, point=0) for s in (1, 2)]
+    rows += [row("centroid", s, 2.0 * s, point=1) for s in (1, 2)]
+    rows += [row("exact", s, 3.0 * s, point=2) for s in (1, 2)]
+    out = compare_rows(reversed(rows), ["planner.kind"], "planner.kind", None, ["mean_sum_mbps"])
+    assert [(c.baseline, c.value) for c in out] == [("paper", "centroid"), ("paper", "exact")]
+    # without a point column (logs): the smallest value
+    for r in rows:
+        del r["point"]
+    out = compare_rows(rows, ["planner.kind"], "planner.kind", None, ["mean_sum_mbps"])
+    assert [(c.baseline, c.value) for c in out] == [("centroid", "exact"), ("centroid", "paper")]
+
+
+def test_only_ok_rows_and_the_last_row_of_a_run():
+    rows = [row("centroid", s, 1.0 * s, run_id=f"c{s}") for s in (1, 2, 3)]
+    rows += [row("paper", s, 2.0 * s, run_id=f"p{s}") for s in (1, 2, 3)]
+    rows.append(row("paper", 4, 9.0, run_id="p4", status="failed"))  # unpaired, but failed
+    rows.insert(0, row("paper", 1, 99.0, run_id="p1"))  # replaced by the later row of p1
+    (c,) = compare_rows(rows, ["planner.kind"], "planner.kind", None, ["mean_sum_mbps"])
+    assert c.n == 3 and c.mean_diff == pytest.approx(2.0)
+
+
+def one_line_error(excinfo: pytest.ExceptionInfo[CompareError]) -> str:
+    msg = str(excinfo.value)
+    assert "\n" not in msg
+    assert isinstance(excinfo.value, NetsimError)
+    return msg
+
+
+def test_unpaired_seeds_are_refused():
+    rows = [row("centroid", s, 1.0, **{"users.count": "20"}) for s in (1, 2, 3)]
+    rows += [row("paper", s, 2.0, **{"users.count": "20"}) for s in (1, 2, 4)]
+    with pytest.raises(CompareError) as exc:
+        compare_rows(rows, ["planner.kind", "users.count"], "planner.kind", source="r.csv")
+    msg = one_line_error(exc)
+    assert msg.startswith("r.csv: ")
+    assert "users.count=20" in msg and "planner.kind=paper" in msg
+    assert "only for planner.kind=paper: 4" in msg and "only for planner.kind=centroid: 3" in msg
+
+
+def test_duplicated_seed_is_refused():
+    rows = [row("centroid", s, 1.0) for s in (1, 2, 2)] + [row("paper", s, 2.0) for s in (1, 2)]
+    with pytest.raises(CompareError) as exc:
+        compare_rows(rows, ["planner.kind"], "planner.kind", source="r.csv")
+    msg = one_line_error(exc)
+    assert "seed 2" in msg and "planner.kind=centroid" in msg and "more than once" in msg
+
+
+def test_fewer_than_two_pairs_is_refused():
+    rows = [row("centroid", 1, 1.0), row("paper", 1, 2.0)]
+    with pytest.raises(CompareError) as exc:
+        compare_rows(rows, ["planner.kind"], "planner.kind", source="r.csv")
+    assert "at least 2" in one_line_error(exc)
+
+
+def test_missing_baseline_group_is_refused():
+    rows = [row("centroid", s, 1.0, **{"users.count": "20"}) for s in (1, 2)]
+    rows += [row("paper", s, 1.0, **{"users.count": n}) for s in (1, 2) for n in ("20", "30")]
+    with pytest.raises(CompareError) as exc:
+        compare_rows(rows, ["planner.kind", "users.count"], "planner.kind", source="r.csv")
+    msg = one_line_error(exc)
+    assert "users.count=30" in msg and "no baseline runs" in msg
+
+
+def test_unknown_key_value_metric():
+    rows = [row(k, s, 1.0) for k in ("centroid", "paper") for s in (1, 2)]
+    with pytest.raises(CompareError, match=r"unknown key 'nope'.*keys: planner\.kind"):
+        compare_rows(rows, ["planner.kind"], "nope")
+    with pytest.raises(CompareError, match=r"unknown baseline 'exact'.*values: centroid, paper"):
+        compare_rows(rows, ["planner.kind"], "planner.kind", "exact")
+    with pytest.raises(CompareError, match=r"unknown metric 'speed'; metrics: simulated_s, "):
+        compare_rows(rows, ["planner.kind"], "planner.kind", metrics=["speed"])
+    with pytest.raises(CompareError, match="one value only"):
+        compare_rows(rows[:2], ["planner.kind"], "planner.kind")
+
+
+def test_as_dict_is_json_with_null_for_nan():
+    rows = [row("centroid", s, 1.0 * s) for s in (1, 2)] + [row("paper", s, 1.0 * s + 3) for s in (1, 2)]
+    (c,) = compare_rows(rows, ["planner.kind"], "planner.kind", None, ["mean_sum_mbps"])
+    d = c.as_dict()
+    assert d["effect_size"] is None  # d = 3, 3: sd 0, d_z undefined
+    assert d["mean_diff"] == 3.0 and d["group"] == {"planner.kind": "paper"} and d["seeds"] == [1, 2]
+    json.dumps(d, allow_nan=False)
+
+
+def test_default_x_key():
+    rows = [row("a", 1, 1.0, **{"users.count": n, "buildings.kind": "random"}) for n in ("10", "20")]
+    keys = ["planner.kind", "buildings.kind", "users.count"]
+    assert default_x_key(rows, keys, "planner.kind") == "users.count"
+    assert default_x_key(rows, ["planner.kind", "buildings.kind"], "planner.kind") is None
+
+
+# --- load_rows ---------------------------------------------------------------------------
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    cols = ["run_id", "point", "planner.kind", "seed", "status", "error", *METRICS]
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, cols, restval="")
+        w.writeheader()
+        w.writerows(rows)
+
+
+def sweep_rows() -> list[dict[str, Any]]:
+    rows = []
+    for p, kind in enumerate(("hover", "centroid")):
+        for s in (1, 2):
+            r = row(kind, s, 10.0 * s + p, point=p, run_id=f"{p}-{s}", error="")
+            rows.append(r)
+    rows.append(row("centroid", 3, 0.0, point=1, run_id="1-3", status="failed", error="boom"))
+    return rows
+
+
+def test_load_rows_from_a_folder_csv_and_parquet(tmp_path: Path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    write_csv(tmp_path / "results.csv", sweep_rows())
+    got = load_rows([tmp_path])
+    assert got.source == str(tmp_path / "results.csv")
+    assert got.keys == ["planner.kind"]
+    assert len(got.rows) == 4  # the failed run is left out
+    # a readable Parquet file is preferred
+    typed_rows = [{**r, "seed": int(r["seed"]), "point": int(r["point"])} for r in sweep_rows()[:3]]
+    pq.write_table(pa.Table.from_pylist(typed_rows), tmp_path / "results.parquet")
+    got = load_rows([tmp_path])
+    assert got.source == str(tmp_path / "results.parquet") and len(got.rows) == 3
+    # an unreadable one falls back to the CSV
+    (tmp_path / "results.parquet").write_bytes(b"not parquet")
+    assert load_rows([tmp_path]).source == str(tmp_path / "results.csv")
+    got = load_rows([tmp_path])
+    (c,) = compare_rows(got.rows, got.keys, "planner.kind", metrics=["mean_sum_mbps"], source=got.source)
+    assert (c.baseline, c.value, c.mean_diff) == ("hover", "centroid", pytest.approx(1.0))
+
+
+def test_load_rows_errors(tmp_path: Path):
+    with pytest.raises(CompareError, match="no such file or folder"):
+        load_rows([tmp_path / "nope.csv"])
+    with pytest.raises(CompareError, match=r"no results\.parquet or results\.csv"):
+        load_rows([tmp_path])
+    (tmp_path / "x.txt").write_text("a")
+    with pytest.raises(CompareError, match="not a results folder"):
+        load_rows([tmp_path / "x.txt"])
+    (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(CompareError, match="no 'seed' column"):
+        load_rows([tmp_path / "bad.csv"])
