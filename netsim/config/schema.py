@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from netsim.errors import ConfigError
 
@@ -30,7 +30,14 @@ Finite = Annotated[float, Field(ge=-1000, le=1000, allow_inf_nan=False)]
 Range = tuple[NonNeg, NonNeg]
 
 
-WARMUP_S = 0.0
+WARMUP_S = 30.0  # 10 planning slots of the paper (Δt = 3 s): docs/statistics.md measures it
+
+
+def default_warmup_s(duration_s: float, epoch_s: float) -> float:
+    """``scenario.warmup_s`` when the scenario does not set it: 30 s, or the first half
+    (in whole epochs) of a run shorter than 60 s, so that every run measures something."""
+    half_epochs = math.floor(duration_s / 2 / epoch_s + 1e-9)
+    return min(WARMUP_S, half_epochs * epoch_s)
 
 
 class ScenarioSection(_Section):
@@ -39,8 +46,18 @@ class ScenarioSection(_Section):
     duration_s: Annotated[float, Field(gt=0, le=10 * 86400, allow_inf_nan=False)] = 300.0
     tick_s: Annotated[float, Field(ge=0.001, le=3600, allow_inf_nan=False)] = 0.5
     epoch_s: Annotated[float, Field(ge=0.001, le=3600, allow_inf_nan=False)] = 3.0
-    # simulated, logged and replayed, but left out of every metric (docs/statistics.md)
+    # simulated, logged and replayed, but left out of every metric (docs/statistics.md);
+    # unset, it is default_warmup_s(duration_s, epoch_s), resolved here so logs record the value
     warmup_s: Annotated[float, Field(ge=0, le=10 * 86400, allow_inf_nan=False)] = WARMUP_S
+
+    @model_validator(mode="before")
+    @classmethod
+    def _resolve_warmup(cls, data: object) -> object:
+        if isinstance(data, dict) and "warmup_s" not in data:
+            duration, epoch = data.get("duration_s", 300.0), data.get("epoch_s", 3.0)
+            if isinstance(duration, int | float) and isinstance(epoch, int | float) and epoch > 0:
+                data = {**data, "warmup_s": default_warmup_s(float(duration), float(epoch))}
+        return data
 
 
 class RegionSection(_Section):

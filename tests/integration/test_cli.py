@@ -59,7 +59,9 @@ def test_set_and_seed_change_the_run():
     runs = [netsim("run", str(URBAN), "--duration", "15", "--no-log", "--seed", s) for s in ("1", "1", "2")]
     sums = [row(r.stdout, "sum throughput") for r in runs]
     assert sums[0] == sums[1] != sums[2]
-    assert row(runs[0].stdout, "measured time") == "15"
+    # 15 s without a warmup_s key: the default warm-up is the first half in whole 3 s epochs
+    assert row(runs[0].stdout, "warm-up (not measured)") == "6"
+    assert row(runs[0].stdout, "measured time") == "9"
 
 
 def test_log_is_a_real_mcap_with_every_topic(tmp_path):

@@ -60,7 +60,8 @@ def test_degenerate_world_runs(world, planner):
     sink = MemorySink()
     result = Simulation(build_world(sc), sink).run()
     s = result.summary
-    assert s.ticks == 24
+    # 12 s of 0.5 s ticks less the default warm-up (the first half, 6 s, for a 12 s run)
+    assert s.warmup_s == 6.0 and s.ticks == 12
     for name, value in s.as_dict().items():
         assert not (isinstance(value, float) and math.isnan(value)), name
     assert 0.0 <= s.urllc_satisfaction <= 1.0 and 0.0 <= s.served_fraction <= 1.0

@@ -81,7 +81,8 @@ def test_analyze_equals_the_runs_own_table(urban_log, tmp_path):
     assert rows(r.stdout) == rows(run_out)
     j = netsim("analyze", str(path), str(path), "--json")
     doc = json.loads(j.stdout)
-    assert len(doc) == 2 and all(v["ticks"] == 60 for v in doc.values())
+    # 30 s of 0.5 s ticks; the default warm-up of a 30 s run is its first 15 s
+    assert len(doc) == 2 and all(v["ticks"] == 30 and v["warmup_s"] == 15.0 for v in doc.values())
     c = netsim("analyze", str(path), "--csv", str(tmp_path / "csv"), "--plots", str(tmp_path / "png"))
     assert c.returncode == 0, c.stderr
     users = (tmp_path / "csv" / "urban-users.csv").read_text().splitlines()
@@ -157,11 +158,11 @@ def test_corrupt_and_foreign_files_are_one_line_exit_2(tmp_path, urban_log, kind
 
 def test_bit_flip_reads_a_partial_log_with_a_warning(tmp_path, urban_log):
     data = bytearray(urban_log[0].read_bytes())
-    data[len(data) // 2] ^= 0xFF
+    data[len(data) * 3 // 4] ^= 0xFF  # past the 15 s warm-up: some measured ticks survive
     p = tmp_path / "flipped.mcap"
     p.write_bytes(bytes(data))
     r = netsim("analyze", str(p), "--json")
     assert r.returncode == 0, r.stderr
     assert "incomplete log" in r.stderr
     (summary,) = json.loads(r.stdout).values()
-    assert 0 < summary["ticks"] < 60
+    assert 0 < summary["ticks"] < 30
