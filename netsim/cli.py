@@ -202,14 +202,25 @@ def replay(log: Path, save: Path | None, serve: bool, spawn: bool, port: int, we
 )
 @click.option("--keep-logs", is_flag=True, help="Keep every run's MCAP log in OUT/logs/.")
 @click.option("--serial", is_flag=True, help="Run in this process, without Dask.")
+@click.option(
+    "--force-new",
+    is_flag=True,
+    help="OUT holds another sweep's results: move them aside (OUT/superseded-<id>/) and start afresh.",
+)
 def sweep(
-    sweep_file: Path, workers: int, scheduler: str | None, out: Path | None, keep_logs: bool, serial: bool
+    sweep_file: Path,
+    workers: int,
+    scheduler: str | None,
+    out: Path | None,
+    keep_logs: bool,
+    serial: bool,
+    force_new: bool,
 ) -> None:
     """Run a sweep: a grid of overrides x seeds of a base scenario; resumes where it stopped."""
     from netsim.cli_sweep import sweep_command
 
     with _user_errors():
-        sys.exit(sweep_command(sweep_file, workers, scheduler, out, keep_logs, serial))
+        sys.exit(sweep_command(sweep_file, workers, scheduler, out, keep_logs, serial, force_new))
 
 
 @main.command()

@@ -16,25 +16,61 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
+from rich.table import Table
 
 from netsim.signals import Interrupted, interruptible
 from netsim.sweep import Sweep, load_sweep, run_sweep
+from netsim.sweep.runner import claim_folder, point_summaries
 
 EXIT_RUN_FAILED = 1
 
 
+SUMMARY = (
+    ("mean_sum_mbps", "sum Mbit/s"),
+    ("mean_urllc_mbps", "URLLC Mbit/s"),
+    ("mean_embb_mbps", "eMBB Mbit/s"),
+    ("urllc_satisfaction", "URLLC sat"),
+    ("served_fraction", "served"),
+)
+
+
+def summary_table(sw: Sweep, out: Path) -> Table:
+    """Per grid point: mean ± half-width of the 95 % CI (Student t, over seeds) of the main metrics."""
+    table = Table(title=f"{sw.name}: mean ± 95 % CI over seeds (Student t)")
+    for key in sw.grid_keys:
+        table.add_column(key)
+    table.add_column("n", justify="right")
+    for _, label in SUMMARY:
+        table.add_column(label, justify="right")
+    for entry in point_summaries(sw, out, tuple(m for m, _ in SUMMARY)):
+        cells = []
+        for m, _ in SUMMARY:
+            mean, low, high = entry[m]
+            digits = 1 if "mbps" in m else 3
+            cells.append("-" if mean != mean else f"{mean:.{digits}f}±{(high - low) / 2:.{digits}f}")
+        table.add_row(*(str(entry[k]) for k in sw.grid_keys), str(entry["n"]), *cells)
+    return table
+
+
 def sweep_command(
-    path: Path, workers: int, scheduler: str | None, out: Path | None, keep_logs: bool, serial: bool
+    path: Path,
+    workers: int,
+    scheduler: str | None,
+    out: Path | None,
+    keep_logs: bool,
+    serial: bool,
+    force_new: bool = False,
 ) -> int:
     sw = load_sweep(path)
     out = out or Path("runs") / "sweeps" / sw.name
+    claim_folder(sw, out, force_new)  # before anything is printed: a refusal is one line
     total = len(sw.tasks())
     err = Console(stderr=True)
     err.print(f"sweep {sw.name}: {len(sw.points)} points x {len(sw.seeds)} seeds = {total} runs -> {out}")
     t0 = time.monotonic()
     try:
         with interruptible():
-            ran, skipped, failed = _run(sw, out, workers, scheduler, keep_logs, serial, err, t0)
+            ran, skipped, failed = _run(sw, out, workers, scheduler, keep_logs, serial, err, t0, force_new)
     except Interrupted as stop:
         err.print(
             f"netsim: interrupted; finished runs are in {out / 'results.csv'} "
@@ -46,6 +82,8 @@ def sweep_command(
         f"{ran} runs in {took:.1f} s ({skipped} already done, {failed} failed); results: "
         f"{out / 'results.csv'}, {out / 'results.parquet'}"
     )
+    # a table is the product: never squeezed to 80 columns when stdout is a file or a pipe
+    Console(width=None if sys.stdout.isatty() else 140).print(summary_table(sw, out))
     return EXIT_RUN_FAILED if failed else 0
 
 
@@ -58,6 +96,7 @@ def _run(
     serial: bool,
     err: Console,
     t0: float,
+    force_new: bool,
 ) -> tuple[int, int, int]:
     if sys.stderr.isatty():
         progress = Progress(
@@ -75,7 +114,7 @@ def _run(
             def on_row(row: dict[str, Any], k: int, n: int) -> None:
                 progress.update(task, total=n, completed=k)
 
-            return run_sweep(sw, out, workers, scheduler, keep_logs, serial, on_row)
+            return run_sweep(sw, out, workers, scheduler, keep_logs, serial, on_row, force_new)
     else:
 
         def on_row(row: dict[str, Any], k: int, n: int) -> None:
@@ -84,4 +123,4 @@ def _run(
             status = row["status"] if row["status"] == "ok" else f"FAILED: {row['error']}"
             print(f"[{k}/{n}] {row['run_id']} {status} (ETA {eta:.0f} s)", flush=True)
 
-        return run_sweep(sw, out, workers, scheduler, keep_logs, serial, on_row)
+        return run_sweep(sw, out, workers, scheduler, keep_logs, serial, on_row, force_new)

@@ -163,6 +163,14 @@ def read_toml(path: str | Path) -> tuple[dict[str, Any], str]:
     return data, text
 
 
+def resolve_paths(data: dict[str, Any], scenario_path: str | Path) -> None:
+    """Make the file paths of a raw scenario mapping absolute, in place: a relative path
+    (the GeoJSON of ``buildings.file``) is relative to the scenario file."""
+    city = data.get("buildings")
+    if isinstance(city, dict) and isinstance(city.get("file"), str) and city["file"]:
+        city["file"] = str((Path(scenario_path).parent / city["file"]).resolve())
+
+
 def load_scenario(
     path: str | Path,
     overrides: Iterable[str] = (),
@@ -185,9 +193,6 @@ def load_scenario(
         data = apply_overrides(data, extra)
     except ConfigError as exc:
         raise exc.with_source(str(path)) from None
-    city = data.get("buildings")
-    if isinstance(city, dict) and isinstance(city.get("file"), str) and city["file"]:
-        # a relative GeoJSON path is relative to the scenario file
-        city["file"] = str((Path(path).parent / city["file"]).resolve())
+    resolve_paths(data, path)
     config = validate_mapping(data, str(path))
     return LoadedScenario(config=config, source=str(path), text=text, overrides=tuple(extra))

@@ -34,12 +34,7 @@ def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
     from netsim.engine import Simulation, build_world
     from netsim.record import NullSink, Sink
 
-    row: dict[str, Any] = {
-        "run_id": task.run_id,
-        "point": task.point_index,
-        **task.point_dict,
-        "seed": task.seed,
-    }
+    row = _row_head(task)
     try:
         loaded = load_scenario(task.base, task.overrides)
         world = build_world(loaded.config)
@@ -59,8 +54,19 @@ def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
     return row
 
 
+def _row_head(task: Task) -> dict[str, Any]:
+    return {
+        "run_id": task.run_id,
+        "sweep_id": task.sweep_id,
+        "point": task.point_index,
+        **task.point_dict,
+        "seed": task.seed,
+    }
+
+
 def columns(sweep: Sweep) -> list[str]:
-    return ["run_id", "point", *sweep.grid_keys, "seed", "status", "error", *METRICS]
+    """results.csv's columns: ids, every [set] and [grid] key, seed, status, the metrics."""
+    return ["run_id", "sweep_id", "point", *sweep.key_columns, "seed", "status", "error", *METRICS]
 
 
 def read_rows(path: Path) -> dict[str, dict[str, Any]]:
@@ -181,10 +187,7 @@ def dask_results(
                 yield fut.result()
             except Exception as exc:  # e.g. KilledWorker: the run is recorded as failed
                 row = {
-                    "run_id": task.run_id,
-                    "point": task.point_index,
-                    **task.point_dict,
-                    "seed": task.seed,
+                    **_row_head(task),
                     "status": "failed",
                     "error": f"{type(exc).__name__}: {exc}"[:500],
                     **{m: math.nan for m in METRICS},
@@ -196,6 +199,68 @@ def dask_results(
             cluster.close()
 
 
+DEFINITION = "sweep.json"
+_OWNED = ("results.csv", "results.parquet", DEFINITION, "logs")
+
+
+def claim_folder(sweep: Sweep, out: Path, force_new: bool) -> None:
+    """Make ``out`` the results folder of this sweep definition, or refuse."""
+    found = None
+    spec = out / DEFINITION
+    if spec.exists():
+        try:
+            found = str(json.loads(spec.read_text()).get("sweep_id", ""))
+        except (OSError, ValueError, AttributeError):
+            found = "unreadable"
+    elif (out / "results.csv").exists() or (out / "results.parquet").exists():
+        found = "unknown (no sweep.json)"
+    if found is not None and found != sweep.sweep_id:
+        if not force_new:
+            raise OutputError(
+                f"{out}: holds the results of another sweep definition (sweep id {found}, this one is "
+                f"{sweep.sweep_id}); use a new --out, or --force-new to move them aside and start afresh"
+            )
+        _supersede(out, found)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        tmp = out / (DEFINITION + ".tmp")
+        tmp.write_text(json.dumps(sweep.definition(), indent=2) + "\n")
+        tmp.replace(spec)
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot write results: {exc.strerror or exc}") from None
+
+
+def _supersede(out: Path, old_id: str) -> Path:
+    """Move a folder's results into ``superseded-<id>[-k]/`` beside them."""
+    tag = "".join(c for c in old_id if c.isalnum())[:16] or "unknown"
+    dest = out / f"superseded-{tag}"
+    k = 1
+    while dest.exists():
+        k += 1
+        dest = out / f"superseded-{tag}-{k}"
+    dest.mkdir()
+    for name in _OWNED:
+        if (out / name).exists():
+            (out / name).replace(dest / name)
+    return dest
+
+
+def point_summaries(sweep: Sweep, out: Path, metrics: tuple[str, ...]) -> list[dict[str, Any]]:
+    """Per grid point: its values, n, and mean with 95 % CI of each metric over its ok runs."""
+    from netsim.analysis.stats import mean_ci
+
+    rows = [r for r in read_rows(out / "results.csv").values() if r.get("status") == "ok"]
+    ids = {t.run_id: t.point_index for t in sweep.tasks()}
+    out_rows = []
+    for k, point in enumerate(sweep.points):
+        mine = [r for r in rows if ids.get(r["run_id"]) == k]
+        entry: dict[str, Any] = {"point": k, **dict(point), "n": len(mine)}
+        for m in metrics:
+            entry[m] = mean_ci([float(r[m]) for r in mine])
+        out_rows.append(entry)
+    return out_rows
+
+
 def run_sweep(
     sweep: Sweep,
     out: Path,
@@ -204,8 +269,15 @@ def run_sweep(
     keep_logs: bool = False,
     serial: bool = False,
     on_row: Callable[[dict[str, Any], int, int], None] | None = None,
+    force_new: bool = False,
 ) -> tuple[int, int, int]:
-    """Run every task not yet done; returns (ran, skipped, failed)."""
+    """Run every task not yet done; returns (ran, skipped, failed).
+
+    A results folder belongs to one sweep definition (``sweep.json``). Resuming into a
+    folder of another definition raises :class:`OutputError` unless ``force_new``, which
+    moves the old results aside (``superseded-<id>/``) and starts afresh; nothing is deleted.
+    """
+    claim_folder(sweep, out, force_new)
     results = Results(out, columns(sweep))
     results.open()
     done = {k for k, r in read_rows(results.csv_path).items() if r.get("status") == "ok"}

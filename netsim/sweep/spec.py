@@ -19,6 +19,13 @@ duration_s = 90.0             # optional: every run's scenario.duration_s
 Every (grid point, seed) is one task. Every point is validated against the
 base scenario before anything runs, so a bad key or value fails at once with
 one line naming the sweep file and the key.
+
+Identity. A run's id hashes everything that decides its result: the resolved
+scenario (the base file's content with every override applied and validated),
+the content of every file it reads (a GeoJSON city), the seed and netsim's
+version; so an edited base file, city or release never reuses an old row. The
+sweep's id hashes the same for every grid point, without the seeds: more seeds
+extend a sweep, any other change makes it a different sweep.
 """
 
 from __future__ import annotations
@@ -32,7 +39,9 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from netsim.config.loader import apply_overrides, read_toml, validate_mapping
+from netsim import __version__
+from netsim.config.loader import apply_overrides, read_toml, resolve_paths, validate_mapping
+from netsim.config.schema import Scenario
 from netsim.errors import ConfigError
 
 Scalar = int | float | str | bool
@@ -69,10 +78,30 @@ class Task:
     seed: int
     base: str
     overrides: tuple[str, ...]
+    sweep_id: str = ""
 
     @property
     def point_dict(self) -> dict[str, Any]:
         return dict(self.point)
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def point_identity(sc: Scenario) -> str:
+    """What decides a grid point's results, seed aside: the resolved scenario, the content of
+    the files it reads and netsim's version, as canonical JSON."""
+    doc = sc.model_dump(mode="json")
+    doc["scenario"].pop("seed")
+    files: dict[str, str] = {}
+    if sc.buildings.kind == "file" and sc.buildings.file:
+        try:
+            files["buildings.file"] = _sha256(Path(sc.buildings.file).read_bytes())
+        except OSError as exc:
+            raise ConfigError("buildings.file", f"cannot read: {exc.strerror or exc}") from None
+        doc["buildings"].pop("file")  # where the city lives does not matter, what it holds does
+    return json.dumps({"netsim": __version__, "scenario": doc, "files": files}, sort_keys=True)
 
 
 @dataclass(frozen=True)
@@ -85,19 +114,54 @@ class Sweep:
     points: tuple[tuple[tuple[str, Any], ...], ...]
     seeds: tuple[int, ...]
     duration_s: float | None
+    identities: tuple[str, ...]  # per point: point_identity of its resolved scenario
+
+    @property
+    def set_keys(self) -> tuple[str, ...]:
+        return tuple(k for k, _ in self.fixed)
+
+    @property
+    def key_columns(self) -> tuple[str, ...]:
+        """Every [set] key, then every [grid] key: one results column each."""
+        return (*self.set_keys, *(k for k in self.grid_keys if k not in self.set_keys))
+
+    @property
+    def sweep_id(self) -> str:
+        """The hash of the definition: every point's identity, in order; seeds left out."""
+        return _sha256(json.dumps(self.identities).encode())[:16]
+
+    def overrides(self, point: tuple[tuple[str, Any], ...], seed: int | None = None) -> tuple[str, ...]:
+        out = tuple(f"{key}={toml_value(v)}" for key, v in (*self.fixed, *point))
+        if self.duration_s is not None:
+            out += (f"scenario.duration_s={self.duration_s!r}",)
+        if seed is not None:
+            out += (f"scenario.seed={seed}",)
+        return out
 
     def tasks(self) -> list[Task]:
         out = []
         for k, point in enumerate(self.points):
             for seed in self.seeds:
-                items = [*self.fixed, *point]
-                overrides = tuple(f"{key}={toml_value(v)}" for key, v in items)
-                if self.duration_s is not None:
-                    overrides += (f"scenario.duration_s={self.duration_s!r}",)
-                overrides += (f"scenario.seed={seed}",)
-                digest = hashlib.sha1(json.dumps([self.base, overrides]).encode()).hexdigest()[:12]
-                out.append(Task(f"{k:04d}-{seed}-{digest}", k, point, seed, self.base, overrides))
+                digest = _sha256(json.dumps([self.identities[k], seed]).encode())[:12]
+                row_point = (*self.fixed, *point)
+                run_id = f"{k:04d}-{seed}-{digest}"
+                overrides = self.overrides(point, seed)
+                out.append(Task(run_id, k, row_point, seed, self.base, overrides, self.sweep_id))
         return out
+
+    def definition(self) -> dict[str, Any]:
+        """What ``sweep.json`` records beside the results."""
+        return {
+            "sweep_id": self.sweep_id,
+            "name": self.name,
+            "source": self.source,
+            "base": self.base,
+            "netsim": __version__,
+            "set": dict(self.fixed),
+            "grid": {k: sorted({str(dict(p)[k]) for p in self.points}) for k in self.grid_keys},
+            "seeds": list(self.seeds),
+            "duration_s": self.duration_s,
+        }
 
 
 def load_sweep(path: str | Path) -> Sweep:
@@ -123,16 +187,32 @@ def load_sweep(path: str | Path) -> Sweep:
     keys = tuple(spec.grid)
     points = tuple(tuple(zip(keys, combo, strict=True)) for combo in itertools.product(*spec.grid.values()))
     fixed = tuple(spec.set.items())
-    for point in points or ((),):
-        items = [f"{k}={toml_value(v)}" for k, v in (*fixed, *point)]
-        if spec.sweep.duration_s is not None:
-            items.append(f"scenario.duration_s={spec.sweep.duration_s!r}")
+    clash = sorted(set(spec.set) & set(spec.grid))
+    if clash:
+        raise ConfigError(f"grid.{clash[0]}", "is also in [set]: a key is either fixed or swept", src)
+    seeds = tuple(range(spec.sweep.seed_start, spec.sweep.seed_start + spec.sweep.seeds))
+    draft = Sweep(
+        spec.sweep.name, src, str(base), fixed, keys, points or ((),), seeds, spec.sweep.duration_s, ()
+    )
+    identities = []
+    for point in draft.points:
         try:
-            validate_mapping(apply_overrides(base_data, items), src)
+            data = apply_overrides(base_data, draft.overrides(point))
+            resolve_paths(data, base)
+            identities.append(point_identity(validate_mapping(data, src)))
         except ConfigError as exc:
             where = ", ".join(f"{k}={v}" for k, v in point)
             raise ConfigError(
                 exc.key, exc.message + (f" (grid point {where})" if where else ""), src
             ) from None
-    seeds = tuple(range(spec.sweep.seed_start, spec.sweep.seed_start + spec.sweep.seeds))
-    return Sweep(spec.sweep.name, src, str(base), fixed, keys, points or ((),), seeds, spec.sweep.duration_s)
+    return Sweep(
+        spec.sweep.name,
+        src,
+        str(base),
+        fixed,
+        keys,
+        draft.points,
+        seeds,
+        spec.sweep.duration_s,
+        tuple(identities),
+    )

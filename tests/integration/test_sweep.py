@@ -147,3 +147,85 @@ def test_an_existing_scheduler_gives_the_same_rows(tmp_path):
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         assert run_sweep(sw, tmp_path / "remote", scheduler=cluster.scheduler_address) == (2, 0, 0)
     assert rows(tmp_path / "remote" / "results.csv") == rows(tmp_path / "serial" / "results.csv")
+
+
+def _cli_sweep(path: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "netsim", "sweep", str(path), "--serial", "--out", str(out), *extra],
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        timeout=300,
+    )
+
+
+def test_every_set_and_grid_key_is_a_column_and_the_end_prints_a_ci_table(tmp_path):
+    path = write(tmp_path, TINY.replace("seeds = 2", "seeds = 3"))
+    r = _cli_sweep(path, tmp_path / "out")
+    assert r.returncode == 0, r.stderr
+    header = (tmp_path / "out" / "results.csv").read_text().splitlines()[0].split(",")
+    assert header[:5] == ["run_id", "sweep_id", "point", "users.count", "planner.kind"]
+    got = rows(tmp_path / "out" / "results.csv")
+    assert {g["users.count"] for g in got} == {"12"} and len({g["sweep_id"] for g in got}) == 1
+    # the summary: mean ± t-CI half-width of each point's 3 seeds, recomputed here by hand
+    from scipy import stats
+
+    for planner in ("centroid", "exact"):
+        v = [float(g["mean_sum_mbps"]) for g in got if g["planner.kind"] == planner]
+        m, sd = sum(v) / 3, (sum((x - sum(v) / 3) ** 2 for x in v) / 2) ** 0.5
+        half = stats.t.ppf(0.975, 2) * sd / 3**0.5
+        line = next(ln for ln in r.stdout.splitlines() if f" {planner} " in ln)
+        assert f"{m:.1f}±{half:.1f}" in line, (line, m, half)
+
+
+def test_a_changed_base_file_or_city_never_reuses_rows(tmp_path):
+    base = tmp_path / "base.toml"
+    base.write_text(URBAN.read_text().replace("count = 20\n", "count = 20\n", 1))
+    sweep = TINY.replace("BASE", "base.toml").replace('"users.count" = 12', '"users.count" = 8')
+    path = tmp_path / "s.toml"
+    path.write_text(sweep)
+    first = {t.run_id for t in load_sweep(path).tasks()}
+    assert load_sweep(path).sweep_id == load_sweep(path).sweep_id
+    base.write_text(URBAN.read_text().replace("altitude_m = 60.0", "altitude_m = 61.0"))
+    second = load_sweep(path)
+    assert not first & {t.run_id for t in second.tasks()}
+    # the same content elsewhere is the same sweep; a city's content is part of the identity
+    geo = ROOT / "scenarios" / "data" / "campus.geojson"
+    city = tmp_path / "city.geojson"
+    city.write_bytes(geo.read_bytes())
+    base.write_text(URBAN.read_text() + "\n")
+    city_keys = '[set]\n"buildings.kind" = "file"\n"buildings.file" = "city.geojson"\n'
+    path.write_text(sweep.replace("[set]\n", city_keys))
+    a = load_sweep(path).sweep_id
+    city.write_bytes(geo.read_bytes().replace(b'"height": 2', b'"height": 3', 1))
+    assert load_sweep(path).sweep_id != a
+
+
+def test_more_seeds_extend_a_sweep(tmp_path):
+    sw = load_sweep(write(tmp_path, TINY.replace("seeds = 2", "seeds = 1")))
+    assert run_sweep(sw, tmp_path / "out", serial=True) == (2, 0, 0)
+    more = load_sweep(write(tmp_path, TINY))
+    assert more.sweep_id == sw.sweep_id
+    assert run_sweep(more, tmp_path / "out", serial=True) == (2, 2, 0)
+
+
+def test_resume_into_another_definition_stops_unless_force_new(tmp_path):
+    out = tmp_path / "out"
+    first = write(tmp_path, TINY.replace("seeds = 2", "seeds = 1"))
+    assert _cli_sweep(first, out).returncode == 0
+    before = (out / "results.csv").read_bytes()
+    other = write(tmp_path, TINY.replace("seeds = 2", "seeds = 1").replace("= 12", "= 13"), "o.toml")
+    r = _cli_sweep(other, out)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert "another sweep definition" in r.stderr and "Traceback" not in r.stderr
+    assert (out / "results.csv").read_bytes() == before  # untouched
+    r = _cli_sweep(other, out, "--force-new")
+    assert r.returncode == 0, r.stderr
+    (old,) = out.glob("superseded-*")
+    assert (old / "results.csv").read_bytes() == before  # moved aside, not lost
+    assert {g["users.count"] for g in rows(out / "results.csv")} == {"13"}
+    # a folder of results without a definition (an older netsim) is not resumed either
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    (bare / "results.csv").write_bytes(before)
+    assert _cli_sweep(first, bare).returncode == 2
