@@ -3,8 +3,8 @@
 ``netsim compare RESULTS... [--by KEY] [--baseline VALUE] [--metric M ...] [--json]
 [--plot OUT.png] [--x KEY] [--force]``
 
-RESULTS is a sweep's results folder (``results.parquet``, or ``results.csv`` when there is
-no readable Parquet file), one ``.parquet`` or ``.csv`` results file, or one or more netsim
+RESULTS is a sweep's results folder (``results.csv``, always current, or ``results.parquet`` when there is
+no CSV), one ``.parquet`` or ``.csv`` results file, or one or more netsim
 MCAP logs. Only runs with status ``ok`` count. The keys are the sweep's grid columns, or,
 for logs, the scenario keys that differ between the logs (``planner.kind`` always).
 

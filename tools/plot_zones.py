@@ -2,7 +2,7 @@
 
     python tools/plot_zones.py [--out docs/model/zones.png]
 
-The triple is MODEL.md §5's (0,0,10), (40,0,10), (20,10,2) with R = 46 m and
+The triple is docs/model.md §5's (0,0,10), (40,0,10), (20,10,2) with R = 46 m and
 the UAV's reach disk A centred at (20, 27) with V·Δt = 10 m: the MEB is fixed
 by two disks, the Apollonius circle is huge, D_u misses A, and yet many cells
 of A cover all three users.

@@ -12,14 +12,12 @@ from __future__ import annotations
 
 import argparse
 import csv
-import statistics
 import sys
 import time
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 ROOT = Path(__file__).resolve().parents[1]
 CLASSES = (("mean_sum_mbps", "sum"), ("mean_urllc_mbps", "URLLC"), ("mean_embb_mbps", "eMBB"))
@@ -27,10 +25,10 @@ CLASSES = (("mean_sum_mbps", "sum"), ("mean_urllc_mbps", "URLLC"), ("mean_embb_m
 
 def mean_ci(values: list[float]) -> tuple[float, float]:
     """Mean and the half-width of its 95 % confidence interval (Student t)."""
-    a = np.asarray(values, dtype=float)
-    if len(a) < 2:
-        return float(a.mean()), 0.0
-    return float(a.mean()), float(stats.t.ppf(0.975, len(a) - 1) * a.std(ddof=1) / np.sqrt(len(a)))
+    from netsim.analysis.stats import mean_ci as interval
+
+    m, lo, hi = interval(values)
+    return m, (0.0 if lo != lo else (hi - lo) / 2)
 
 
 def load(out: Path, fig: str) -> list[dict[str, str]]:
@@ -135,73 +133,162 @@ def table(rows, keys: tuple[str, ...], x: str) -> list[str]:
     return lines
 
 
-def verdict(ok: bool) -> str:
-    return "**reproduced**" if ok else "**not reproduced**"
+LEVEL = 0.95
 
 
-def means(
-    rows, planner: str, x: str, metric: str, extra: dict[str, str] | None = None
-) -> list[tuple[float, float]]:
-    sel = [
-        r for r in rows if r["planner.kind"] == planner and all(r[k] == v for k, v in (extra or {}).items())
-    ]
-    g = defaultdict(list)
+def direction(c) -> str:
+    """The verdict of one paired comparison: the sign of its 95 % CI (Student t) or none."""
+    if c.ci_low > 0:
+        return "rises significantly"
+    if c.ci_high < 0:
+        return "falls significantly"
+    return "no significant change"
+
+
+def diff(c) -> str:
+    d = 1 if "mbps" in c.metric else 3
+    return f"{c.mean_diff:+.{d}f} [{c.ci_low:+.{d}f}, {c.ci_high:+.{d}f}]"
+
+
+def axis_trend(rows, x: str, metric: str, fixed: dict[str, str], expect: str) -> str:
+    """Paired by seed along the grid axis ``x``: every value against the first, the verdict from
+    the last against the first, and whether it is the paper's ``expect``ed direction."""
+    from netsim.analysis.compare import compare_rows
+
+    keys = (x, *fixed)
+    sel = [r for r in rows if all(r[k] == v for k, v in fixed.items())]
+    firsts = sorted({float(r[x]) for r in sel})
+    comps = compare_rows(sel, keys, x, baseline=f"{firsts[0]:g}", metrics=[metric], level=LEVEL)
+    comps.sort(key=lambda c: float(c.value))
+    last = comps[-1]
+    steps = ", ".join(f"{float(c.value):g}: {diff(c)}" for c in comps)
+    got = direction(last)
+    mark = "**reproduced**" if got == expect else "**not reproduced**"
+    return f"{got} ({steps} against {firsts[0]:g}; n = {last.n}): {mark}"
+
+
+def faster_fall(rows, x: str, planner: str) -> str:
+    """URLLC falls faster than eMBB: per seed, relative change of URLLC minus that of eMBB from
+    the first to the last value of ``x``; paired statistics over seeds."""
+    from netsim.analysis.stats import paired_stats
+
+    sel = [r for r in rows if r["planner.kind"] == planner]
+    xs = sorted({float(r[x]) for r in sel})
+    by_seed: dict[str, dict[float, dict[str, str]]] = defaultdict(dict)
     for r in sel:
-        g[float(r[x])].append(float(r[metric]))
-    return [(v, float(np.mean(g[v]))) for v in sorted(g)]
+        by_seed[r["seed"]][float(r[x])] = r
+    d = []
+    for runs in by_seed.values():
+        a, b = runs[xs[0]], runs[xs[-1]]
+        du = float(b["mean_urllc_mbps"]) / float(a["mean_urllc_mbps"]) - 1
+        de = float(b["mean_embb_mbps"]) / float(a["mean_embb_mbps"]) - 1
+        d.append(du - de)
+    st = paired_stats(d, LEVEL)
+    ok = st["ci_high"] < 0
+    return (
+        f"relative change URLLC − eMBB {st['mean_diff']:+.1%} [{st['ci_low']:+.1%}, {st['ci_high']:+.1%}] "
+        f"(n = {st['n']}): {'**reproduced**' if ok else '**not reproduced**'}"
+    )
+
+
+def steadier(rows, users: str, a: str, b: str, resamples: int = 4999) -> str:
+    """Is planner ``a`` steadier across velocities than ``b``? The spread (std) of the per-velocity
+    means, a minus b, with a bootstrap CI over seeds (seeds resampled jointly: paired)."""
+    sel = [r for r in rows if r["users.count"] == users]
+    vs = sorted({float(r["users.speed_mps"]) for r in sel})
+    seeds = sorted({r["seed"] for r in sel}, key=int)
+    cube = np.full((2, len(vs), len(seeds)), np.nan)
+    for r in sel:
+        if r["planner.kind"] in (a, b):
+            k = 0 if r["planner.kind"] == a else 1
+            cube[k, vs.index(float(r["users.speed_mps"])), seeds.index(r["seed"])] = float(r["mean_sum_mbps"])
+
+    def spread(idx: np.ndarray) -> float:
+        m = cube[:, :, idx].mean(axis=2)
+        return float(m[0].std() - m[1].std())
+
+    rng = np.random.default_rng(0)
+    boot = np.array([spread(rng.integers(0, len(seeds), len(seeds))) for _ in range(resamples)])
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    est = spread(np.arange(len(seeds)))
+    ok = hi < 0
+    return (
+        f"std of the means {a} − {b}: {est:+.1f} [{lo:+.1f}, {hi:+.1f}] Mbit/s (bootstrap over "
+        f"{len(seeds)} seeds): {'**reproduced**' if ok else '**not reproduced**'}"
+    )
+
+
+def planners(rows) -> list[str]:
+    order = ("paper", "exact", "benchmark")
+    have = {r["planner.kind"] for r in rows}
+    return [p for p in order if p in have]
 
 
 def trends(a_rows, b_rows, c_rows) -> list[str]:
+    from netsim.analysis.compare import compare_rows
+
     out = [
         "# Trends of the paper's Fig. 3 in netsim's reproduction",
         "",
-        "Generated by `python tools/reproduce_paper.py`; means over seeds, `paper` planner unless said.",
+        "Generated by `python tools/reproduce_paper.py`. Every verdict is a paired comparison over",
+        "seeds (common random numbers: runs of one seed share users, shadowing and fading): the mean",
+        "difference and its 95 % Student-t confidence interval, in Mbit/s unless said. A trend along",
+        "an axis compares every grid value with the first; its verdict is the sign of the CI of the",
+        'last against the first ("rises significantly", "falls significantly" or "no significant',
+        "change\"), and it is **reproduced** only when that is the paper's direction.",
         "",
     ]
-    # Fig 3a
-    u = means(a_rows, "paper", "uavs.coverage_radius_m", "mean_urllc_mbps")
-    e = means(a_rows, "paper", "uavs.coverage_radius_m", "mean_embb_mbps")
-    s = means(a_rows, "paper", "uavs.coverage_radius_m", "mean_sum_mbps")
-    row = lambda ms: ", ".join(f"{v:g}: {m:.1f}" for v, m in ms)  # noqa: E731
-    out += [
-        "## Fig. 3(a): coverage radius R",
-        "",
-        f"- URLLC throughput rises with R ({row(u)} Mbit/s): {verdict(u[-1][1] > u[0][1])}.",
-        f"- eMBB throughput falls with R ({row(e)}): {verdict(e[-1][1] < e[0][1])}"
-        + ("" if e[-1][1] < e[0][1] else f"; it peaks at R = {max(e, key=lambda t: t[1])[0]:g} m")
-        + ".",
-        f"- Sum throughput rises with R ({row(s)}): {verdict(s[-1][1] > s[0][1])}.",
-        "",
-    ]
-    # Fig 3b
-    u = means(b_rows, "paper", "buildings.count", "mean_urllc_mbps")
-    e = means(b_rows, "paper", "buildings.count", "mean_embb_mbps")
-    s = means(b_rows, "paper", "buildings.count", "mean_sum_mbps")
-    du, de = 1 - u[-1][1] / u[0][1], 1 - e[-1][1] / e[0][1]
-    out += [
-        "## Fig. 3(b): number of obstacles (35 users)",
-        "",
-        f"- URLLC throughput falls ({row(u)}): {verdict(u[-1][1] < u[0][1])}.",
-        f"- eMBB throughput falls ({row(e)}): {verdict(e[-1][1] < e[0][1])}.",
-        f"- Sum throughput falls ({row(s)}): {verdict(s[-1][1] < s[0][1])}.",
-        f"- URLLC falls faster than eMBB ({du:.0%} against {de:.0%} from the fewest to the most "
-        f"obstacles): {verdict(du > de)}.",
-        "",
-    ]
-    # Fig 3c
-    out += ["## Fig. 3(c): proposed against the benchmark, against user velocity", ""]
-    for users in ("15", "20"):
-        p = means(c_rows, "paper", "users.speed_mps", "mean_sum_mbps", {"users.count": users})
-        b = means(c_rows, "benchmark", "users.speed_mps", "mean_sum_mbps", {"users.count": users})
-        x = means(c_rows, "exact", "users.speed_mps", "mean_sum_mbps", {"users.count": users})
-        above = all(pm > bm for (_, pm), (_, bm) in zip(p, b, strict=True))
-        sp, sb = statistics.pstdev([m for _, m in p]), statistics.pstdev([m for _, m in b])
-        out += [
-            f"- {users} users: proposed {row(p)}; benchmark {row(b)}; exact {row(x)} Mbit/s.",
-            f"  - proposed above the benchmark at every velocity: {verdict(above)}.",
-            f"  - proposed steadier across velocities (std of the means {sp:.1f} against {sb:.1f}): "
-            f"{verdict(sp < sb)}.",
+    r = "uavs.coverage_radius_m"
+    out += ["## Fig. 3(a): coverage radius R", ""]
+    for planner in planners(a_rows):
+        fixed = {"planner.kind": planner}
+        out += [f"- `{planner}`:"]
+        for metric, label, expect in (
+            ("mean_urllc_mbps", "URLLC throughput rises with R", "rises significantly"),
+            ("mean_embb_mbps", "eMBB throughput falls with R", "falls significantly"),
+            ("mean_sum_mbps", "Sum throughput rises with R", "rises significantly"),
+        ):
+            out.append(f"  - {label}: {axis_trend(a_rows, r, metric, fixed, expect)}.")
+    out += ["", "## Fig. 3(b): number of obstacles (35 users)", ""]
+    b = "buildings.count"
+    for planner in planners(b_rows):
+        fixed = {"planner.kind": planner}
+        out += [f"- `{planner}`:"]
+        for metric, label in (
+            ("mean_urllc_mbps", "URLLC throughput falls"),
+            ("mean_embb_mbps", "eMBB throughput falls"),
+            ("mean_sum_mbps", "Sum throughput falls"),
+        ):
+            out.append(f"  - {label}: {axis_trend(b_rows, b, metric, fixed, 'falls significantly')}.")
+        out.append(f"  - URLLC falls faster than eMBB: {faster_fall(b_rows, b, planner)}.")
+    out += ["", "## Fig. 3(c): proposed against the benchmark, against user velocity", ""]
+    keys = ("planner.kind", "users.count", "users.speed_mps")
+    for users in sorted({r["users.count"] for r in c_rows}, key=int):
+        sel = [r for r in c_rows if r["users.count"] == users]
+        comps = [
+            c
+            for c in compare_rows(sel, keys, "planner.kind", baseline="benchmark", metrics=["mean_sum_mbps"])
+            if c.value == "paper"
         ]
+        comps.sort(key=lambda c: float(dict(c.fixed)["users.speed_mps"]))
+        above = all(c.ci_low > 0 for c in comps)
+        cells = "; ".join(f"{float(dict(c.fixed)['users.speed_mps']):g} m/s: {diff(c)}" for c in comps)
+        out += [
+            f"- {users} users, proposed (`paper`) minus benchmark, sum throughput: {cells}.",
+            "  - proposed significantly above the benchmark at every velocity: "
+            + ("**reproduced**" if above else "**not reproduced**")
+            + f" ({sum(c.ci_low > 0 for c in comps)} of {len(comps)} velocities significantly above, "
+            + f"{sum(c.ci_high < 0 for c in comps)} significantly below).",
+            f"  - proposed steadier across velocities: {steadier(c_rows, users, 'paper', 'benchmark')}.",
+        ]
+        for planner in planners(sel):
+            fixed = {"planner.kind": planner, "users.count": users}
+            out.append(
+                f"  - `{planner}` sum throughput against velocity (the paper reports no trend): "
+                + axis_trend(c_rows, "users.speed_mps", "mean_sum_mbps", fixed, "no significant change")
+                + "; served fraction: "
+                + axis_trend(c_rows, "users.speed_mps", "served_fraction", fixed, "no significant change")
+            )
     return out
 
 

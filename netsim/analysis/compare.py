@@ -156,7 +156,7 @@ class Loaded(NamedTuple):
 
 
 def load_rows(paths: Sequence[str | Path]) -> Loaded:
-    """Read one sweep results folder (``results.parquet`` if readable, else ``results.csv``),
+    """Read one sweep results folder (``results.csv``, else ``results.parquet``),
     one ``.parquet`` or ``.csv`` file, or one or more netsim MCAP logs (``*.mcap``).
 
     Results give their ``ok`` runs (the last row of a run id wins, as when a sweep resumes),
@@ -176,16 +176,14 @@ def load_rows(paths: Sequence[str | Path]) -> Loaded:
         )
     p = ps[0]
     if p.is_dir():
+        # results.csv is appended run by run and is always current; results.parquet is
+        # rewritten from it and can lag behind after a killed sweep: the CSV is the truth
         parquet, csv_path = p / "results.parquet", p / "results.csv"
-        if parquet.is_file():
-            try:
-                return _results(_read_parquet(parquet), str(parquet))
-            except CompareError:
-                if not csv_path.is_file():
-                    raise
         if csv_path.is_file():
             return _results(_read_csv(csv_path), str(csv_path))
-        raise CompareError(f"{p}: no results.parquet or results.csv in this folder")
+        if parquet.is_file():
+            return _results(_read_parquet(parquet), str(parquet))
+        raise CompareError(f"{p}: no results.csv or results.parquet in this folder")
     if not p.exists():
         raise CompareError(f"{p}: no such file or folder")
     suffix = p.suffix.lower()

@@ -44,6 +44,8 @@ def user_table(run: RunLog) -> dict[str, np.ndarray]:
     snr = np.full(n_rows, np.nan)
     rate = np.zeros(n_rows)
     ok = np.zeros(n_rows, dtype=bool)
+    shadow = np.full(n_rows, np.nan)
+    fading = np.full(n_rows, np.nan)
     # rows are (tick, id) in order; a link row maps to tick index * users + ue
     n_users = int(ue["id"].max()) + 1 if n_rows else 0
     tick_of = {t: k for k, t in enumerate(np.unique(times))}
@@ -58,9 +60,27 @@ def user_table(run: RunLog) -> dict[str, np.ndarray]:
         snr[rows] = msg["snr_db"]
         rate[rows] = msg["rate_bps"]
         ok[rows] = msg["urllc_ok"]
+        shadow[rows] = msg["shadowing_db"]
+        fading[rows] = msg["fading_db"]
     out = {("ue" if k == "id" else k): v for k, v in ue.items()}
     out.update(uav=uav, los=los, distance_m=dist, snr_db=snr, rate_bps=rate, urllc_ok=ok)
+    out.update(shadowing_db=shadow, fading_db=fading, warmup=in_warmup(run, ue["time_s"]))
     return out
+
+
+def in_warmup(run: RunLog, time_s: np.ndarray) -> np.ndarray:
+    """True for samples of the warm-up (``scenario.warmup_s``), which no metric counts."""
+    return np.asarray(time_s < run.scenario.scenario.warmup_s - 1e-9)
+
+
+def _with_warmup(run: RunLog, table: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    return {**table, "warmup": in_warmup(run, table["time_s"])} if table else table
+
+
+def _shade_warmup(ax: object, run: RunLog) -> None:
+    w = run.scenario.scenario.warmup_s
+    if w > 0:
+        ax.axvspan(0, w, color="0.9", zorder=0, label="warm-up (not measured)")  # type: ignore[attr-defined]
 
 
 def write_csv(run: RunLog, folder: Path) -> list[Path]:
@@ -69,9 +89,12 @@ def write_csv(run: RunLog, folder: Path) -> list[Path]:
     stem = run.path.stem
     out = []
     for name, table in (
-        ("ticks", run.table("/metrics")),
+        ("ticks", _with_warmup(run, run.table("/metrics"))),
         ("users", user_table(run)),
-        ("uavs", {("uav" if k == "id" else k): v for k, v in run.table("/uav/state").items()}),
+        (
+            "uavs",
+            _with_warmup(run, {("uav" if k == "id" else k): v for k, v in run.table("/uav/state").items()}),
+        ),
     ):
         path = folder / f"{stem}-{name}.csv"
         _write_csv(path, table)
@@ -91,10 +114,13 @@ def write_plots(runs: Sequence[RunLog], folder: Path) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    for run in runs:
+    for k, run in enumerate(runs):
         m = run.table("/metrics")
         if not m:
             continue
+        if k == 0:
+            for ax in axes:
+                _shade_warmup(ax, run)
         label = run.path.stem
         for ax, key in zip(axes, ("sum_bps", "urllc_bps", "embb_bps"), strict=True):
             ax.plot(m["time_s"], m[key] / 1e6, lw=1, label=label)
@@ -110,20 +136,23 @@ def write_plots(runs: Sequence[RunLog], folder: Path) -> list[Path]:
         if not users or len(users["ue"]) == 0:
             continue
         n = int(users["ue"].max()) + 1
-        per_user = np.bincount(users["ue"], weights=users["rate_bps"], minlength=n) / max(
-            len(users["ue"]) / n, 1
+        measured = ~users["warmup"]  # the warm-up is not part of any user's mean
+        per_user = np.bincount(users["ue"][measured], weights=users["rate_bps"][measured], minlength=n) / max(
+            int(measured.sum()) / n, 1
         )
         x = np.sort(per_user) / 1e6
         ax.step(x, np.arange(1, n + 1) / n, where="post", label=run.path.stem)
-    ax.set_xlabel("per-user mean throughput [Mbit/s]")
+    ax.set_xlabel("per-user mean throughput after the warm-up [Mbit/s]")
     ax.set_ylabel("CDF")
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
     written.append(_save(fig, folder / "user_throughput_cdf.png"))
 
     fig, ax = plt.subplots(figsize=(9, 4))
-    for run in runs:
+    for k, run in enumerate(runs):
         m = run.table("/metrics")
+        if m and k == 0:
+            _shade_warmup(ax, run)
         if m:
             total = np.maximum(m["urllc_total"], 1)
             ax.plot(m["time_s"], m["urllc_satisfied"] / total, lw=1, label=run.path.stem)

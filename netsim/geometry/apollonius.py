@@ -1,7 +1,7 @@
 """The paper's "Apollonius circle" C_a: a circle internally tangent to three disks.
 
 Solves (h − x_w)² + (k − y_w)² = (r − r_w)², w = 1, 2, 3, with r ≥ max r_w
-(MODEL.md §3): subtracting equation 1 from equations 2 and 3 leaves two
+(docs/model.md §3): subtracting equation 1 from equations 2 and 3 leaves two
 equations linear in (h, k, r), whose solutions lie on a line z0 + t·n; put
 back into equation 1 this is a quadratic in t. Each root is polished by
 Newton steps on the full 3 × 3 system.
@@ -137,7 +137,7 @@ def _general(c: list[tuple[float, float]], r: list[float]) -> list[Vec3] | None:
 def apollonius_solutions(centers: ArrayLike, radii: ArrayLike) -> list[Disk]:
     """Every circle internally tangent to the three disks and containing them, smallest first.
 
-    There are 0, 1 or 2 (MODEL.md §3). Each returned circle satisfies the three
+    There are 0, 1 or 2 (docs/model.md §3). Each returned circle satisfies the three
     tangency equations to 1e-9 relative. When disks coincide the problem reduces
     to the distinct ones (two disks: their smallest internally tangent circle;
     one: the disk itself).

@@ -1,7 +1,7 @@
 """Disks and the overlap (lens) area of two disks, eq. (11) of the paper, corrected.
 
 The paper's η term is garbled and its formula has no disjoint or containment
-case (``acos`` of an argument > 1 gives NaN): see MODEL.md §2.
+case (``acos`` of an argument > 1 gives NaN): see docs/model.md §2.
 """
 
 from __future__ import annotations

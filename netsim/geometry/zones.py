@@ -1,4 +1,4 @@
-"""Candidate zones for a UAV and the global lattice of cells (MODEL.md §5, §8).
+"""Candidate zones for a UAV and the global lattice of cells (docs/model.md §5, §8).
 
 For users with disks (c_w, r_w) and coverage radius R:
 

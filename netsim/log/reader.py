@@ -196,6 +196,14 @@ def _read(p: Path, f: Any) -> RunLog:
         scenario = validate_mapping(json.loads(metadata["scenario"]), f"{p} (metadata)")
     except (NetsimError, json.JSONDecodeError) as exc:
         raise LogFormatError(f"{p}: the scenario in the metadata is not valid ({exc})") from None
+    for topic, msgs in messages.items():
+        cls = _BY_TOPIC.get(topic)
+        missing = [f.name for f in fields(cls) if f.name not in msgs[0]] if cls and msgs else []
+        if missing:
+            raise LogFormatError(
+                f"{p}: {topic} lacks {', '.join(missing)}: a log of netsim {metadata['version']} "
+                "in an older format; rerun the scenario to read it with this version"
+            )
     if truncated:
         n = sum(len(v) for v in messages.values())
         log.warning(

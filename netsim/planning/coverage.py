@@ -1,6 +1,6 @@
 """The vectorised work shared by the paper's planners: cells, coverage, eMBB throughput.
 
-Definitions (``docs/planners.md``, MODEL.md §8):
+Definitions (``docs/planners.md``, docs/model.md §8):
 
 - Candidate cells: the UAV's current position e_0 (hovering is always possible),
   then every lattice centre of A = disk(e_0, V_max·Δt) inside the region.

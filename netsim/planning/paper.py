@@ -1,6 +1,6 @@
 """The paper's planners: ``paper`` (Algorithms 1 and 2) and ``benchmark`` (the "existing" scheme).
 
-Algorithm 1 (MODEL.md §3, §5, §10), over the served URLLC users S with disks D_i:
+Algorithm 1 (docs/model.md §3, §5, §10), over the served URLLC users S with disks D_i:
 
 1. For every unordered triple {l, m, n}: the circle C (the Apollonius circle C_a,
    or the MEB with ``zone = "meb"``); if it exists and r_C ≤ R, the zone is
@@ -19,7 +19,7 @@ all cells and reused by every triple: the same result as recomputing it per
 triple, with far less work.
 
 ``benchmark`` treats every served user as URLLC (S ∪ S'), runs Algorithm 1 and
-takes the cell of Z_u nearest to the UAV: no eMBB stage (MODEL.md §9).
+takes the cell of Z_u nearest to the UAV: no eMBB stage (docs/model.md §9).
 """
 
 from __future__ import annotations

@@ -166,3 +166,33 @@ def test_bit_flip_reads_a_partial_log_with_a_warning(tmp_path, urban_log):
     assert "incomplete log" in r.stderr
     (summary,) = json.loads(r.stdout).values()
     assert 0 < summary["ticks"] < 30
+
+
+def test_a_log_of_an_older_format_is_one_line_exit_2(tmp_path, urban_log):
+    """A log whose /link/state lacks today's fields (netsim before common random numbers)."""
+    from mcap.writer import Writer
+
+    old = tmp_path / "old.mcap"
+    with open(urban_log[0], "rb") as src, open(old, "wb") as dst:
+        reader = make_reader(src)
+        w = Writer(dst)
+        w.start(profile="netsim", library="test")
+        channels: dict[int, int] = {}
+        for name, meta in ((m.name, m.metadata) for m in reader.iter_metadata()):
+            w.add_metadata(name, dict(meta))
+        src.seek(0)
+        for schema, channel, message in make_reader(src).iter_messages():
+            if channel.id not in channels:
+                sid = w.register_schema(schema.name, schema.encoding, schema.data)
+                channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding, sid)
+            data = json.loads(message.data)
+            if channel.topic == "/link/state":
+                data.pop("shadowing_db")
+                data.pop("fading_db")
+            w.add_message(
+                channels[channel.id], message.log_time, json.dumps(data).encode(), message.publish_time
+            )
+        w.finish()
+    r = netsim("analyze", str(old))
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "/link/state lacks shadowing_db, fading_db" in r.stderr and "older format" in r.stderr

@@ -66,7 +66,8 @@ def _drift(start: str, seeds: range) -> tuple[float, float]:
         sink = MemorySink()
         Simulation(world, sink).run()
         frac = np.array([r.served / users for r in sink.topic(MetricsRecord.topic)])
-        dist = np.array([np.hypot(r.x - home[:, 0], r.y - home[:, 1]).mean() for r in sink.topic(UeState.topic)])
+        states = sink.topic(UeState.topic)
+        dist = np.array([np.hypot(r.x - home[:, 0], r.y - home[:, 1]).mean() for r in states])
         third = len(frac) // 3
         served.append(frac[-third:].mean() - frac[:third].mean())
         centre.append(dist[-third:].mean() - dist[:third].mean())

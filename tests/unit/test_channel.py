@@ -1,4 +1,4 @@
-"""Path loss, link budget, noise, rate and outage at known points (MODEL.md §6-7)."""
+"""Path loss, link budget, noise, rate and outage at known points (docs/model.md §6-7)."""
 
 import math
 
@@ -25,7 +25,7 @@ def test_noise_power_one_mhz_nf8():
 
 
 def test_worst_los_point_meets_10_mbps():
-    # h = 150 m, 46 m horizontal: d = 156.9 m gives 10.73 Mbit/s (MODEL.md §6)
+    # h = 150 m, 46 m horizontal: d = 156.9 m gives 10.73 Mbit/s (docs/model.md §6)
     d = math.hypot(150, 46)
     snr = CH.mean_snr_db(d, True)
     assert snr == pytest.approx(30 + 10 - (69.8 + 20 * math.log10(d)) + 106)

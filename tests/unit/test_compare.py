@@ -305,14 +305,16 @@ def test_load_rows_from_a_folder_csv_and_parquet(tmp_path: Path):
     assert got.source == str(tmp_path / "results.csv")
     assert got.keys == ["planner.kind"]
     assert len(got.rows) == 4  # the failed run is left out
-    # a readable Parquet file is preferred
+    # the CSV, appended run by run, wins over a Parquet file that lags behind (a killed sweep)
     typed_rows = [{**r, "seed": int(r["seed"]), "point": int(r["point"])} for r in sweep_rows()[:3]]
     pq.write_table(pa.Table.from_pylist(typed_rows), tmp_path / "results.parquet")
     got = load_rows([tmp_path])
+    assert got.source == str(tmp_path / "results.csv") and len(got.rows) == 4
+    # a folder with only the Parquet file is read from it
+    (tmp_path / "results.csv").rename(tmp_path / "elsewhere.csv")
+    got = load_rows([tmp_path])
     assert got.source == str(tmp_path / "results.parquet") and len(got.rows) == 3
-    # an unreadable one falls back to the CSV
-    (tmp_path / "results.parquet").write_bytes(b"not parquet")
-    assert load_rows([tmp_path]).source == str(tmp_path / "results.csv")
+    (tmp_path / "elsewhere.csv").rename(tmp_path / "results.csv")
     got = load_rows([tmp_path])
     (c,) = compare_rows(got.rows, got.keys, "planner.kind", metrics=["mean_sum_mbps"], source=got.source)
     assert (c.baseline, c.value, c.mean_diff) == ("hover", "centroid", pytest.approx(1.0))
@@ -321,7 +323,7 @@ def test_load_rows_from_a_folder_csv_and_parquet(tmp_path: Path):
 def test_load_rows_errors(tmp_path: Path):
     with pytest.raises(CompareError, match="no such file or folder"):
         load_rows([tmp_path / "nope.csv"])
-    with pytest.raises(CompareError, match=r"no results\.parquet or results\.csv"):
+    with pytest.raises(CompareError, match=r"no results\.csv or results\.parquet"):
         load_rows([tmp_path])
     (tmp_path / "x.txt").write_text("a")
     with pytest.raises(CompareError, match="not a results folder"):

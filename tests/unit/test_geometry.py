@@ -1,4 +1,4 @@
-"""Geometry kernel hand cases (MODEL.md §2-5)."""
+"""Geometry kernel hand cases (docs/model.md §2-5)."""
 
 import math
 

@@ -1,10 +1,12 @@
 """What the planner knows (planner.radius_source) and what is measured (scenario.warmup_s)."""
 
+import itertools
+
 import numpy as np
 import pytest
 
-from netsim.errors import ConfigError
 from netsim.engine import Simulation, build_world
+from netsim.errors import ConfigError
 from netsim.planning import make_planner
 from netsim.record import MemorySink, MetricsRecord, UavState, UeState
 
@@ -95,7 +97,7 @@ def test_warmup_is_run_and_recorded_but_not_measured(make_scenario):
     served = sum(m.served for m in kept) / (12 * 15)
     assert s.served_fraction == pytest.approx(served)
     uav = [r for r in sink.topic(UavState.topic) if r.time_ns >= 6_000_000_000]
-    flown = sum(np.hypot(b.x - a.x, b.y - a.y).sum() for a, b in zip(uav, uav[1:], strict=False))
+    flown = sum(np.hypot(b.x - a.x, b.y - a.y).sum() for a, b in itertools.pairwise(uav))
     assert s.distance_flown_m == pytest.approx(flown)
 
 
@@ -113,7 +115,9 @@ def test_bad_warmup_and_start_are_refused_with_the_key(make_scenario, overrides,
     assert err.value.key == key
 
 
-@pytest.mark.parametrize(("duration", "warmup"), [(3.0, 0.0), (12.0, 6.0), (15.0, 6.0), (60.0, 30.0), (600.0, 30.0)])
+@pytest.mark.parametrize(
+    ("duration", "warmup"), [(3.0, 0.0), (12.0, 6.0), (15.0, 6.0), (60.0, 30.0), (600.0, 30.0)]
+)
 def test_default_warmup(make_scenario, duration, warmup):
     # 30 s, or the first half of a shorter run in whole Δt = 3 s epochs
     assert make_scenario(f"scenario.duration_s={duration}").scenario.warmup_s == warmup
