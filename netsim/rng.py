@@ -15,15 +15,18 @@ attempt number for rejection sampling), ``time`` a tick or epoch index and
 ``slot`` tells apart the draws one entity needs at one time. The key is
 ``SeedSequence(seed).generate_state(2, uint64)``. One block gives four 64-bit
 words, so four uniforms (53-bit, in [0, 1)) or four standard normals
-(Box–Muller on pairs). The implementation is vectorised numpy and bit-identical
-to ``numpy.random.Philox(counter=c - 1, key=key).random_raw(4)`` (numpy steps
-its counter before each block), which ``tests/unit/test_rng.py`` checks.
+(Box–Muller on pairs). Draws are computed by a compiled (numba) loop;
+:func:`philox4x64` is the same cipher in plain numpy, kept as its reference.
+Both are bit-identical to ``numpy.random.Philox(counter=c - 1,
+key=key).random_raw(4)`` (numpy steps its counter before each block), which
+``tests/unit/test_crn.py`` checks.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -79,6 +82,42 @@ def philox4x64(counter: U64, key: tuple[int, int]) -> U64:
     return np.stack([x0, x1, x2, x3])
 
 
+@nb.njit(cache=True, nogil=True)
+def _mulhilo_nb(m: np.uint64, x: np.uint64) -> tuple[np.uint64, np.uint64]:
+    mask, s32 = np.uint64(0xFFFFFFFF), np.uint64(32)
+    m_lo, m_hi = m & mask, m >> s32
+    x_lo, x_hi = x & mask, x >> s32
+    ll, lh, hl, hh = m_lo * x_lo, m_lo * x_hi, m_hi * x_lo, m_hi * x_hi
+    mid = (ll >> s32) + (lh & mask) + (hl & mask)
+    return hh + (lh >> s32) + (hl >> s32) + (mid >> s32), m * x
+
+
+@nb.njit(cache=True, nogil=True)
+def _philox_nb(ctr: U64, k0: np.uint64, k1: np.uint64, out: U64) -> None:
+    """Philox4x64-10 of each column of ``ctr`` (4, n) into the rows of ``out`` (n, 4)."""
+    m0, m1 = np.uint64(0xD2E7470EE14C6C93), np.uint64(0xCA5A826395121157)
+    w0, w1 = np.uint64(0x9E3779B97F4A7C15), np.uint64(0xBB67AE8584CAA73B)
+    for i in range(ctr.shape[1]):
+        x0, x1, x2, x3 = ctr[0, i], ctr[1, i], ctr[2, i], ctr[3, i]
+        a, b = k0, k1
+        for r in range(ROUNDS):
+            if r > 0:
+                a += w0
+                b += w1
+            hi0, lo0 = _mulhilo_nb(m0, x0)
+            hi1, lo1 = _mulhilo_nb(m1, x2)
+            x0, x1, x2, x3 = hi1 ^ x1 ^ a, lo1, hi0 ^ x3 ^ b, lo0
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = x0, x1, x2, x3
+
+
+def philox4x64_compiled(counter: U64, key: tuple[int, int]) -> U64:
+    """:func:`philox4x64` by the compiled loop: (4, n) counters → (n, 4) words."""
+    ctr = np.ascontiguousarray(counter, dtype=np.uint64)
+    out = np.empty((ctr.shape[1], 4), dtype=np.uint64)
+    _philox_nb(ctr, np.uint64(key[0]), np.uint64(key[1]), out)
+    return out
+
+
 def seed_key(seed: int) -> tuple[int, int]:
     """The Philox key of a root seed."""
     k = np.random.SeedSequence(seed).generate_state(2, dtype=np.uint64)
@@ -111,7 +150,7 @@ class Draws:
             raise ValueError(f"slot must fit 32 bits (got {slot})")
         tag = np.uint64((STREAMS[stream] << 32) | slot)
         ctr = np.stack([_words(entity, n), _words(sub, n), _words(time, n), np.full(n, tag, np.uint64)])
-        return philox4x64(ctr, self.key).T
+        return philox4x64_compiled(ctr, self.key)
 
     def uniform(
         self, stream: str, entity: ArrayLike, time: ArrayLike = 0, sub: ArrayLike = 0, slot: int = 0

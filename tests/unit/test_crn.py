@@ -9,7 +9,7 @@ import pytest
 
 from netsim.engine import Simulation, build_world
 from netsim.record import LinkState, MemorySink, UeState
-from netsim.rng import Draws, philox4x64
+from netsim.rng import Draws, philox4x64, philox4x64_compiled
 
 
 def _run(sc):
@@ -55,14 +55,16 @@ def test_a_users_path_does_not_depend_on_the_other_users(make_scenario):
 
 def test_philox_matches_numpy_bit_for_bit():
     rng = np.random.default_rng(7)
-    for _ in range(50):
-        ctr = rng.integers(1, 2**63, 4, dtype=np.uint64) * np.uint64(2)
-        key = rng.integers(0, 2**63, 2, dtype=np.uint64) * np.uint64(2) + np.uint64(1)
-        before = ctr.copy()
+    key = rng.integers(0, 2**63, 2, dtype=np.uint64) * np.uint64(2) + np.uint64(1)  # high bits set
+    ctrs = rng.integers(1, 2**63, (4, 64), dtype=np.uint64) * np.uint64(2)
+    k = (int(key[0]), int(key[1]))
+    compiled = philox4x64_compiled(ctrs, k)
+    reference = philox4x64(ctrs, k).T
+    for i in range(ctrs.shape[1]):
+        before = ctrs[:, i].copy()
         before[0] -= np.uint64(1)  # numpy steps its counter before each block
         expect = np.random.Philox(counter=before, key=key).random_raw(4)
-        got = philox4x64(ctr[:, None], (int(key[0]), int(key[1])))[:, 0]
-        assert np.array_equal(got, expect)
+        assert np.array_equal(reference[i], expect) and np.array_equal(compiled[i], expect)
 
 
 def test_philox_known_answer():
