@@ -258,7 +258,7 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
             columns=rr.Scalars.columns(scalars=served[:, j].astype(float)),
         )
 
-    # -- events: handovers and URLLC outages --------------------------------------------------
+    # -- events: handovers, URLLC outages, the end of the warm-up -----------------------------------
     ev_rows, ev_text, ev_level = [], [], []
     prev: np.ndarray | None = None
     for m in run.messages.get("/association", []):
@@ -276,6 +276,12 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
             ev_rows.append(k)
             ev_text.append(f"outage: URLLC user {i} lost its guarantee")
             ev_level.append("WARN")
+    warmup = run.scenario.scenario.warmup_s
+    k_measure = tick_of.get(round(warmup * 1e9))
+    if warmup > 0 and k_measure is not None:
+        ev_rows.append(k_measure)
+        ev_text.append(f"measurement starts: the first {warmup:g} s were the warm-up, in no metric")
+        ev_level.append("INFO")
     if ev_rows:
         order = np.argsort(ev_rows, kind="stable")
         rows_a = np.array(ev_rows)[order]

@@ -73,6 +73,14 @@ def test_throughput_series_equals_metrics(replayed):
         assert np.allclose(np.ravel(series), want)
 
 
+def test_the_warmup_is_replayed_and_its_end_marked(replayed):
+    run, reader = replayed
+    assert run.scenario.scenario.warmup_s == 15.0  # the default for a 30 s run
+    texts = [t for c in chunks(reader, "/events") for t in column(c, "text")]
+    (mark,) = [t for t in np.ravel(texts) if str(t).startswith("measurement starts")]
+    assert "first 15 s" in str(mark)
+
+
 def test_blueprint_and_timelines_are_present(replayed):
     _, reader = replayed
     assert reader.blueprints()
