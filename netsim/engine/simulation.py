@@ -26,7 +26,7 @@ import time
 from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Any
+from typing import Any, assert_never
 
 import numpy as np
 import simpy
@@ -35,7 +35,6 @@ from numpy.typing import NDArray
 from netsim.analysis.summary import RunSummary, Summarizer
 from netsim.association import LinkTable, associate, count_handovers
 from netsim.engine.build import World, build_world
-from netsim.errors import ConfigError
 from netsim.planning import Plan, Planner, Snapshot, make_planner
 from netsim.record.records import (
     AssociationRecord,
@@ -342,15 +341,16 @@ class Simulation:
         the displacement over the previous slot (v_max·Δt before there is one)."""
         st, sc = self.state, self.sc
         epoch_s = sc.scenario.epoch_s
-        source = sc.planner.radius_source
-        if source == "slot":
-            return np.asarray(np.hypot(st.ue_vel[:, 0], st.ue_vel[:, 1]) * epoch_s)
         worst = np.full(len(st.ue_pos), sc.users.speed_mps * epoch_s)
-        if source == "max":
-            return worst
-        if source == "last":
-            return np.where(np.isnan(st.last_disp), worst, st.last_disp)
-        raise ConfigError("planner.radius_source", f"unknown radius source {source!r}")
+        match sc.planner.radius_source:
+            case "slot":
+                return np.asarray(np.hypot(st.ue_vel[:, 0], st.ue_vel[:, 1]) * epoch_s)
+            case "max":
+                return worst
+            case "last":
+                return np.where(np.isnan(st.last_disp), worst, st.last_disp)
+            case _:
+                assert_never(sc.planner.radius_source)
 
     def snapshot(self, uav: int) -> Snapshot:
         st, sc, w = self.state, self.sc, self.world

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import TypeVar
+from typing import TypeVar, assert_never
 
 import numpy as np
 from numpy.typing import NDArray
@@ -246,16 +246,21 @@ def generate_buildings(
     cfg: BuildingsSection, size_m: tuple[float, float], rng: np.random.Generator
 ) -> Buildings:
     """Build the city a scenario asks for. Raises :class:`ConfigError` if it cannot fit."""
-    if cfg.kind == "file":
-        from netsim.world.geojson import load_geojson
+    match cfg.kind:
+        case "file":
+            from netsim.world.geojson import load_geojson
 
-        city = load_geojson(cfg.file, size_m)
-    elif cfg.kind == "none" or cfg.count == 0:
-        city = Buildings.from_boxes(np.zeros((0, 6)), size_m)
-    elif cfg.kind == "random":
-        city = Buildings.from_boxes(_random_boxes(cfg, size_m, rng), size_m)
-    else:
-        city = Buildings.from_boxes(_manhattan_boxes(cfg, size_m, rng), size_m)
+            city = load_geojson(cfg.file, size_m)
+        case "none":
+            city = Buildings.from_boxes(np.zeros((0, 6)), size_m)
+        case "random" | "manhattan" if cfg.count == 0:
+            city = Buildings.from_boxes(np.zeros((0, 6)), size_m)
+        case "random":
+            city = Buildings.from_boxes(_random_boxes(cfg, size_m, rng), size_m)
+        case "manhattan":
+            city = Buildings.from_boxes(_manhattan_boxes(cfg, size_m, rng), size_m)
+        case _:
+            assert_never(cfg.kind)
     return city.with_height(np.inf) if cfg.two_d else city
 
 

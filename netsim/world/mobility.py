@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, assert_never
 
 import numpy as np
 from numpy.typing import NDArray
@@ -429,12 +429,14 @@ class ConstantVelocity:
 
 
 def make_mobility(cfg: UsersSection, alloc: Allocator, draws: Draws) -> Mobility:
-    if cfg.mobility == "random_waypoint":
-        return RandomWaypoint(cfg, alloc)
-    if cfg.mobility == "random_walk":
-        return RandomWalk(cfg, alloc.area)
-    if cfg.mobility == "gauss_markov":
-        return GaussMarkov(cfg, alloc.area, draws)
-    if cfg.mobility == "constant_velocity":
-        return ConstantVelocity(cfg, alloc.area, draws)
-    raise ConfigError("users.mobility", f"unknown mobility model {cfg.mobility!r}")
+    match cfg.mobility:
+        case "random_waypoint":
+            return RandomWaypoint(cfg, alloc)
+        case "random_walk":
+            return RandomWalk(cfg, alloc.area)
+        case "gauss_markov":
+            return GaussMarkov(cfg, alloc.area, draws)
+        case "constant_velocity":
+            return ConstantVelocity(cfg, alloc.area, draws)
+        case _:
+            assert_never(cfg.mobility)

@@ -54,3 +54,34 @@ def test_every_log_field_is_documented():
         assert f"`{cls.topic}`" in doc, cls.topic
         for f in fields(cls):
             assert f"`{f.name}`" in doc, (cls.topic, f.name)
+
+
+def test_the_project_stands_on_its_own():
+    """No file of the project points at notes outside the repository (the model's readings and
+    errata live in docs/model.md)."""
+    import subprocess
+
+    tracked = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
+    # spelled in parts, so that this file does not match itself
+    needles = ["../" + "shared", "shared/" + "MODEL", "shared/" + "paper"]
+    bad = []
+    for name in tracked:
+        path = ROOT / name
+        if path.suffix in {".png", ".parquet", ".mcap", ".rrd"} or not path.is_file():
+            continue
+        text = path.read_text(errors="ignore")
+        if any(n in text for n in needles):
+            bad.append(name)
+    assert not bad, bad
+
+
+def test_every_doc_link_resolves():
+    import re
+
+    for doc in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for target in re.findall(r"\]\(([^)#]+)\)", doc.read_text()):
+            if "://" in target:
+                continue
+            assert (doc.parent / target).exists(), (doc.name, target)
