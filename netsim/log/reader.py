@@ -29,6 +29,7 @@ from netsim.record.records import ALL_RECORDS, Record
 
 log = logging.getLogger(__name__)
 
+READS = ("2",)  # the log formats this reader reads (netsim.record.mcap_sink.LOG_FORMAT)
 RECORD_LIMIT = 1 << 30  # no single record of ours comes near 1 GiB; a larger length is corruption
 _BY_TOPIC: dict[str, type[Record]] = {cls.topic: cls for cls in ALL_RECORDS}
 
@@ -192,6 +193,12 @@ def _read(p: Path, f: Any) -> RunLog:
     for key in ("version", "seed", "planner", "scenario"):
         if key not in metadata:
             raise LogFormatError(f"{p}: netsim metadata lacks {key!r}")
+    fmt = metadata.get("log_format", "1")
+    if fmt not in READS:
+        raise LogFormatError(
+            f"{p}: log format {fmt} (written by netsim {metadata['version']}); this netsim reads "
+            f"format {', '.join(READS)}: rerun the scenario to read it with this version"
+        )
     try:
         scenario = validate_mapping(json.loads(metadata["scenario"]), f"{p} (metadata)")
     except (NetsimError, json.JSONDecodeError) as exc:

@@ -22,6 +22,10 @@ from netsim.errors import OutputError
 from netsim.record.records import ALL_RECORDS, Record
 
 PROFILE = "netsim"
+# The log format's version: bumped whenever a topic gains, loses or changes a field.
+# 1: netsim before common random numbers (no metadata key); 2: /link/state has shadowing_db
+# and fading_db, summaries leave out scenario.warmup_s.
+LOG_FORMAT = "2"
 
 _ITEM = {
     "FloatArray": {"type": "number"},
@@ -113,6 +117,7 @@ class McapSink:
             "netsim",
             {
                 "version": __version__,
+                "log_format": LOG_FORMAT,
                 "seed": str(sc.scenario.seed),
                 "planner": sc.planner.kind,
                 "scenario": sc.model_dump_json(),

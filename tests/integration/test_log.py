@@ -168,7 +168,14 @@ def test_bit_flip_reads_a_partial_log_with_a_warning(tmp_path, urban_log):
     assert 0 < summary["ticks"] < 30
 
 
-def test_a_log_of_an_older_format_is_one_line_exit_2(tmp_path, urban_log):
+@pytest.mark.parametrize(
+    ("declared", "expected"),
+    [
+        (None, "log format 1 (written by netsim"),  # netsim before the format version
+        ("2", "/link/state lacks shadowing_db, fading_db"),  # a damaged or hand-made log
+    ],
+)
+def test_a_log_of_an_older_format_is_one_line_exit_2(tmp_path, urban_log, declared, expected):
     """A log whose /link/state lacks today's fields (netsim before common random numbers)."""
     from mcap.writer import Writer
 
@@ -179,7 +186,10 @@ def test_a_log_of_an_older_format_is_one_line_exit_2(tmp_path, urban_log):
         w.start(profile="netsim", library="test")
         channels: dict[int, int] = {}
         for name, meta in ((m.name, m.metadata) for m in reader.iter_metadata()):
-            w.add_metadata(name, dict(meta))
+            meta = {k: v for k, v in meta.items() if k != "log_format"}
+            if declared is not None:
+                meta["log_format"] = declared
+            w.add_metadata(name, meta)
         src.seek(0)
         for schema, channel, message in make_reader(src).iter_messages():
             if channel.id not in channels:
@@ -195,4 +205,4 @@ def test_a_log_of_an_older_format_is_one_line_exit_2(tmp_path, urban_log):
         w.finish()
     r = netsim("analyze", str(old))
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert "/link/state lacks shadowing_db, fading_db" in r.stderr and "older format" in r.stderr
+    assert expected in r.stderr and "rerun the scenario" in r.stderr
