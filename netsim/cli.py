@@ -24,7 +24,8 @@ def _user_errors() -> Iterator[None]:
     try:
         yield
     except NetsimError as exc:
-        click.echo(f"netsim: {exc}", err=True)
+        for line in str(exc).splitlines():  # one line per error, each a whole message
+            click.echo(f"netsim: {line}", err=True)
         sys.exit(EXIT_USER_ERROR)
 
 
@@ -84,20 +85,27 @@ def run(
 @click.argument("scenarios", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE", help="Overrides to check too.")
 def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...]) -> None:
-    """Check scenario files (schema, ranges and buildability) without running them."""
+    """Check scenario or sweep files (schema, ranges, buildability; every grid point of a sweep)."""
     from netsim.config import load_scenario
+    from netsim.config.loader import read_toml
     from netsim.engine import build_world
+    from netsim.sweep import load_sweep
 
     failed = 0
     for path in scenarios:
         try:
+            data, _ = read_toml(path)
+            if isinstance(data.get("sweep"), dict):  # a sweep file: every grid point is checked
+                sw = load_sweep(path)
+                click.echo(f"{path}: ok (sweep {sw.name}: {len(sw.points)} points x {len(sw.seeds)} seeds)")
+                continue
             loaded = load_scenario(path, overrides)
             build_world(loaded.config)
         except NetsimError as exc:
-            msg = str(exc)
-            if not msg.startswith(str(path)):
-                msg = f"{path}: {msg}"
-            click.echo(f"netsim: {msg}", err=True)
+            for msg in str(exc).splitlines():
+                if not msg.startswith(str(path)):
+                    msg = f"{path}: {msg}"
+                click.echo(f"netsim: {msg}", err=True)
             failed += 1
             continue
         click.echo(f"{path}: ok")

@@ -79,7 +79,15 @@ def run_command(
     quiet: bool,
     reproducible: bool = False,
 ) -> RunResult:
-    loaded = load_scenario(scenario, overrides, seed=seed, duration_s=duration)
+    try:
+        loaded = load_scenario(scenario, overrides, seed=seed, duration_s=duration)
+    except ConfigError as exc:
+        # name the flag the user typed, not only the key it sets
+        flag = {"scenario.duration_s": duration, "scenario.seed": seed}
+        names = {"scenario.duration_s": "--duration", "scenario.seed": "--seed"}
+        if exc.key in flag and flag[exc.key] is not None:
+            raise ConfigError(f"{names[exc.key]} ({exc.key})", exc.message, exc.source, exc.more) from None
+        raise
     sc = loaded.config
     try:
         world = build_world(sc)

@@ -29,15 +29,31 @@ class ConfigError(NetsimError):
         The file the value came from, filled in by the loader.
     """
 
-    def __init__(self, key: str | None, message: str, source: str | None = None) -> None:
+    MAX_LISTED = 20  # more errors than this are counted, not listed
+
+    def __init__(
+        self,
+        key: str | None,
+        message: str,
+        source: str | None = None,
+        more: tuple[tuple[str | None, str], ...] = (),
+    ) -> None:
         self.key = key
         self.message = message
         self.source = source
+        self.more = more  # further (key, message) pairs of the same file, each its own line
         super().__init__(self.one_line())
 
+    def _line(self, key: str | None, message: str) -> str:
+        return ": ".join([*(p for p in (self.source, key) if p), message])
+
     def one_line(self) -> str:
-        parts = [p for p in (self.source, self.key) if p]
-        return ": ".join([*parts, self.message])
+        """The first error's line, then one line for each further error (up to a cap)."""
+        lines = [self._line(self.key, self.message)]
+        lines += [self._line(k, m) for k, m in self.more[: self.MAX_LISTED - 1]]
+        if len(self.more) >= self.MAX_LISTED:
+            lines.append(self._line(None, f"and {len(self.more) - self.MAX_LISTED + 1} more error(s)"))
+        return "\n".join(lines)
 
     def with_source(self, source: str) -> ConfigError:
-        return ConfigError(self.key, self.message, source)
+        return ConfigError(self.key, self.message, source, self.more)

@@ -89,11 +89,9 @@ def validate_mapping(data: Mapping[str, Any], source: str) -> Scenario:
     try:
         sc = Scenario.model_validate(_tuplify(dict(data)))
     except ValidationError as exc:
-        errors = exc.errors()
-        key, msg = _describe(errors[0])
-        if len(errors) > 1:
-            msg += f" [and {len(errors) - 1} more error(s)]"
-        raise ConfigError(key or None, msg, source) from None
+        described = [_describe(e) for e in exc.errors()]
+        (key, msg), more = described[0], tuple((k or None, m) for k, m in described[1:])
+        raise ConfigError(key or None, msg, source, more) from None
     try:
         check_scenario(sc)
     except ConfigError as exc:

@@ -55,7 +55,13 @@ class ScenarioSection(_Section):
     def _resolve_warmup(cls, data: object) -> object:
         if isinstance(data, dict) and "warmup_s" not in data:
             duration, epoch = data.get("duration_s", 300.0), data.get("epoch_s", 3.0)
-            if isinstance(duration, int | float) and isinstance(epoch, int | float) and epoch > 0:
+            # before validation anything may be here: resolve only from sane numbers, and let
+            # the field checks report the rest
+            sane = all(
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and 0 < v <= 1e7
+                for v in (duration, epoch)
+            )
+            if sane:
                 data = {**data, "warmup_s": default_warmup_s(float(duration), float(epoch))}
         return data
 

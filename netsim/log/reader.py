@@ -202,7 +202,8 @@ def _read(p: Path, f: Any) -> RunLog:
     try:
         scenario = validate_mapping(json.loads(metadata["scenario"]), f"{p} (metadata)")
     except (NetsimError, json.JSONDecodeError) as exc:
-        raise LogFormatError(f"{p}: the scenario in the metadata is not valid ({exc})") from None
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise LogFormatError(f"{p}: the scenario in the metadata is not valid ({first})") from None
     for topic, msgs in messages.items():
         cls = _BY_TOPIC.get(topic)
         missing = [f.name for f in fields(cls) if f.name not in msgs[0]] if cls and msgs else []

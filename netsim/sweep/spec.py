@@ -168,6 +168,10 @@ def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file; every grid point is checked against the base scenario."""
     src = str(path)
     data, _ = read_toml(path)
+    if "sweep" not in data and set(data) & set(Scenario.model_fields):
+        raise ConfigError(
+            None, "a scenario file, not a sweep file (no [sweep] section): run it with netsim run", src
+        )
     try:
         spec = _SweepFile.model_validate(data)
     except ValidationError as exc:

@@ -166,3 +166,34 @@ def test_planner_options_are_validated(tmp_path):
     assert r.returncode == 2 and "planner.zone" in r.stderr
     r = netsim("run", str(URBAN), "--no-log", "--set", "planner.reliability_epsilon=0")
     assert r.returncode == 2 and "planner.reliability_epsilon" in r.stderr
+
+
+def test_every_validation_error_is_listed_one_per_line():
+    r = netsim(
+        "run",
+        str(URBAN),
+        "--no-log",
+        "--set",
+        "uavs.count=0",
+        "--set",
+        "users.count=-1",
+        "--set",
+        "planner.kind=x",
+    )
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 3 and "Traceback" not in r.stderr
+    assert all(ln.startswith(f"netsim: {URBAN}: ") for ln in lines)
+    assert {ln.split(": ")[2] for ln in lines} == {"uavs.count", "users.count", "planner.kind"}
+
+
+def test_a_flag_is_named_as_typed():
+    r = netsim("run", str(URBAN), "--no-log", "--duration", "10")
+    assert r.returncode == 2 and "--duration (scenario.duration_s): must be a multiple" in r.stderr
+
+
+def test_validate_knows_sweep_files_and_sweep_knows_scenarios():
+    v = netsim("validate", str(ROOT / "scenarios" / "paper" / "fig3c.toml"))
+    assert v.returncode == 0 and "ok (sweep fig3c: 24 points x 20 seeds)" in v.stdout, v.stderr
+    s = netsim("sweep", str(URBAN))
+    assert s.returncode == 2 and len(s.stderr.strip().splitlines()) == 1
+    assert "a scenario file, not a sweep file" in s.stderr

@@ -84,9 +84,10 @@ def expect_clean(path: Path, fn) -> None:
     try:
         fn(path)
     except ConfigError as exc:
-        msg = str(exc)
-        assert msg.startswith(str(path)), msg
-        assert "\n" not in msg
+        # one line per error (up to a cap and a count), each naming the file
+        lines = str(exc).splitlines()
+        assert 1 <= len(lines) <= ConfigError.MAX_LISTED + 1, lines
+        assert all(ln.startswith(str(path)) for ln in lines), lines
 
 
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
