@@ -228,6 +228,7 @@ class Simulation:
                     target_x=st.uav_target[:, 0].copy(),
                     target_y=st.uav_target[:, 1].copy(),
                     stage=tuple(p.stage for p in plans),
+                    reach_cells=np.array([p.reach_cells for p in plans], dtype=np.int64),
                     zone_size=np.array([p.zone_size for p in plans], dtype=np.int64),
                     best_size=np.array([p.best_size for p in plans], dtype=np.int64),
                     urllc_covered=tuple(tuple(int(i) for i in p.urllc_covered) for p in plans),

@@ -84,8 +84,9 @@ class Plan:
 
     target: FloatArray
     stage: str
-    zone_size: int = 0
-    best_size: int = 0
+    reach_cells: int = 0  # |A|: the candidate cells within reach (0 for the baselines)
+    zone_size: int = 0  # |Z|: the cells the URLLC stage kept (0 when it kept none)
+    best_size: int = 0  # |Z_u|: the cells of Z covering the most URLLC users
     urllc_covered: tuple[int, ...] = ()
     embb_throughput_bps: float = 0.0
     candidates: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))

@@ -59,6 +59,7 @@ def finish(
     return Plan(
         target=cells[k].copy(),
         stage=stage,
+        reach_cells=len(cells),
         zone_size=zone_size,
         best_size=len(zu),
         urllc_covered=tuple(int(i) for i in snap.urllc_ids[cov[k, :n_urllc]]),

@@ -34,4 +34,6 @@ class Exact:
         best = int(count.max()) if len(count) else 0
         zu = np.flatnonzero(count == best)
         stage = "exhaustive" if best > 0 else "none"
-        return finish(snap, self.cfg, cells, cov, zu, stage, len(cells), t0)
+        # Z: the cells from which at least one URLLC user is coverable (the union of F ∩ A)
+        zone = int(np.count_nonzero(count)) if best > 0 else 0
+        return finish(snap, self.cfg, cells, cov, zu, stage, zone, t0)

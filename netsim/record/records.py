@@ -90,6 +90,7 @@ class PlanRecord(Record):
     target_x: FloatArray
     target_y: FloatArray
     stage: tuple[str, ...]
+    reach_cells: IntArray  # |A|
     zone_size: IntArray  # |Z|
     best_size: IntArray  # |Z_u|
     urllc_covered: tuple[tuple[int, ...], ...]

@@ -43,7 +43,7 @@ def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
             from netsim.record.mcap_sink import McapSink
 
             sink = McapSink.open(Path(log_dir) / f"{task.run_id}.mcap", loaded)
-        result = Simulation(world, sink, record_timing=log_dir is None).run()
+        result = Simulation(world, sink).run()  # planner wall time is always recorded
         row.update(status="ok", error="", **result.summary.as_dict())
     except Exception as exc:  # a failed run is recorded, and the sweep goes on
         msg = str(exc) if isinstance(exc, NetsimError) else f"{type(exc).__name__}: {exc}"

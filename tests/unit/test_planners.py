@@ -127,3 +127,18 @@ def test_lattice_embb_throughput_equals_direct(seed, average):
     slow = embb_throughput(snap, cells, sets, average, 1.0, method="direct")
     assert np.allclose(fast, slow, rtol=1e-10, atol=1e-3)
     assert slow.max() > 0
+
+
+@pytest.mark.parametrize("kind", ["paper", "exact", "benchmark"])
+def test_reach_and_zone_sizes_mean_the_same_for_every_planner(kind):
+    # one URLLC user 40 m east of the UAV, open ground: A is the UAV's own position plus the
+    # lattice centres (i + ½, j + ½) within 10 m of it; Z is the cells of A within R = 46 m of
+    # the user (a LoS link of 46 m at 60 m altitude meets 10 Mbit/s)
+    snap = snapshot(position=(100.0, 100.0), reach=10.0, urllc=[(140.0, 100.0, 0.0)])
+    lattice = [(i + 0.5, j + 0.5) for i in range(80, 120) for j in range(80, 120)]
+    a = [(100.0, 100.0)] + [p for p in lattice if (p[0] - 100) ** 2 + (p[1] - 100) ** 2 <= 100]
+    z = [p for p in a if (p[0] - 140) ** 2 + (p[1] - 100) ** 2 <= 46**2]
+    plan = make_planner(cfg(kind)).plan(snap)
+    assert plan.reach_cells == len(a) == 317
+    assert plan.zone_size == len(z) and 0 < len(z) < len(a)
+    assert plan.best_size == len(z)  # every cell of Z covers the one user
