@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -19,8 +20,10 @@ from typing import Any
 
 import numpy as np
 import orjson
+import zstandard
+from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, Chunk, Header, Message, Metadata
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 
 from netsim.config.loader import validate_mapping
 from netsim.config.schema import Scenario
@@ -29,6 +32,9 @@ from netsim.record.records import ALL_RECORDS, Record
 
 log = logging.getLogger(__name__)
 
+# What damage to a file (a cut, flipped bits) can raise while it is parsed; ValueError covers
+# orjson's and UTF-8 decoding errors, EOFError a stream that ends inside a record.
+DAMAGE = (McapError, CRCValidationError, struct.error, zstandard.ZstdError, ValueError, EOFError)
 READS = ("2",)  # the log formats this reader reads (netsim.record.mcap_sink.LOG_FORMAT)
 RECORD_LIMIT = 1 << 30  # no single record of ours comes near 1 GiB; a larger length is corruption
 _BY_TOPIC: dict[str, type[Record]] = {cls.topic: cls for cls in ALL_RECORDS}
@@ -181,10 +187,11 @@ def _read(p: Path, f: Any) -> RunLog:
                     keep(topic, msg)
             else:
                 take(rec)
-    except Exception as exc:
-        # A cut or a flipped bit surfaces as many kinds of error (mcap's EndOfFile and CRC
-        # errors, struct.error, zstandard.ZstdError, JSON errors...); all mean the same
-        # thing here: what was read before it is whole, the rest is lost.
+    except DAMAGE as exc:
+        # A cut or a flipped bit surfaces as one of these (mcap's EndOfFile and CRC errors,
+        # struct.error, zstandard.ZstdError, JSON and UTF-8 errors); all mean the same thing
+        # here: what was read before it is whole, the rest is lost. Any other exception is a
+        # bug of netsim's and propagates.
         truncated, problem = True, f"{type(exc).__name__}: {exc}"[:200]
     if header is None:
         raise LogFormatError(f"{p}: not an MCAP file")

@@ -206,3 +206,16 @@ def test_a_log_of_an_older_format_is_one_line_exit_2(tmp_path, urban_log, declar
     r = netsim("analyze", str(old))
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert expected in r.stderr and "rerun the scenario" in r.stderr
+
+
+def test_a_bug_while_reading_is_not_called_damage(urban_log, monkeypatch):
+    """Damage to a file is "truncated"; an exception of another kind is netsim's bug and must
+    propagate (a traceback in a test), never become a warning."""
+    import netsim.log.reader as reader
+
+    def broken(data):
+        raise KeyError("a bug")
+
+    monkeypatch.setattr(reader.orjson, "loads", broken)
+    with pytest.raises(KeyError):
+        reader.open_log(urban_log[0])
