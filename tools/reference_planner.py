@@ -63,7 +63,8 @@ def _throughput(snap: Snapshot, z: np.ndarray, sets, average: str) -> float:
         acc, hits = 0.0, 0
         for w in pts:
             d2 = (z[0] - w[0]) ** 2 + (z[1] - w[1]) ** 2
-            if d2 > snap.coverage_radius_m**2 * (1 + 1e-12):
+            r = snap.coverage_radius_m  # netsim's tolerance policy, spelled out independently
+            if d2 > (r + 1e-9 * max(r, 1.0)) ** 2:
                 continue
             los = not _blocked(snap, z, w)
             acc += float(ch.rate_bps(ch.mean_snr_db(np.sqrt(d2 + dh * dh), los)))
@@ -106,7 +107,7 @@ def reference_plan(snap: Snapshot, cfg: PlannerSection):
                 if circle is None or circle.radius > R:
                     continue
                 du = R - circle.radius
-                lim = du * du + 1e-9 * max(du, 1.0)
+                lim = (du + 1e-9 * max(du, 1.0)) ** 2
                 cx, cy = circle.center
                 inside = [k for k, z in enumerate(cells) if (z[0] - cx) ** 2 + (z[1] - cy) ** 2 <= lim]
                 for k in inside:

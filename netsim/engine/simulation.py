@@ -46,6 +46,7 @@ from netsim.record.records import (
     UeState,
 )
 from netsim.record.sink import Sink, TeeSink
+from netsim.tolerances import within
 from netsim.world.los import line_of_sight
 
 FloatArray = NDArray[np.float64]
@@ -168,7 +169,7 @@ class Simulation:
                 st.ue_pos = np.clip(st.ue_pos + st.ue_vel * dt, 0.0, size)
                 step = st.uav_vel * dt
                 left = st.uav_target - st.uav_pos
-                arrive = np.hypot(*left.T) <= np.hypot(*step.T) + 1e-9
+                arrive = within(np.hypot(*left.T), np.hypot(*step.T))
                 st.uav_pos = np.where(arrive[:, None], st.uav_target, st.uav_pos + step)
                 st.uav_vel[arrive] = 0.0
             if now % self.epoch_ms == 0:

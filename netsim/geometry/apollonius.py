@@ -20,10 +20,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from netsim.geometry.disks import Disk
+from netsim.tolerances import REL
 
 FloatArray = NDArray[np.float64]
 
-REL_TOL = 1e-9
+REL_TOL = REL  # netsim.tolerances: relative slack on lengths
 # A tangent circle more than 1e12 times the size of the input is numerically a line:
 # treated as not existing.
 HUGE = 1e12

@@ -41,11 +41,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from netsim.geometry.apollonius import apollonius_solutions
 from netsim.geometry.disks import Disk
+from netsim.tolerances import REL
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-REL_TOL = 1e-9
+REL_TOL = REL  # netsim.tolerances: relative slack on lengths
 
 
 def _tangent_ball(c: FloatArray, r: FloatArray) -> tuple[FloatArray, float] | None:

@@ -9,7 +9,7 @@ For users with disks (c_w, r_w) and coverage radius R:
   (triangle inequality), usually strictly: it loses 15–40 % of F.
 
 Lattice: one global grid of cells of side ``cell``, centres at ((i + ½)·cell,
-(j + ½)·cell). Membership is closed, with a 1e-9 relative tolerance.
+(j + ½)·cell). Membership is closed, with the relative slack of :mod:`netsim.tolerances`.
 """
 
 from __future__ import annotations
@@ -22,11 +22,11 @@ from numpy.typing import ArrayLike, NDArray
 from netsim.geometry.apollonius import apollonius_circle
 from netsim.geometry.disks import Disk
 from netsim.geometry.meb import min_enclosing_ball
+from netsim.tolerances import within, within_sq
 
 FloatArray = NDArray[np.float64]
 
 Zone = Literal["apollonius", "meb"]
-_EPS = 1e-9
 
 
 def _as(centers: ArrayLike, radii: ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -44,8 +44,7 @@ def in_disks(points: ArrayLike, centers: ArrayLike, radii: ArrayLike) -> NDArray
     if np.any(r < 0):
         return np.zeros(len(p), dtype=bool)
     d2 = (p[:, None, 0] - c[None, :, 0]) ** 2 + (p[:, None, 1] - c[None, :, 1]) ** 2
-    lim = r * r + _EPS * np.maximum(r, 1.0)
-    return np.asarray(np.all(d2 <= lim[None, :], axis=1))
+    return np.asarray(np.all(within_sq(d2, r[None, :]), axis=1))
 
 
 def feasible_disks(
@@ -69,7 +68,7 @@ def feasible_nonempty(centers: ArrayLike, radii: ArrayLike, coverage_radius: flo
     c, r = _as(centers, radii)
     if len(c) == 0:
         return True
-    return min_enclosing_ball(c, r).radius <= coverage_radius * (1 + _EPS)
+    return bool(within(min_enclosing_ball(c, r).radius, coverage_radius))
 
 
 def paper_zone(
@@ -129,7 +128,7 @@ def lattice_in_each_disk(
     iy = lo[k, 1] + local % ny[k]
     pts = np.column_stack([(ix + 0.5) * cell, (iy + 0.5) * cell])
     d2 = (pts[:, 0] - c[k, 0]) ** 2 + (pts[:, 1] - c[k, 1]) ** 2
-    keep = d2 <= r[k] * r[k] + _EPS * np.maximum(r[k], 1.0)
+    keep = within_sq(d2, r[k])
     counts = np.bincount(k[keep], minlength=len(c))
     return pts[keep], np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
 

@@ -32,14 +32,13 @@ from netsim import kernels
 from netsim.geometry.zones import lattice_in_disk, lattice_in_each_disk
 from netsim.planning.base import Snapshot
 from netsim.radio.channel import Channel
+from netsim.tolerances import REL_TIE, slack, within, within_sq
 from netsim.world.buildings import Buildings
 from netsim.world.los import inside_footprint
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
-
-REL_TIE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -142,7 +141,7 @@ def coverage_matrix(snap: Snapshot, cells: FloatArray, sets: PointSets, d3_limit
     if h_limit2 < 0:
         return cov
     d = np.hypot(cells[:, None, 0] - sets.center[None, :, 0], cells[:, None, 1] - sets.center[None, :, 1])
-    ok = d <= snap.coverage_radius_m - sets.radius[None, :]
+    ok = within(d, snap.coverage_radius_m - sets.radius[None, :])
     zi, ui = np.nonzero(ok)
     if len(zi) == 0:
         return cov
@@ -179,7 +178,7 @@ def _embb_lattice(
     ch = snap.channel
     dh = snap.altitude_m - snap.user_height_m
     idx = np.rint(cells / cell - 0.5).astype(np.int64)
-    on_lattice = np.all(np.abs((idx + 0.5) * cell - cells) <= 1e-9 * np.maximum(1.0, np.abs(cells)), axis=1)
+    on_lattice = np.all(np.abs((idx + 0.5) * cell - cells) <= slack(cells), axis=1)
     lat = np.flatnonzero(on_lattice)
     off = np.flatnonzero(~on_lattice)
     total = np.zeros(len(cells))
@@ -191,14 +190,14 @@ def _embb_lattice(
     # rates by lattice offset (cell to point), LoS and NLoS, inside D_o only
     off_k = np.arange(-k_r, k_r + 1) * cell
     d2k = off_k[:, None] ** 2 + off_k[None, :] ** 2
-    inside_k = d2k <= R * R * (1 + 1e-12)
+    inside_k = within_sq(d2k, R)
     dist_k = np.sqrt(d2k + dh * dh)
     rate_los = np.where(inside_k, ch.rate_bps(ch.mean_snr_db(dist_k, True)), 0.0)
     rate_nlos = np.where(inside_k, ch.rate_bps(ch.mean_snr_db(dist_k, False)), 0.0)
     zc = cells[lat]
     d2e = (zc[:, None, 0] - sets.center[None, :, 0]) ** 2 + (zc[:, None, 1] - sets.center[None, :, 1]) ** 2
-    e_in = d2e <= R * R * (1 + 1e-12)
-    zi, ui = np.nonzero(d2e <= (R + sets.radius[None, :] + 1e-9) ** 2)
+    e_in = within_sq(d2e, R)
+    zi, ui = np.nonzero(within_sq(d2e, R + sets.radius[None, :]))
     point_idx = np.rint(sets.points / cell - 0.5).astype(np.int64)
     pair_sum, pair_count, own_blocked = kernels.lattice_sums(
         _query(snap, zc, sets, zi, ui), idx[lat], point_idx, (rate_los, rate_nlos, inside_k)
@@ -227,12 +226,12 @@ def _embb_direct(snap: Snapshot, cells: FloatArray, sets: PointSets, average: st
     ui = np.tile(np.arange(n), n_cells)
     # keep only pairs whose disk reaches within R of the cell
     d = np.hypot(cells[zi, 0] - sets.center[ui, 0], cells[zi, 1] - sets.center[ui, 1])
-    near = d <= snap.coverage_radius_m + sets.radius[ui] + 1e-9
+    near = within(d, snap.coverage_radius_m + sets.radius[ui])
     zi, ui = zi[near], ui[near]
     pair, point = expand_pairs(sets, ui)
     blocked = kernels.points_blocked(_query(snap, cells, sets, zi, ui))
     d2 = np.sum((cells[zi][pair] - sets.points[point]) ** 2, axis=1)
-    inside = d2 <= snap.coverage_radius_m**2 * (1 + 1e-12)  # the points of D_o(iz)
+    inside = within_sq(d2, snap.coverage_radius_m)  # the points of D_o(iz)
     sub_pair = pair[inside]
     dh = snap.altitude_m - snap.user_height_m
     dist = np.sqrt(d2[inside] + dh * dh)
@@ -257,6 +256,6 @@ def choose(cells: FloatArray, score: FloatArray, origin: FloatArray) -> int:
     idx = np.flatnonzero(tie)
     disp = np.hypot(cells[idx, 0] - origin[0], cells[idx, 1] - origin[1])
     dmin = float(disp.min())
-    idx = idx[disp <= dmin + REL_TIE * max(dmin, 1.0)]
+    idx = idx[within(disp, dmin)]  # a length: the policy's slack on lengths
     order = np.lexsort((cells[idx, 1], cells[idx, 0]))
     return int(idx[order[0]])

@@ -36,6 +36,7 @@ from netsim.geometry.disks import Disk
 from netsim.geometry.meb import min_enclosing_ball
 from netsim.planning.base import Plan, Snapshot
 from netsim.planning.common import coverage, finish
+from netsim.tolerances import within_sq
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -83,7 +84,7 @@ def algorithm1(
             du = coverage_radius - circle.radius
             idx = np.flatnonzero(cov[:, g].all(axis=1))
             d2 = (cells[idx, 0] - circle.center[0]) ** 2 + (cells[idx, 1] - circle.center[1]) ** 2
-            in_z[idx[d2 <= du * du + 1e-9 * max(du, 1.0)]] = True
+            in_z[idx[within_sq(d2, du)]] = True
         if in_z.any():
             stage = name
             break
