@@ -90,7 +90,9 @@ def compare_command(
         _check_plot_path(plot, results, force)
     loaded = load_rows(results)
     chosen = list(dict.fromkeys(metrics)) or list(DEFAULT_METRICS)
-    comps = compare_rows(loaded.rows, loaded.keys, by, baseline, chosen, source=loaded.source)
+    comps = compare_rows(
+        loaded.rows, loaded.keys, by, baseline, chosen, source=loaded.source, failed=loaded.failed
+    )
     x = None
     if plot is not None:
         x = _x_key(loaded, by, x_key)
@@ -167,15 +169,22 @@ def _table(comps: Sequence[Comparison], source: str) -> Table:
 
 def _check_plot_path(plot: Path, inputs: Sequence[Path], force: bool) -> None:
     target = plot.resolve()
-    protected = set()
     for p in inputs:
-        protected.add(p.resolve())
-        if p.is_dir():
-            protected |= {(p / n).resolve() for n in ("results.csv", "results.parquet")}
-    if target in protected:
-        raise OutputError(f"{plot}: is an input of this comparison; give another --plot path")
+        if target == p.resolve():
+            raise OutputError(f"{plot}: is an input of this comparison; give another --plot path")
+        # nothing that already exists in a results folder read here is ever overwritten
+        # (results.csv, results.parquet, sweep.json, logs...), --force or not
+        folder = p if p.is_dir() else p.parent
+        if plot.exists() and target.parent == folder.resolve() and (p.is_dir() or p.suffix != ".mcap"):
+            raise OutputError(
+                f"{plot}: is a file of the results folder read here (an input); give another --plot path"
+            )
     if plot.is_dir():
         raise OutputError(f"{plot}: is a folder; --plot needs a file name (OUT.png)")
+    if plot.suffix.lower() != ".png":
+        raise OutputError(f"{plot}: --plot writes a PNG image; name it .png")
+    if not plot.parent.is_dir():
+        raise OutputError(f"{plot}: no folder {plot.parent}; create it first")
     if plot.exists() and not force:
         raise OutputError(f"{plot}: exists; give --force to overwrite it")
 
@@ -228,7 +237,6 @@ def _write_plot(
     else:
         fig = _points(plt, mine, by, baseline, label, unit)
     try:
-        plot.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=plot.parent, prefix=f".{plot.name}.", suffix=".tmp")
         os.close(fd)
         try:

@@ -153,6 +153,7 @@ class Loaded(NamedTuple):
     rows: list[dict[str, Any]]
     keys: list[str]
     source: str
+    failed: tuple[dict[str, Any], ...] = ()  # runs not ok (named when they break a pair)
 
 
 def load_rows(paths: Sequence[str | Path]) -> Loaded:
@@ -179,10 +180,11 @@ def load_rows(paths: Sequence[str | Path]) -> Loaded:
         # results.csv is appended run by run and is always current; results.parquet is
         # rewritten from it and can lag behind after a killed sweep: the CSV is the truth
         parquet, csv_path = p / "results.parquet", p / "results.csv"
+        sweep_id = _definition_id(p)
         if csv_path.is_file():
-            return _results(_read_csv(csv_path), str(csv_path))
+            return _results(_read_csv(csv_path), str(csv_path), sweep_id)
         if parquet.is_file():
-            return _results(_read_parquet(parquet), str(parquet))
+            return _results(_read_parquet(parquet), str(parquet), sweep_id)
         raise CompareError(f"{p}: no results.csv or results.parquet in this folder")
     if not p.exists():
         raise CompareError(f"{p}: no such file or folder")
@@ -192,6 +194,17 @@ def load_rows(paths: Sequence[str | Path]) -> Loaded:
     if suffix == ".csv":
         return _results(_read_csv(p), str(p))
     raise CompareError(f"{p}: not a results folder, a .parquet or .csv file, or an .mcap log")
+
+
+def _definition_id(folder: Path) -> str | None:
+    """The sweep id of a results folder's ``sweep.json``, if it has a readable one."""
+    import json
+
+    try:
+        found = json.loads((folder / "sweep.json").read_text()).get("sweep_id")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return str(found) if found else None
 
 
 def _read_csv(path: Path) -> tuple[list[dict[str, Any]], list[str]]:
@@ -216,15 +229,23 @@ def _read_parquet(path: Path) -> tuple[list[dict[str, Any]], list[str]]:
     return table.to_pylist(), list(table.column_names)
 
 
-def _results(read: tuple[list[dict[str, Any]], list[str]], source: str) -> Loaded:
+def _results(
+    read: tuple[list[dict[str, Any]], list[str]], source: str, sweep_id: str | None = None
+) -> Loaded:
     raw, columns = read
     if "seed" not in columns:
         raise CompareError(f"{source}: not a sweep's results (no 'seed' column)")
     keys = [c for c in columns if c not in ID_COLUMNS and c not in METRICS]
+    if sweep_id is not None and "sweep_id" in columns:  # the folder's own definition only
+        raw = [r for r in raw if str(r.get("sweep_id")) == sweep_id]
+    ids = sorted({str(r.get("sweep_id")) for r in raw if r.get("sweep_id") not in (None, "")})
+    if len(ids) > 1:
+        raise CompareError(f"{source}: mixes the rows of {len(ids)} sweep definitions ({', '.join(ids)})")
     rows = usable_rows(raw)
     if not rows:
         raise CompareError(f"{source}: no successful runs (status ok)")
-    return Loaded(rows, keys, source)
+    failed = tuple(dict(r) for r in raw if str(r.get("status", "ok")).strip() != "ok")
+    return Loaded(rows, keys, source, failed)
 
 
 def usable_rows(rows: Iterable[Row]) -> list[dict[str, Any]]:
@@ -254,7 +275,26 @@ def _load_logs(paths: list[Path]) -> Loaded:
     from netsim.analysis.report import summarize_log
     from netsim.log import open_log
 
-    runs = [open_log(p) for p in paths]
+    import logging
+
+    reader_log = logging.getLogger("netsim.log.reader")
+    level = reader_log.level
+    reader_log.setLevel(logging.ERROR)  # an incomplete log is refused below: no warning first
+    try:
+        runs = [open_log(p) for p in paths]
+    finally:
+        reader_log.setLevel(level)
+    for run in runs:
+        sc = run.scenario.scenario
+        expected = round((sc.duration_s - sc.warmup_s) / sc.tick_s)
+        if run.truncated:
+            raise CompareError(f"{run.path}: an incomplete log (cut short): refused; rerun that run")
+        got = summarize_log(run).ticks
+        if got != expected:
+            raise CompareError(
+                f"{run.path}: the run measured {got} of its {expected} ticks (interrupted?): refused; "
+                "rerun that run"
+            )
     flats = [_flatten(r.scenario.model_dump()) for r in runs]
     names: list[str] = []
     for f in flats:
@@ -358,6 +398,7 @@ def compare_rows(
     *,
     source: str = "the runs",
     level: float = 0.95,
+    failed: Iterable[Row] = (),
 ) -> list[Comparison]:
     """Every value of ``by`` against ``baseline``, the other ``keys`` held fixed, paired by seed.
 
@@ -368,8 +409,9 @@ def compare_rows(
     group, then metric by metric. ``source`` names the input in error messages.
 
     Raises :class:`CompareError` (one line) on an unknown key, value or metric, when ``by``
-    has a single value, and when the runs of a group do not pair one to one by seed or give
-    fewer than two pairs.
+    has a single value, when the runs of a group do not pair one to one by seed or give
+    fewer than two pairs (naming the ``failed`` runs that broke a pair), and when the two
+    runs of a pair measured different lengths of time (``simulated_s``).
     """
     runs = usable_rows(rows)
     keys = list(keys)
@@ -410,6 +452,10 @@ def compare_rows(
     if len(values) < 2:
         raise CompareError(f"{source}: {by} has one value only ({values[0]}): nothing to compare")
 
+    broken = {
+        (canonical(r.get(by)), tuple((k, canonical(r.get(k))) for k in others), canonical(r.get("seed")))
+        for r in failed
+    }
     out: list[Comparison] = []
     for v in values:
         if v == base:
@@ -417,7 +463,8 @@ def compare_rows(
         for fixed, by_value in cells.items():
             if v not in by_value:
                 continue
-            pairs = _pairs(by_value.get(base, {}), by_value[v], by, v, base, fixed, source)
+            lost = {s for (val, fx, s) in broken if fx == fixed and val in (v, base)}
+            pairs = _pairs(by_value.get(base, {}), by_value[v], by, v, base, fixed, source, lost)
             seeds = tuple(sorted(pairs, key=_order))
             for m in metrics:
                 b = [_metric(pairs[s][0], m, source) for s in seeds]
@@ -458,6 +505,7 @@ def _pairs(
     base: str,
     fixed: tuple[tuple[str, str], ...],
     source: str,
+    lost: set[str] = frozenset(),  # type: ignore[assignment]
 ) -> dict[str, tuple[dict[str, Any], dict[str, Any]]]:
     """seed -> (baseline run, value run); refuses whatever does not pair one to one."""
     where = f"{source}: {by}={v} vs baseline {by}={base} ({_describe(fixed)})"
@@ -478,12 +526,24 @@ def _pairs(
             f"seeds only for {by}={name}: {_seed_list(s)}" for name, s in ((v, only_v), (base, only_b)) if s
         ]
         logs = _logs([r for s in only_v for r in cell[s]] + [r for s in only_b for r in base_cell[s]])
-        raise CompareError(f"{where}: unpaired runs, {'; '.join(parts)}{logs}")
+        why = lost & (only_v | only_b)
+        note = (
+            f" (the other run of seed {_seed_list(why)} failed: see its error in the results)" if why else ""
+        )
+        raise CompareError(f"{where}: unpaired runs, {'; '.join(parts)}{note}{logs}")
     if len(cell) < 2:
         raise CompareError(
             f"{where}: {len(cell)} paired seed ({_seed_list(cell)}); a paired comparison needs at least 2"
         )
-    return {s: (base_cell[s][0], cell[s][0]) for s in cell}
+    pairs = {s: (base_cell[s][0], cell[s][0]) for s in cell}
+    for s, (b, x) in pairs.items():
+        tb, tx = b.get("simulated_s"), x.get("simulated_s")
+        if tb is not None and tx is not None and canonical(tb) != canonical(tx):
+            raise CompareError(
+                f"{where}: seed {s}: the two runs measured different times ({tb} s and {tx} s): "
+                "compare runs of one length"
+            )
+    return pairs
 
 
 def _logs(rows: Iterable[Mapping[str, Any]]) -> str:

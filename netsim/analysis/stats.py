@@ -31,6 +31,7 @@ def mean_ci(values: Sequence[float] | np.ndarray, level: float = 0.95) -> tuple[
 
 BOOTSTRAP_SEED = 20240917  # fixed: the same differences always give the same bootstrap interval
 BOOTSTRAP_RESAMPLES = 9999
+BOOTSTRAP_MIN_N = 10  # fewer pairs: no bootstrap interval (it under-covers; the t interval holds)
 
 
 class PairedStats(TypedDict):
@@ -89,7 +90,11 @@ def paired_stats(d: Sequence[float] | np.ndarray, level: float = 0.95) -> Paired
             with warnings_off():
                 p_t = float(stats.ttest_1samp(a, 0.0).pvalue)
             dz = m / sd
-            for method in ("BCa", "percentile"):
+            # below BOOTSTRAP_MIN_N the bootstrap interval covers far less than its level
+            # (normal differences: BCa 95 % covers 75 % at n = 3, 85 % at 5, 90 % at 10)
+            methods = ("BCa", "percentile") if n >= BOOTSTRAP_MIN_N else ()
+            boot_method = "none" if methods else f"none (n < {BOOTSTRAP_MIN_N})"
+            for method in methods:
                 boot_low, boot_high = _bootstrap(a, level, method)
                 if math.isfinite(boot_low) and math.isfinite(boot_high):
                     boot_method = method

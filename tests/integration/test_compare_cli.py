@@ -147,7 +147,7 @@ def test_json_numbers_by_hand(results: Path):
     assert c["effect_size"] == pytest.approx(2.5 / sd)
     assert c["mean_baseline"] == pytest.approx((100 + 130 + 90 + 120) / 4 + 2.0)
     assert c["mean_value"] == pytest.approx((100 + 130 + 90 + 120) / 4 + 2.0 + 2.5)
-    assert 1.0 <= c["boot_low"] < 2.5 < c["boot_high"] <= 4.0
+    assert c["boot_low"] is None and c["boot_method"] == "none (n < 10)"  # too few pairs
     s = doc[1]
     assert s["mean_diff"] == pytest.approx(0.125)
     assert s["effect_size"] is None  # every difference the same: d_z undefined
@@ -159,6 +159,11 @@ def test_plot(tmp_path: Path):
         tmp_path / "sweep", results_rows(("1.0", "2.0", "4.0")), ("planner.kind", "users.speed_mps")
     )
     out = tmp_path / "plots" / "cmp.png"
+    missing = netsim("compare", str(folder), "--plot", str(out))  # no folder is made anywhere
+    assert_user_error(missing, "create it first")
+    assert not out.parent.exists()
+    out.parent.mkdir()
+    assert_user_error(netsim("compare", str(folder), "--plot", str(out.with_suffix(".pdf"))), ".png")
     proc = netsim("compare", str(folder), "--plot", str(out), "--json")
     assert proc.returncode == 0, proc.stderr
     assert len(strict_json(proc.stdout)) == 3 * 5  # 3 speeds x 5 default metrics
@@ -178,6 +183,11 @@ def test_plot(tmp_path: Path):
         netsim("compare", str(folder), "--plot", str(folder / "results.csv"), "--force"), "input"
     )
     assert (folder / "results.csv").read_bytes() == csv_before
+    # nor any other file of a results folder read here (sweep.json, results.parquet...)
+    (folder / "sweep.json").write_text("{}")
+    via_file = netsim("compare", str(folder / "results.csv"), "--plot", str(folder / "sweep.json"), "--force")
+    assert_user_error(via_file, "results folder")
+    assert (folder / "sweep.json").read_text() == "{}"
 
 
 def test_user_errors(tmp_path: Path, results: Path):
@@ -237,3 +247,11 @@ def test_logs_pair_by_seed(tmp_path: Path):
         assert c["mean_baseline"] == pytest.approx(base, rel=1e-9, abs=1e-12)
     # three of the four logs do not pair
     assert_user_error(short, "seeds only for planner.kind=hover: 2", str(logs[1]))
+    # a log cut short (a killed run) is refused, not compared as if it were whole
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    copies = [cut / p.name for p in logs]
+    for src, dst in zip(logs, copies, strict=True):
+        dst.write_bytes(src.read_bytes())
+    copies[0].write_bytes(logs[0].read_bytes()[: logs[0].stat().st_size // 2])
+    assert_user_error(netsim("compare", *map(str, copies)), str(copies[0]), "refused")

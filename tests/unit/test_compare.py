@@ -47,9 +47,9 @@ def test_paired_stats_of_1_2_3_4_by_hand():
     assert st["p_value"] == pytest.approx(0.030466292, abs=1e-8)
     assert st["effect_size"] == pytest.approx(2.5 / sd, rel=1e-12)  # Cohen's d_z, 1.936...
     assert st["p_wilcoxon"] == pytest.approx(2 / 16)  # exact: all 4 positive, 2 of 2^4 sign sets
-    # the bootstrap interval of the mean lies within the sample's range and holds the mean
-    assert st["boot_method"] == "BCa"
-    assert 1.0 <= st["boot_low"] < 2.5 < st["boot_high"] <= 4.0
+    # 4 pairs: too few for a bootstrap interval to cover its level, so none is given
+    assert st["boot_method"] == "none (n < 10)"
+    assert math.isnan(st["boot_low"]) and math.isnan(st["boot_high"])
 
 
 def test_wilcoxon_exact_p_by_hand():
@@ -78,10 +78,12 @@ def test_constant_nonzero_differences():
 
 
 def test_bootstrap_is_deterministic():
-    d = [0.3, -0.1, 0.7, 0.2, 0.9, 0.4]
+    d = [0.3, -0.1, 0.7, 0.2, 0.9, 0.4, 0.5, 0.1, 0.6, 0.0, 0.8, 0.35]
     a, b = paired_stats(d), paired_stats(d)
+    assert a["boot_method"] == "BCa"
     assert (a["boot_low"], a["boot_high"]) == (b["boot_low"], b["boot_high"])
-    assert a["boot_low"] < a["mean_diff"] < a["boot_high"]
+    # within the sample's range, around the mean
+    assert -0.1 <= a["boot_low"] < a["mean_diff"] < a["boot_high"] <= 0.9
 
 
 def test_fewer_than_two_differences():
@@ -279,7 +281,7 @@ def test_default_x_key():
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    cols = ["run_id", "point", "planner.kind", "seed", "status", "error", *METRICS]
+    cols = ["run_id", "sweep_id", "point", "planner.kind", "seed", "status", "error", *METRICS]
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, cols, restval="")
         w.writeheader()
@@ -331,3 +333,35 @@ def test_load_rows_errors(tmp_path: Path):
     (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
     with pytest.raises(CompareError, match="no 'seed' column"):
         load_rows([tmp_path / "bad.csv"])
+
+
+def test_a_failed_run_is_named_when_it_breaks_a_pair(tmp_path: Path):
+    rows = [*sweep_rows(), row("hover", 3, 30.0, point=0, run_id="0-3", error="")]
+    write_csv(tmp_path / "results.csv", rows)
+    got = load_rows([tmp_path])
+    with pytest.raises(CompareError) as exc:
+        compare_rows(got.rows, got.keys, "planner.kind", metrics=["mean_sum_mbps"], failed=got.failed)
+    assert "seeds only for planner.kind=hover: 3" in one_line_error(exc)
+    assert "the other run of seed 3 failed" in str(exc.value)
+
+
+def test_runs_of_different_lengths_do_not_pair():
+    rows = [row(k, s, 1.0 + s, point=p, simulated_s=30.0) for p, k in enumerate(("a", "b")) for s in (1, 2)]
+    rows[-1]["simulated_s"] = 12.0  # b's seed 2 was cut short
+    with pytest.raises(CompareError) as exc:
+        compare_rows(rows, ["planner.kind"], "planner.kind", metrics=["mean_sum_mbps"])
+    assert "seed 2: the two runs measured different times (30.0 s and 12.0 s)" in one_line_error(exc)
+
+
+def test_a_folder_compares_its_own_definition_and_a_file_may_not_mix_two(tmp_path: Path):
+    rows = sweep_rows()
+    for r in rows:
+        r["sweep_id"] = "aaa"
+    stale = [{**r, "sweep_id": "bbb", "run_id": "x" + str(r["run_id"]), "mean_sum_mbps": 999.0} for r in rows]
+    write_csv(tmp_path / "results.csv", rows + stale)
+    (tmp_path / "sweep.json").write_text('{"sweep_id": "aaa"}')
+    got = load_rows([tmp_path])
+    assert {r["sweep_id"] for r in got.rows} == {"aaa"} and len(got.rows) == 4
+    with pytest.raises(CompareError) as exc:
+        load_rows([tmp_path / "results.csv"])
+    assert "mixes the rows of 2 sweep definitions (aaa, bbb)" in one_line_error(exc)
