@@ -272,10 +272,10 @@ def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 
 def _load_logs(paths: list[Path]) -> Loaded:
+    import logging
+
     from netsim.analysis.report import summarize_log
     from netsim.log import open_log
-
-    import logging
 
     reader_log = logging.getLogger("netsim.log.reader")
     level = reader_log.level
