@@ -34,10 +34,12 @@ WARMUP_S = 30.0  # 10 planning slots of the paper (Δt = 3 s): docs/statistics.m
 
 
 def default_warmup_s(duration_s: float, epoch_s: float) -> float:
-    """``scenario.warmup_s`` when the scenario does not set it: 30 s, or the first half
-    (in whole epochs) of a run shorter than 60 s, so that every run measures something."""
-    half_epochs = math.floor(duration_s / 2 / epoch_s + 1e-9)
-    return min(WARMUP_S, half_epochs * epoch_s)
+    """``scenario.warmup_s`` when the scenario does not set it, in whole epochs: 30 s rounded
+    down to whole epochs (at least one), but at most the first half of the run, so that every
+    run measures something."""
+    want = max(1, math.floor(WARMUP_S / epoch_s + 1e-9))
+    half = math.floor(duration_s / 2 / epoch_s + 1e-9)
+    return min(want, half) * epoch_s
 
 
 class ScenarioSection(_Section):

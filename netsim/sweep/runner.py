@@ -23,7 +23,7 @@ from typing import Any
 
 from netsim.analysis.summary import RunSummary
 from netsim.errors import NetsimError, OutputError
-from netsim.sweep.spec import Sweep, Task
+from netsim.sweep.spec import Sweep, Task, point_identity
 
 METRICS = tuple(RunSummary.__dataclass_fields__)
 
@@ -37,6 +37,11 @@ def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
     row = _row_head(task)
     try:
         loaded = load_scenario(task.base, task.overrides)
+        if task.identity and point_identity(loaded.config) != task.identity:
+            raise OutputError(
+                "the base scenario or a file it reads changed while the sweep ran: run the sweep "
+                "again (it is now another definition)"
+            )
         world = build_world(loaded.config)
         sink: Sink = NullSink()
         if log_dir is not None:
@@ -249,11 +254,16 @@ def point_summaries(sweep: Sweep, out: Path, metrics: tuple[str, ...]) -> list[d
     """Per grid point: its values, n, and mean with 95 % CI of each metric over its ok runs."""
     from netsim.analysis.stats import mean_ci
 
-    rows = [r for r in read_rows(out / "results.csv").values() if r.get("status") == "ok"]
-    ids = {t.run_id: t.point_index for t in sweep.tasks()}
+    # every ok row of this definition, whichever seeds this invocation asked for
+    # (the same rows `netsim compare` reads from the folder)
+    rows = [
+        r
+        for r in read_rows(out / "results.csv").values()
+        if r.get("status") == "ok" and r.get("sweep_id") == sweep.sweep_id
+    ]
     out_rows = []
     for k, point in enumerate(sweep.points):
-        mine = [r for r in rows if ids.get(r["run_id"]) == k]
+        mine = [r for r in rows if r.get("point") == str(k)]
         entry: dict[str, Any] = {"point": k, **dict(point), "n": len(mine)}
         for m in metrics:
             entry[m] = mean_ci([float(r[m]) for r in mine])

@@ -22,8 +22,10 @@ one line naming the sweep file and the key.
 
 Identity. A run's id hashes everything that decides its result: the resolved
 scenario (the base file's content with every override applied and validated),
-the content of every file it reads (a GeoJSON city), the seed and netsim's
-version; so an edited base file, city or release never reuses an old row. The
+the content of every file it reads (a GeoJSON city), the seed, netsim's
+version and a hash of its source code; so an edited base file, city or netsim
+never reuses an old row (and a run checks, when it starts, that its scenario
+still has the identity the sweep was loaded with). The
 sweep's id hashes the same for every grid point, without the seeds: more seeds
 extend a sweep, any other change makes it a different sweep.
 """
@@ -79,6 +81,7 @@ class Task:
     base: str
     overrides: tuple[str, ...]
     sweep_id: str = ""
+    identity: str = ""  # point_identity of the scenario when the sweep was loaded
 
     @property
     def point_dict(self) -> dict[str, Any]:
@@ -101,7 +104,25 @@ def point_identity(sc: Scenario) -> str:
         except OSError as exc:
             raise ConfigError("buildings.file", f"cannot read: {exc.strerror or exc}") from None
         doc["buildings"].pop("file")  # where the city lives does not matter, what it holds does
-    return json.dumps({"netsim": __version__, "scenario": doc, "files": files}, sort_keys=True)
+    doc_all = {"netsim": __version__, "code": code_fingerprint(), "scenario": doc, "files": files}
+    return json.dumps(doc_all, sort_keys=True)
+
+
+def code_fingerprint() -> str:
+    """A hash of netsim's own source files: a changed netsim (not only a new version number)
+    is a new definition, so its runs never mix with older ones."""
+    global _FINGERPRINT
+    if _FINGERPRINT is None:
+        root = Path(__file__).resolve().parents[1]
+        h = hashlib.sha256()
+        for path in sorted(root.rglob("*.py")):
+            h.update(str(path.relative_to(root)).encode())
+            h.update(path.read_bytes())
+        _FINGERPRINT = h.hexdigest()[:16]
+    return _FINGERPRINT
+
+
+_FINGERPRINT: str | None = None
 
 
 @dataclass(frozen=True)
@@ -146,7 +167,10 @@ class Sweep:
                 row_point = (*self.fixed, *point)
                 run_id = f"{k:04d}-{seed}-{digest}"
                 overrides = self.overrides(point, seed)
-                out.append(Task(run_id, k, row_point, seed, self.base, overrides, self.sweep_id))
+                task = Task(
+                    run_id, k, row_point, seed, self.base, overrides, self.sweep_id, self.identities[k]
+                )
+                out.append(task)
         return out
 
     def definition(self) -> dict[str, Any]:
@@ -158,7 +182,7 @@ class Sweep:
             "base": self.base,
             "netsim": __version__,
             "set": dict(self.fixed),
-            "grid": {k: sorted({str(dict(p)[k]) for p in self.points}) for k in self.grid_keys},
+            "grid": {k: list(dict.fromkeys(dict(p)[k] for p in self.points)) for k in self.grid_keys},
             "seeds": list(self.seeds),
             "duration_s": self.duration_s,
         }
@@ -194,6 +218,10 @@ def load_sweep(path: str | Path) -> Sweep:
     clash = sorted(set(spec.set) & set(spec.grid))
     if clash:
         raise ConfigError(f"grid.{clash[0]}", "is also in [set]: a key is either fixed or swept", src)
+    for table, keys_in in (("set", spec.set), ("grid", spec.grid)):
+        for key, where in (("scenario.seed", "seeds and seed_start"), ("scenario.duration_s", "duration_s")):
+            if key in keys_in:
+                raise ConfigError(f"{table}.{key}", f"is set by the sweep itself: use [sweep] {where}", src)
     seeds = tuple(range(spec.sweep.seed_start, spec.sweep.seed_start + spec.sweep.seeds))
     draft = Sweep(
         spec.sweep.name, src, str(base), fixed, keys, points or ((),), seeds, spec.sweep.duration_s, ()

@@ -229,3 +229,33 @@ def test_resume_into_another_definition_stops_unless_force_new(tmp_path):
     bare.mkdir()
     (bare / "results.csv").write_bytes(before)
     assert _cli_sweep(first, bare).returncode == 2
+
+
+@pytest.mark.parametrize(
+    ("table", "key"), [("set", "scenario.seed"), ("grid", "scenario.seed"), ("set", "scenario.duration_s")]
+)
+def test_seed_and_duration_belong_to_the_sweep_section(tmp_path, table, key):
+    value = "[11, 12]" if table == "grid" else "30.0"
+    body = TINY.replace(f"[{table}]\n", f'[{table}]\n"{key}" = {value}\n')
+    with pytest.raises(ConfigError) as exc:
+        load_sweep(write(tmp_path, body))
+    assert f"{table}.{key}: is set by the sweep itself" in str(exc.value)
+
+
+def test_a_base_file_edited_while_the_sweep_runs_fails_its_runs(tmp_path):
+    base = tmp_path / "base.toml"
+    base.write_text(URBAN.read_text())
+    path = tmp_path / "s.toml"
+    path.write_text(TINY.replace("BASE", "base.toml").replace("seeds = 2", "seeds = 1"))
+    sw = load_sweep(path)
+    edited = []
+
+    def edit(row, k, n):  # after the first run, someone edits the base file
+        if not edited:
+            base.write_text(URBAN.read_text().replace("antennas = 8", "antennas = 2"))
+            edited.append(True)
+
+    ran, _, failed = run_sweep(sw, tmp_path / "out", serial=True, on_row=edit)
+    got = rows(tmp_path / "out" / "results.csv")
+    assert (ran, failed) == (2, 1) and [g["status"] for g in got] == ["ok", "failed"]
+    assert "changed while the sweep ran" in got[1]["error"]

@@ -121,3 +121,12 @@ def test_bad_warmup_and_start_are_refused_with_the_key(make_scenario, overrides,
 def test_default_warmup(make_scenario, duration, warmup):
     # 30 s, or the first half of a shorter run in whole Δt = 3 s epochs
     assert make_scenario(f"scenario.duration_s={duration}").scenario.warmup_s == warmup
+
+
+@pytest.mark.parametrize(
+    ("epoch", "duration", "warmup"), [(4.0, 80.0, 28.0), (7.0, 70.0, 28.0), (50.0, 300.0, 50.0)]
+)
+def test_default_warmup_is_whole_epochs_whatever_the_epoch(make_scenario, epoch, duration, warmup):
+    # 30 s rounded down to whole epochs (at least one): 7 x 4 s, 4 x 7 s, 1 x 50 s
+    sc = make_scenario(f"scenario.epoch_s={epoch}", f"scenario.duration_s={duration}", "scenario.tick_s=1.0")
+    assert sc.scenario.warmup_s == warmup
