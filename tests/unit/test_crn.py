@@ -4,12 +4,17 @@ Two planners on one seed must see the same users, and the same shadowing and fad
 every link they both have; a user's path must not depend on the other users.
 """
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from netsim.config import load_scenario
 from netsim.engine import Simulation, build_world
 from netsim.record import LinkState, MemorySink, UeState
 from netsim.rng import Draws, philox4x64, philox4x64_compiled
+
+URBAN = Path(__file__).resolve().parents[2] / "scenarios" / "urban.toml"
 
 
 def _run(sc):
@@ -18,19 +23,29 @@ def _run(sc):
     return sink
 
 
+SIGMA = {True: 3.1, False: 8.7}  # Table I's shadowing σ [dB], LoS and NLoS
+
+
 def _links(sink):
-    """{(time_ns, ue): (uav, shadowing_db, fading_db)} of every link."""
+    """{(time_ns, ue): (uav, los, z, shadowing_db, fading_db)} of every link, z = ξ/σ."""
     out = {}
     for rec in sink.topic(LinkState.topic):
         for i, ue in enumerate(rec.ue):
-            out[(rec.time_ns, int(ue))] = (int(rec.uav[i]), rec.shadowing_db[i], rec.fading_db[i])
+            los = bool(rec.los[i])
+            z = rec.shadowing_db[i] / SIGMA[los]
+            out[(rec.time_ns, int(ue))] = (int(rec.uav[i]), los, z, rec.shadowing_db[i], rec.fading_db[i])
     return out
 
 
-def test_two_planners_one_seed_share_paths_shadowing_and_fading(make_scenario):
-    common = ("scenario.duration_s=30.0", "users.count=30", "uavs.count=3", "buildings.count=15")
-    a = _run(make_scenario(*common, "planner.kind='centroid'"))
-    b = _run(make_scenario(*common, "planner.kind='hover'"))
+def test_two_planners_one_seed_share_paths_shadowing_and_fading():
+    # the urban scenario, seed 5: the two planners' UAVs stand where some shared links change
+    # LoS state, and each serves some users the other does not
+    def run(kind):
+        return _run(
+            load_scenario(URBAN, [f"planner.kind='{kind}'", "scenario.seed=5"], duration_s=30.0).config
+        )
+
+    a, b = run("paper"), run("benchmark")
     for ra, rb in zip(a.topic(UeState.topic), b.topic(UeState.topic), strict=True):
         assert np.array_equal(ra.x, rb.x) and np.array_equal(ra.y, rb.y)
     la, lb = _links(a), _links(b)
@@ -39,10 +54,14 @@ def test_two_planners_one_seed_share_paths_shadowing_and_fading(make_scenario):
     only = la.keys() ^ lb.keys()
     # the two planners must really differ, or the test proves nothing
     assert len(only) + len(other) > 20 and len(same) > 100
-    for k in same:
-        assert la[k][1:] == lb[k][1:], k
-    # a user served by a different UAV has a different link, so different draws
-    assert sum(la[k][2] != lb[k][2] for k in other) == len(other)
+    both_los = [k for k in same if la[k][1] == lb[k][1]]
+    los_differs = [k for k in same if la[k][1] != lb[k][1]]
+    assert len(los_differs) > 0  # the UAVs stand elsewhere: some shared links change LoS state
+    for k in same:  # the same standard normal of shadowing on every shared link
+        assert la[k][2] == pytest.approx(lb[k][2], rel=1e-12), k
+    for k in both_los:  # and, where the LoS state agrees, the same dB values
+        assert la[k][3:] == lb[k][3:], k
+    # (a user served by another UAV has another link, hence other draws: test_draws_are_named...)
 
 
 def test_a_users_path_does_not_depend_on_the_other_users(make_scenario):
