@@ -1,0 +1,145 @@
+"""The engine's physics, checked against hand-computed formulas and independent oracles:
+line of sight, the link budget, urllc_ok, the shadowing's spread per class, and the summary
+metrics on vectors whose values are known by hand."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from netsim.analysis.summary import Summarizer
+from netsim.engine import Simulation, build_world
+from netsim.geometry import segments_hit_boxes
+from netsim.record import (
+    AssociationRecord,
+    LinkState,
+    MemorySink,
+    MetricsRecord,
+    UavState,
+    UeState,
+)
+
+# Table I and the default link budget: P_tx 30 dBm, G 10 + 0 dBi, N = −174 + 60 + 8 dBm
+NOISE_DBM = -174 + 10 * math.log10(1e6) + 8.0
+
+
+@pytest.fixture(scope="module")
+def urban_like():
+    """120 s, 80 users among 80 buildings under hovering UAVs (a planner would seek line of
+    sight), so that both LoS and NLoS links are common, URLLC ones included."""
+    from netsim.config import apply_overrides, validate_mapping
+
+    data = apply_overrides(
+        {},
+        ["scenario.duration_s=120.0", "users.count=80", "buildings.count=80", "planner.kind='hover'"],
+    )
+    sink = MemorySink()
+    world = build_world(validate_mapping(data, "<test>"))
+    Simulation(world, sink).run()
+    return sink, world
+
+
+def _states(sink):
+    ue = {r.time_ns: r for r in sink.topic(UeState.topic)}
+    uav = {r.time_ns: r for r in sink.topic(UavState.topic)}
+    return ue, uav
+
+
+def test_los_and_link_budget_by_hand(urban_like):
+    sink, world = urban_like
+    boxes = world.buildings.bounding_boxes()
+    ue, uav = _states(sink)
+    n_los = n_nlos = 0
+    for rec in sink.topic(LinkState.topic):
+        if len(rec.ue) == 0:
+            continue
+        u, a = ue[rec.time_ns], uav[rec.time_ns]
+        p = np.column_stack([a.x[rec.uav], a.y[rec.uav], a.z[rec.uav]])
+        q = np.column_stack([u.x[rec.ue], u.y[rec.ue], u.z[rec.ue]])
+        # an independent LoS oracle: the numpy slab test of every (segment, box) pair
+        m, b = len(p), len(boxes)
+        pairs = [np.repeat(p, b, axis=0), np.repeat(q, b, axis=0)]
+        lo, hi = np.tile(boxes[:, :3], (m, 1)), np.tile(boxes[:, 3:], (m, 1))
+        hit = segments_hit_boxes(*pairs, lo, hi).reshape(m, b).any(axis=1)
+        assert np.array_equal(rec.los, ~hit)
+        d = np.linalg.norm(p - q, axis=1)
+        assert rec.distance_m == pytest.approx(d)
+        alpha = np.where(rec.los, 69.8, 82.7)
+        beta = np.where(rec.los, 2.0, 2.69)
+        mean_snr = 30 + 10 + 0 - (alpha + 10 * beta * np.log10(np.maximum(d, 1.0))) - NOISE_DBM
+        assert rec.snr_db == pytest.approx(mean_snr - rec.shadowing_db + rec.fading_db, abs=1e-9)
+        assert rec.rate_bps == pytest.approx(1e6 * np.log2(1 + 10 ** (rec.snr_db / 10)), rel=1e-12)
+        n_los += int(rec.los.sum())
+        n_nlos += int((~rec.los).sum())
+    assert n_los > 100 and n_nlos > 10  # both states are exercised
+
+
+def test_urllc_ok_is_urllc_and_los_and_rate(urban_like):
+    sink, world = urban_like
+    seen = {True: 0, False: 0}
+    for rec in sink.topic(LinkState.topic):
+        urllc = world.is_urllc[rec.ue]
+        want = urllc & rec.los & (rec.rate_bps >= 10e6)
+        assert np.array_equal(rec.urllc_ok, want)
+        # and the two ways to fail it both happen: NLoS, and LoS with a faded rate
+        seen[True] += int((urllc & ~rec.los).sum())
+        seen[False] += int((urllc & rec.los & (rec.rate_bps < 10e6)).sum())
+    assert seen[True] > 0 and seen[False] > 0
+
+
+def test_shadowing_has_each_class_spread(urban_like):
+    """One draw per (user, UAV, epoch): its spread is σ_LoS = 3.1 dB on LoS links and σ_NLoS =
+    8.7 dB on NLoS ones (chi-square interval of the variance at a 1e-3 false-alarm rate)."""
+    sink, _ = urban_like
+    draws: dict[bool, dict[tuple[int, int, int], float]] = {True: {}, False: {}}
+    for rec in sink.topic(LinkState.topic):
+        epoch = rec.time_ns // 3_000_000_000
+        for i in range(len(rec.ue)):
+            draws[bool(rec.los[i])][(int(rec.ue[i]), int(rec.uav[i]), epoch)] = rec.shadowing_db[i]
+    for los, sigma in ((True, 3.1), (False, 8.7)):
+        x = np.array(list(draws[los].values()))
+        n = len(x)
+        assert n >= 20
+        s2 = float(np.sum(x * x)) / n  # the mean is 0 by construction
+        lo, hi = stats.chi2.ppf([5e-4, 1 - 5e-4], n) / n
+        assert lo * sigma**2 <= s2 <= hi * sigma**2, (los, math.sqrt(s2), n)
+
+
+def _ue(t, n):
+    z = np.zeros(n)
+    return UeState(t, np.arange(n), ("urllc",) * n, z, z, z, z, z)
+
+
+def test_summary_metrics_on_known_vectors():
+    """Two ticks of 0.5 s, 3 users (users 0, 1 URLLC), one UAV moving 3-4-5 m."""
+    s = Summarizer(0.5)
+    for t, rates, ok, served in (
+        (0, {0: 10e6, 2: 20e6}, [True, False], [0, 2]),
+        (500_000_000, {0: 30e6, 1: 10e6}, [False, True], [0, 1]),
+    ):
+        ue = np.array(served)
+        r = np.array([rates[i] for i in served])
+        s.emit(_ue(t, 3))
+        s.emit(LinkState(t, ue, np.zeros(2, np.int64), np.ones(2, bool), r, r, r, np.array(ok), r, r))
+        urllc = ue < 2
+        s.emit(
+            MetricsRecord(
+                t, float(r.sum()), float(r[urllc].sum()), float(r[~urllc].sum()), sum(ok), 2, len(served)
+            )
+        )
+        xy = np.array([[0.0, 0.0]]) if t == 0 else np.array([[3.0, 4.0]])
+        one = np.ones(1)
+        s.emit(UavState(t, np.zeros(1, np.int64), xy[:, 0], xy[:, 1], one, one, one, one, one, one, one))
+    s.emit(AssociationRecord(0, np.arange(3), np.array([0, -1, 0]), 0))
+    s.emit(AssociationRecord(500_000_000, np.arange(3), np.array([0, 0, 1]), 1))
+    got = s.summary()
+    assert got.ticks == 2 and got.simulated_s == 1.0
+    assert got.mean_sum_mbps == pytest.approx((30 + 40) / 2)
+    # URLLC user-ticks: 4, satisfied: 2 (user 0 at tick 0, user 1 at tick 1)
+    assert got.urllc_satisfaction == pytest.approx(0.5)
+    assert got.urllc_outage_s == pytest.approx((4 - 2) * 0.5 / 2)  # per URLLC user
+    assert got.served_fraction == pytest.approx(4 / 6)
+    # per-user mean rates 20, 5, 10 Mbit/s: Jain = 35² / (3·(400 + 25 + 100)) = 1225/1575
+    assert got.jain_fairness == pytest.approx(1225 / 1575)
+    assert got.handovers == 1 and got.distance_flown_m == pytest.approx(5.0)
