@@ -27,6 +27,7 @@ def default_log_path(loaded: LoadedScenario) -> Path:
 def format_value(v: float | int) -> str:
     if isinstance(v, int):
         return f"{v:d}"
+    v = v + 0.0  # -0.0 prints as 0
     return f"{v:.4g}" if abs(v) < 1e5 else f"{v:.0f}"
 
 

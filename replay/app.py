@@ -74,8 +74,13 @@ def replay_command(
             f"netsim: warning: {log}: incomplete log, replaying up to its last whole chunk", file=sys.stderr
         )
     t0 = time.perf_counter()
+    scratch: Path | None = None  # a folder of ours, removed when the server stops
     if serve or spawn or (save is None and has_display()):
-        target = save or Path(tempfile.mkdtemp(prefix="netsim-replay-")) / f"{log.stem}.rrd"
+        if save is None:
+            scratch = Path(tempfile.mkdtemp(prefix="netsim-replay-"))
+            target = scratch / f"{log.stem}.rrd"
+        else:
+            target = save
     else:
         target = save or log.with_suffix(".rrd")
     try:
@@ -92,7 +97,11 @@ def replay_command(
             print("no display ($DISPLAY and $WAYLAND_DISPLAY are unset): saving instead of opening a viewer")
         print(f"wrote {target} in {took:.2f} s; open it with: rerun {target}")
     if serve:
-        return _serve(target, port, web_port)
+        try:
+            return _serve(target, port, web_port)
+        finally:
+            if scratch is not None:
+                shutil.rmtree(scratch, ignore_errors=True)
     if spawn or (save is None and has_display()):
         cmd = [rerun_binary(), "--bind", "127.0.0.1", "--port", str(port), str(target)]
         subprocess.Popen(cmd, env=private_env(), stdin=subprocess.DEVNULL, start_new_session=True)
@@ -131,13 +140,15 @@ def _serve(rrd: Path, port: int, web_port: int) -> int:
         str(rrd),
     ]
     # `rerun` on PATH is a Python wrapper around the real binary: run both in their own process
-    # group, so that stopping the server stops every process of it
+    # group, so that stopping the server stops every process of it. Its stderr goes to a file,
+    # not a pipe nobody reads until the end (a full pipe would block the server).
+    errlog = tempfile.TemporaryFile()
     proc = subprocess.Popen(
         cmd,
         env=private_env(),
         stdin=subprocess.DEVNULL,
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
+        stderr=errlog,
         start_new_session=True,
     )
     url = f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp://127.0.0.1:{port}/proxy"
@@ -157,6 +168,9 @@ def _serve(rrd: Path, port: int, web_port: int) -> int:
         for s, h in old.items():
             signal.signal(s, h)
     if code != 0:
-        err = (proc.stderr.read().decode(errors="replace") if proc.stderr else "").strip().splitlines()
+        errlog.seek(max(0, errlog.seek(0, os.SEEK_END) - 4096))
+        err = errlog.read().decode(errors="replace").strip().splitlines()
+        errlog.close()
         raise ReplayError(f"the Rerun server stopped: {err[-1] if err else f'exit code {code}'}")
+    errlog.close()
     return 0

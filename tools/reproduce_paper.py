@@ -187,7 +187,7 @@ def axis_trend(rows, x: str, metric: str, fixed: dict[str, str], expect: str) ->
             else f"not shown to be flat (90 % interval [{st90['ci_low']:+.{d}f}, {st90['ci_high']:+.{d}f}], "
             f"margin ±{margin:.{d}f})"
         )
-        mark = "**reproduced**" if equivalent else "**not reproduced**"
+        mark = "**flat**" if equivalent else "**not shown flat**"
     else:
         got = "rises significantly" if lo > 0 else "falls significantly" if hi < 0 else "no significant trend"
         mark = "**reproduced**" if got == expect else "**not reproduced**"
@@ -267,8 +267,10 @@ def trends(a_rows, b_rows, c_rows) -> list[str]:
         "its span (the change the whole axis makes), then its mean and interval over seeds:",
         '"rises significantly", "falls significantly" or "no significant trend". Where the paper',
         "claims no trend, netsim asks for evidence of flatness: two one-sided tests at 5 % (the 90 %",
-        "interval of the change inside ±5 % of the metric's mean). A claim is **reproduced** only",
-        "when the verdict is the paper's. Each trend also lists every grid value against the first.",
+        "interval of the change inside ±5 % of the metric's mean); the same test checks that the",
+        "velocity axis no longer moves every planner alike (**flat** or **not shown flat**). A",
+        "claim is **reproduced** only when the verdict is the paper's. Each trend also lists every",
+        "grid value against the first.",
         "",
     ]
     r = "uavs.coverage_radius_m"
@@ -317,7 +319,8 @@ def trends(a_rows, b_rows, c_rows) -> list[str]:
         for planner in planners(sel):
             fixed = {"planner.kind": planner, "users.count": users}
             out.append(
-                f"  - `{planner}` sum throughput against velocity (the paper reports no trend): "
+                f"  - `{planner}` against velocity (a planner-independent rise was the transient's; "
+                "flat means equivalent within ±5 %): sum throughput "
                 + axis_trend(c_rows, "users.speed_mps", "mean_sum_mbps", fixed, "no trend")
                 + "; served fraction: "
                 + axis_trend(c_rows, "users.speed_mps", "served_fraction", fixed, "no trend")

@@ -125,7 +125,9 @@ def test_serve_binds_loopback_only_and_stops_on_sigint(replayed, tmp_path):
 
     run, _ = replayed
     port, web = _free_port(), _free_port()
-    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache")}
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache"), "TMPDIR": str(scratch)}
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -172,3 +174,4 @@ def test_serve_binds_loopback_only_and_stops_on_sigint(replayed, tmp_path):
         if f"--web-viewer-port {web}" in " ".join(p.info["cmdline"] or [])
     ]
     assert not left, "the Rerun server outlived netsim replay --serve"
+    assert not list(scratch.glob("netsim-replay-*")), "the served recording's folder was left behind"
