@@ -75,17 +75,34 @@ def test_los_and_link_budget_by_hand(urban_like):
     assert n_los > 100 and n_nlos > 10  # both states are exercised
 
 
-def test_urllc_ok_is_urllc_and_los_and_rate(urban_like):
-    sink, world = urban_like
-    seen = {True: 0, False: 0}
+def _urllc_cases(sink, world) -> dict[str, int]:
+    seen = {"ok": 0, "nlos_fast": 0, "los_faded": 0}
     for rec in sink.topic(LinkState.topic):
         urllc = world.is_urllc[rec.ue]
         want = urllc & rec.los & (rec.rate_bps >= 10e6)
         assert np.array_equal(rec.urllc_ok, want)
-        # and the two ways to fail it both happen: NLoS, and LoS with a faded rate
-        seen[True] += int((urllc & ~rec.los).sum())
-        seen[False] += int((urllc & rec.los & (rec.rate_bps < 10e6)).sum())
-    assert seen[True] > 0 and seen[False] > 0
+        seen["ok"] += int(want.sum())
+        seen["nlos_fast"] += int((urllc & ~rec.los & (rec.rate_bps >= 10e6)).sum())
+        seen["los_faded"] += int((urllc & rec.los & (rec.rate_bps < 10e6)).sum())
+    return seen
+
+
+def test_urllc_ok_is_urllc_and_los_and_rate(urban_like):
+    """LoS and the rate, both: a LoS link faded below 10 Mbit/s does not count (default link
+    budget); nor does an NLoS link fast enough, which a wideband setting (100 MHz, NF 7 dB,
+    0 dBi) makes common among 150 small buildings."""
+    from netsim.config import apply_overrides, validate_mapping
+
+    narrow = _urllc_cases(*urban_like)
+    assert narrow["ok"] > 0 and narrow["los_faded"] > 0, narrow
+    wide = ["radio.bandwidth_hz=1e8", "radio.noise_figure_db=7.0", "radio.tx_gain_dbi=0.0"]
+    city = ["buildings.count=150", "buildings.size_m=[8.0, 20.0]", "users.count=100"]
+    base = ["scenario.duration_s=120.0", "planner.kind='hover'", *city, *wide]
+    sink = MemorySink()
+    world = build_world(validate_mapping(apply_overrides({}, base), "<test>"))
+    Simulation(world, sink).run()
+    wideband = _urllc_cases(sink, world)
+    assert wideband["ok"] > 0 and wideband["nlos_fast"] > 0, wideband
 
 
 def test_shadowing_has_each_class_spread(urban_like):
