@@ -151,12 +151,61 @@ def test_summary_metrics_on_known_vectors():
     s.emit(AssociationRecord(0, np.arange(3), np.array([0, -1, 0]), 0))
     s.emit(AssociationRecord(500_000_000, np.arange(3), np.array([0, 0, 1]), 1))
     got = s.summary()
-    assert got.ticks == 2 and got.simulated_s == 1.0
-    assert got.mean_sum_mbps == pytest.approx((30 + 40) / 2)
+    exact = {"rel": 1e-12, "abs": 0.0}
+    assert got.ticks == 2 and got.simulated_s == 1.0 and got.warmup_s == 0.0
+    assert got.mean_sum_mbps == pytest.approx((30 + 40) / 2, **exact)
+    # URLLC users 0, 1: 10 + (30 + 10) Mbit/s over 2 ticks; eMBB user 2: 20 over 2 ticks
+    assert got.mean_urllc_mbps == pytest.approx(50 / 2, **exact)
+    assert got.mean_embb_mbps == pytest.approx(20 / 2, **exact)
     # URLLC user-ticks: 4, satisfied: 2 (user 0 at tick 0, user 1 at tick 1)
-    assert got.urllc_satisfaction == pytest.approx(0.5)
-    assert got.urllc_outage_s == pytest.approx((4 - 2) * 0.5 / 2)  # per URLLC user
-    assert got.served_fraction == pytest.approx(4 / 6)
+    assert got.urllc_satisfaction == pytest.approx(0.5, **exact)
+    assert got.urllc_outage_s == pytest.approx((4 - 2) * 0.5 / 2, **exact)  # per URLLC user
+    assert got.served_fraction == pytest.approx(4 / 6, **exact)
     # per-user mean rates 20, 5, 10 Mbit/s: Jain = 35² / (3·(400 + 25 + 100)) = 1225/1575
-    assert got.jain_fairness == pytest.approx(1225 / 1575)
-    assert got.handovers == 1 and got.distance_flown_m == pytest.approx(5.0)
+    assert got.jain_fairness == pytest.approx(1225 / 1575, **exact)
+    assert got.handovers == 1 and got.distance_flown_m == pytest.approx(5.0, **exact)
+
+
+@pytest.mark.parametrize(
+    ("x", "index"),
+    [
+        ([1.0, 1.0], 1.0),
+        ([1.0, 0.0], 0.5),
+        ([3.0, 1.0], 0.8),
+        ([2.0, 2.0, 2.0, 0.0], 0.75),
+        ([], 1.0),
+        ([0.0], 1.0),
+    ],
+)
+def test_jain_by_hand(x, index):
+    from netsim.analysis.summary import jain
+
+    # (Σx)² / (n·Σx²); by convention 1 for an empty or all-zero vector
+    assert jain(np.array(x)) == pytest.approx(index, rel=1e-12)
+
+
+def test_summary_edge_cases_by_hand():
+    # one tick, eMBB users only, two epochs with 2 and 3 handovers
+    s = Summarizer(0.5)
+    s.emit(UeState(0, np.arange(2), ("embb",) * 2, *(np.zeros(2),) * 5))
+    r = np.array([4e6, 6e6])
+    s.emit(
+        LinkState(0, np.arange(2), np.zeros(2, np.int64), np.ones(2, bool), r, r, r, np.zeros(2, bool), r, r)
+    )
+    s.emit(MetricsRecord(0, 10e6, 0.0, 10e6, 0, 0, 2))
+    s.emit(AssociationRecord(0, np.arange(2), np.zeros(2, np.int64), 2))
+    s.emit(AssociationRecord(0, np.arange(2), np.zeros(2, np.int64), 3))
+    got = s.summary()
+    assert got.ticks == 1 and got.mean_sum_mbps == 10.0 and got.mean_embb_mbps == 10.0
+    assert got.handovers == 5
+    assert got.urllc_satisfaction == 1.0 and got.urllc_outage_s == 0.0  # no URLLC user: none unmet
+    assert got.served_fraction == 1.0 and got.jain_fairness == pytest.approx(100 / 104, rel=1e-12)
+    # nothing at all: zero served, and the conventions for empty sets
+    empty = Summarizer(0.5).summary()
+    assert (empty.ticks, empty.served_fraction, empty.urllc_satisfaction, empty.jain_fairness) == (
+        0,
+        0.0,
+        1.0,
+        1.0,
+    )
+    assert empty.urllc_outage_s == 0.0 and empty.mean_sum_mbps == 0.0
