@@ -8,7 +8,7 @@ import pytest
 from netsim.association import LinkTable, associate, count_handovers
 
 
-def brute_force_value(links, is_urllc, cap):
+def brute_force_value(links, is_urllc, cap, previous=None, stickiness=0.0):
     """Best lexicographic objective over every assignment (tiny instances only)."""
     n, k = links.eligible.shape
     best = None
@@ -18,31 +18,40 @@ def brute_force_value(links, is_urllc, cap):
             continue
         if any(c >= 0 and not links.eligible[i, c] for i, c in enumerate(ch)):
             continue
-        value = objective(links, is_urllc, ch)
+        value = objective(links, is_urllc, ch, previous, stickiness)
         best = value if best is None or value > best else best
     return best
 
 
-def objective(links, is_urllc, ch):
+def objective(links, is_urllc, ch, previous=None, stickiness=0.0):
+    """(URLLC on an ok link, URLLC served, served, Σ rate + stickiness·max rate on the same UAV),
+    tier 4 rounded to 1 bit/s so that float sums in another order compare equal."""
     served = ch >= 0
     idx = np.flatnonzero(served)
     ok = sum(bool(links.urllc_ok[i, ch[i]]) and is_urllc[i] for i in idx)
-    return (ok, int(np.sum(is_urllc & served)), int(served.sum()))
+    rate_max = float(np.where(links.eligible, links.rate_bps, 0.0).max(initial=0.0)) or 1.0
+    prev = np.full(len(ch), -1) if previous is None else previous
+    t4 = sum(links.rate_bps[i, ch[i]] + stickiness * rate_max * (prev[i] == ch[i]) for i in idx)
+    return (ok, int(np.sum(is_urllc & served)), int(served.sum()), round(t4))
 
 
-@pytest.mark.parametrize("seed", range(40))
+@pytest.mark.parametrize("seed", range(60))
 def test_matches_brute_force_on_small_instances(seed):
     rng = np.random.default_rng(seed)
-    n, k, cap = rng.integers(1, 6), rng.integers(1, 3), int(rng.integers(1, 3))
+    n, k, cap = rng.integers(1, 8), rng.integers(1, 3), int(rng.integers(1, 4))
     eligible = rng.random((n, k)) < 0.7
     links = LinkTable(eligible, eligible & (rng.random((n, k)) < 0.5), rng.uniform(1e6, 3e7, (n, k)))
     is_urllc = rng.random(n) < 0.5
-    got = associate(links, is_urllc, cap, np.full(n, -1), 0.1)
+    previous = rng.integers(-1, k, n)
+    stickiness = float(rng.choice([0.0, 0.1, 0.5]))
+    got = associate(links, is_urllc, cap, previous, stickiness)
     for j in range(k):
         assert (got == j).sum() <= cap
     for i, j in enumerate(got):
         assert j == -1 or eligible[i, j]
-    assert objective(links, is_urllc, got) == brute_force_value(links, is_urllc, cap)
+    # every tier, the rates and the stickiness bonus included
+    want = brute_force_value(links, is_urllc, cap, previous, stickiness)
+    assert objective(links, is_urllc, got, previous, stickiness) == want
 
 
 def test_urllc_take_the_last_antenna():
@@ -65,3 +74,42 @@ def test_stickiness_keeps_the_current_uav_on_ties():
 
 def test_count_handovers():
     assert count_handovers(np.array([0, 1, -1, 2]), np.array([1, 1, 0, -1])) == 1
+    # to and from UAV 0 count; staying, gaining and losing service do not
+    assert count_handovers(np.array([1, 2, 0, -1, 0]), np.array([0, 2, 1, 0, -1])) == 2
+
+
+def test_one_more_user_served_beats_any_rate_gain():
+    # A reaches both UAVs (30 Mbit/s on UAV 0, 1 Mbit/s on UAV 1), B only UAV 0 (1 Mbit/s);
+    # one antenna each: serving both (A on UAV 1) beats A alone on its best link
+    links = LinkTable(
+        np.array([[True, True], [True, False]]), np.zeros((2, 2), bool), np.array([[3e7, 1e6], [1e6, 0.0]])
+    )
+    for stickiness in (0.0, 0.5, 1.0):
+        got = associate(links, np.zeros(2, bool), 1, np.array([0, -1]), stickiness)
+        assert got.tolist() == [1, 0]
+
+
+def test_a_served_urllc_user_beats_any_number_of_embb_users():
+    # one UAV, one antenna, six users at the same rate: the URLLC one (without an ok link) is
+    # served, however many eMBB users there are
+    n = 6
+    eligible = np.ones((n, 1), bool)
+    links = LinkTable(eligible, np.zeros((n, 1), bool), np.full((n, 1), 1e7))
+    is_urllc = np.array([True, False, False, False, False, False])
+    got = associate(links, is_urllc, 1, np.full(n, -1), 0.0)
+    assert got.tolist() == [0, -1, -1, -1, -1, -1]
+
+
+def test_an_ok_link_beats_serving_one_more_user():
+    # U (URLLC) meets its rate only via UAV 0; E (eMBB, 30 Mbit/s) reaches UAV 0 only; one
+    # antenna each. Tier 1 puts U on UAV 0 and leaves E out, though U on UAV 1 would let both in
+    eligible = np.array([[True, True], [True, False]])
+    ok = np.array([[True, False], [False, False]])
+    links = LinkTable(eligible, ok, np.array([[1e7, 1e7], [3e7, 0.0]]))
+    got = associate(links, np.array([True, False]), 1, np.full(2, -1), 0.0)
+    assert got.tolist() == [0, -1]
+
+
+def test_a_lone_urllc_user_takes_its_ok_link_over_a_faster_one():
+    links = LinkTable(np.ones((1, 2), bool), np.array([[False, True]]), np.array([[3e7, 1e6]]))
+    assert associate(links, np.array([True]), 1, np.full(1, -1), 0.0).tolist() == [1]
