@@ -2,6 +2,7 @@
 line of sight, the link budget, urllc_ok, the shadowing's spread per class, and the summary
 metrics on vectors whose values are known by hand."""
 
+import itertools
 import math
 
 import numpy as np
@@ -209,3 +210,46 @@ def test_summary_edge_cases_by_hand():
         1.0,
     )
     assert empty.urllc_outage_s == 0.0 and empty.mean_sum_mbps == 0.0
+
+
+def test_logged_positions_follow_the_logged_velocities(urban_like):
+    """Closed-form kinematics between ticks (Δ = 0.5 s): a user moves by v·Δ (held for its slot,
+    kept in the region); a UAV moves by v·Δ toward its target, or lands on it when that is
+    within reach, and then stops."""
+    sink, world = urban_like
+    ue = sink.topic(UeState.topic)
+    w, h = world.config.region.size_m
+    moved = 0
+    for a, b in itertools.pairwise(ue):
+        want_x = np.clip(a.x + a.vx * 0.5, 0.0, w)
+        want_y = np.clip(a.y + a.vy * 0.5, 0.0, h)
+        assert b.x == pytest.approx(want_x, abs=1e-9) and b.y == pytest.approx(want_y, abs=1e-9)
+        moved += int(np.count_nonzero(np.hypot(a.vx, a.vy) > 0))
+    assert moved > 1000
+    # the UAVs hover in that run: fly them with a planner
+    from netsim.config import apply_overrides, validate_mapping
+
+    sink = MemorySink()
+    data = apply_overrides({}, ["scenario.duration_s=60.0", "users.count=35", "planner.kind='centroid'"])
+    Simulation(build_world(validate_mapping(data, "<test>")), sink).run()
+    uav = sink.topic(UavState.topic)
+    flying = landed = 0
+    for a, b in itertools.pairwise(uav):
+        step = np.column_stack([a.vx, a.vy]) * 0.5
+        left = np.column_stack([a.target_x - a.x, a.target_y - a.y])
+        lands = np.hypot(*left.T) <= np.hypot(*step.T) + 1e-9
+        want = np.where(
+            lands[:, None], np.column_stack([a.target_x, a.target_y]), np.column_stack([a.x, a.y]) + step
+        )
+        assert np.column_stack([b.x, b.y]) == pytest.approx(want, abs=1e-9)
+        # after landing a UAV stands still until the next plan
+        at_target = (b.x == b.target_x) & (b.y == b.target_y)
+        assert np.all(np.hypot(b.vx, b.vy)[at_target & (b.time_ns % 3_000_000_000 != 0)] == 0.0)
+        flying += int(np.count_nonzero(~lands & (np.hypot(*step.T) > 0)))
+        landed += int(np.count_nonzero(lands & (np.hypot(*step.T) > 0)))
+    assert flying > 0 and landed > 0
+    # at an epoch the plan sets the speed: the target's distance over Δt = 3 s, at most V_max = 10
+    for a in uav:
+        if a.time_ns % 3_000_000_000 == 0:
+            dist = np.hypot(a.target_x - a.x, a.target_y - a.y)
+            assert np.hypot(a.vx, a.vy) == pytest.approx(np.minimum(dist / 3.0, 10.0), abs=1e-9)
