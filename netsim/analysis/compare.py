@@ -284,12 +284,14 @@ def _load_logs(paths: list[Path]) -> Loaded:
         runs = [open_log(p) for p in paths]
     finally:
         reader_log.setLevel(level)
+    summaries = []
     for run in runs:
         sc = run.scenario.scenario
         expected = round((sc.duration_s - sc.warmup_s) / sc.tick_s)
         if run.truncated:
             raise CompareError(f"{run.path}: an incomplete log (cut short): refused; rerun that run")
-        got = summarize_log(run).ticks
+        summaries.append(summarize_log(run))
+        got = summaries[-1].ticks
         if got != expected:
             raise CompareError(
                 f"{run.path}: the run measured {got} of its {expected} ticks (interrupted?): refused; "
@@ -305,10 +307,10 @@ def _load_logs(paths: list[Path]) -> Loaded:
         if k in LOG_ALWAYS or (k not in LOG_EXCLUDED and len({canonical(f.get(k)) for f in flats}) > 1)
     ]
     rows: list[dict[str, Any]] = []
-    for run, flat in zip(runs, flats, strict=True):
+    for run, flat, summary in zip(runs, flats, summaries, strict=True):
         row: dict[str, Any] = {"log": str(run.path), "seed": run.seed}
         row.update({k: flat.get(k) for k in keys})
-        row.update(summarize_log(run).as_dict())
+        row.update(summary.as_dict())
         rows.append(row)
     source = str(paths[0]) if len(paths) == 1 else f"{paths[0]} and {len(paths) - 1} other logs"
     return Loaded(rows, keys, source)
