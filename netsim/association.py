@@ -1,4 +1,4 @@
-"""Association of users to UAVs under the l-antenna cap, solved optimally.
+"""Association of users to UAVs under the l-antenna cap, solved optimally, tier by tier.
 
 Each user is served by at most one UAV, each UAV serves at most ``l`` users
 (one per antenna), and only users within the coverage radius R (horizontal)
@@ -12,11 +12,25 @@ strict lexicographic order:
 4. the sum over served users of ``(rate + stickiness·rate_max·[same UAV as before])``,
    rates on the mean channel (|g|² = 1, no shadowing).
 
-The lexicographic order is made exact with weights: tier 4 is normalised to
-sum below 1, and tiers 3, 2, 1 weigh 1, (N+1) and (N+1)² per user. The
-problem is then a maximum-weight assignment of users to antenna slots (each
-UAV's column repeated ``l`` times), solved by
-:func:`scipy.optimize.linear_sum_assignment` (Hungarian/JV, optimal).
+It is solved in two exact stages, each a maximum-weight assignment of users to
+antenna slots (each UAV's column repeated ``c = min(l, users)`` times) by
+:func:`scipy.optimize.linear_sum_assignment`:
+
+* **Stage A, tiers 1–3**, with integer weights ``(S+1)²·[tier 1] + (S+1)·[tier 2] + 1``
+  per link, S the most users that can be served (≤ the slots). At most S links are
+  chosen, so a unit of a higher tier outweighs any change of the lower ones, and every
+  sum the solver forms is an integer below 2⁵³: exact in float64 (:data:`MAX_SERVED`
+  bounds S; a dense problem that size would not fit in memory anyway).
+* **Optimal duals of stage A**, by longest paths over the UAVs (at most K rounds,
+  exact in integers): ``v_j`` is the most that one more user at UAV j is worth, and
+  ``u_i = max(0, max_j w_ij − v_j)``. By complementary slackness the assignments optimal
+  for tiers 1–3 are *exactly* those that use only tight links (``u_i + v_j = w_ij``),
+  serve every user with ``u_i > 0`` and fill every UAV with ``v_j > 0``.
+* **Stage B, tier 4**, over the tight links only: weight ``C·([u_i > 0] + [v_j > 0]) +
+  (1 + t_ij)/2`` with ``t_ij`` the normalised tier-4 value in [0, 1] and C = S + 1, so
+  that meeting every obligation of stage A outweighs all of tier 4, and tier 4 is
+  resolved to float64 rounding of numbers of size ~S (not ~S³ as a single weighted
+  objective would need, which loses tier 4 around 10³ users).
 """
 
 from __future__ import annotations
@@ -30,6 +44,8 @@ from scipy.optimize import linear_sum_assignment
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
+
+MAX_SERVED = 200_000  # S·((S+1)² + S + 2) < 2⁵³ up to here: stage A's sums stay exact in float64
 
 
 @dataclass(frozen=True)
@@ -53,21 +69,90 @@ def associate(
     out = np.full(n, -1, dtype=np.int64)
     if n == 0 or k == 0 or not links.eligible.any():
         return out
+    # Only users with at least one eligible UAV enter the assignment.
+    rows = np.flatnonzero(links.eligible.any(axis=1))
+    elig = links.eligible[rows]
+    cap = min(antennas, len(rows))
+    served_max = min(len(rows), cap * k)
+    if served_max > MAX_SERVED:
+        raise ValueError(f"association of {served_max} users exceeds the exact bound {MAX_SERVED}")
+    big = float(served_max + 1)
+    urllc = is_urllc[rows, None]
+    w_a = big * big * (links.urllc_ok[rows] & urllc) + big * urllc + 1.0
+    w_a = np.where(elig, w_a, 0.0)
+    assign_a = _assign(w_a, cap)
+    u, v = _duals(w_a, elig, assign_a, cap)
+    tight = elig & (u[:, None] + v[None, :] == w_a)
+
     rate = np.where(links.eligible, links.rate_bps, 0.0)
     rate_max = float(rate.max()) or 1.0
     same = (previous[:, None] == np.arange(k)[None, :]) & links.eligible
-    tier4 = (rate + stickiness * rate_max * same) / ((1.0 + stickiness) * rate_max * (n + 1))
-    big = float(n + 1)
-    w = big * big * (links.urllc_ok & is_urllc[:, None]) + big * is_urllc[:, None] + 1.0 + tier4
-    w = np.where(links.eligible, w, 0.0)
-    # Only users with at least one eligible UAV enter the assignment.
-    rows = np.flatnonzero(links.eligible.any(axis=1))
-    cols = min(antennas, len(rows))
-    weights = np.repeat(w[rows], cols, axis=1)  # slot s of UAV j is column j*cols + s
-    r, c = linear_sum_assignment(weights, maximize=True)
-    keep = weights[r, c] > 0
-    out[rows[r[keep]]] = c[keep] // cols
+    t4 = (rate + stickiness * rate_max * same)[rows] / ((1.0 + stickiness) * rate_max)
+    bonus = big * ((u > 0)[:, None].astype(np.float64) + (v > 0)[None, :])
+    w_b = np.where(tight, bonus + 0.5 * (1.0 + t4), 0.0)
+    assign_b = _assign(w_b, cap)
+    if _value(w_a, assign_b) != _value(w_a, assign_a):
+        raise AssertionError("association stage B left the optimum of tiers 1-3")
+    out[rows] = assign_b
     return out
+
+
+def _assign(w: FloatArray, cap: int) -> IntArray:
+    """Maximum-weight assignment of rows to ``cap`` slots per column; links of weight 0 are absent."""
+    weights = np.repeat(w, cap, axis=1)  # slot s of UAV j is column j*cap + s
+    r, c = linear_sum_assignment(weights, maximize=True)
+    out = np.full(w.shape[0], -1, dtype=np.int64)
+    keep = weights[r, c] > 0
+    out[r[keep]] = c[keep] // cap
+    return out
+
+
+def _value(w: FloatArray, assign: IntArray) -> float:
+    """Total weight of an assignment (an exact integer for stage A's weights)."""
+    idx = np.flatnonzero(assign >= 0)
+    return float(w[idx, assign[idx]].sum())
+
+
+def _duals(w: FloatArray, elig: BoolArray, assign: IntArray, cap: int) -> tuple[FloatArray, FloatArray]:
+    """Optimal duals (u per user, v per UAV) of the b-matching LP at an optimal ``assign``.
+
+    v is the least solution of: v ≥ 0; v_j ≥ w_ij for every unserved user i; and
+    v_j ≥ v_j' + w_ij − w_ij' for every user i served by j' (moving i from j' to j frees
+    a slot at j'). Optimality of ``assign`` means the longest paths this defines are
+    finite and a UAV with a free slot gets v = 0; both are checked, with dual
+    feasibility and complementary slackness, so a wrong stage A cannot pass silently.
+    """
+    k = w.shape[1]
+    served = assign >= 0
+    neg = -np.inf
+    free = np.where(elig & ~served[:, None], w, neg)
+    v = np.maximum(free.max(axis=0, initial=neg), 0.0)
+    # move[j', j] = best gain of moving one user of j' to j
+    move = np.full((k, k), neg)
+    idx = np.flatnonzero(served)
+    if len(idx):
+        own = w[idx, assign[idx]]
+        gain = np.where(elig[idx], w[idx] - own[:, None], neg)
+        np.maximum.at(move, assign[idx], gain)
+    np.fill_diagonal(move, neg)
+    for _ in range(k + 1):
+        nxt = np.maximum(v, (v[:, None] + move).max(axis=0))
+        if np.array_equal(nxt, v):
+            break
+        v = nxt
+    else:
+        raise AssertionError("association stage A is not optimal: a profitable rotation exists")
+    u = np.maximum(np.where(elig, w - v[None, :], neg).max(axis=1), 0.0)
+    load = np.bincount(assign[served], minlength=k)
+    ok = (
+        np.all(~elig | (u[:, None] + v[None, :] >= w))
+        and np.all(u[served] + v[assign[served]] == w[idx, assign[idx]])
+        and np.all(u[~served] == 0)
+        and np.all(v[load < cap] == 0)
+    )
+    if not ok:
+        raise AssertionError("association stage A: duals fail complementary slackness")
+    return u, v
 
 
 def count_handovers(previous: IntArray, current: IntArray) -> int:

@@ -60,8 +60,8 @@ class ScenarioSection(_Section):
             # before validation anything may be here: resolve only from sane numbers, and let
             # the field checks report the rest
             sane = all(
-                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and 0 < v <= 1e7
-                for v in (duration, epoch)
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and lo <= v <= 1e7
+                for v, lo in ((duration, 1e-3), (epoch, 1e-3))
             )
             if sane:
                 data = {**data, "warmup_s": default_warmup_s(float(duration), float(epoch))}

@@ -16,7 +16,7 @@ import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import IO, Any, cast
 
 import numpy as np
 import orjson
@@ -125,6 +125,21 @@ def to_record(cls: type[Record], msg: dict[str, Any]) -> Record:
     return cls(**kwargs)
 
 
+class _Capped:
+    """A binary file whose reads never ask for more than what is left of it: a corrupt length
+    inside a record (an attachment's, a string's) then reads short instead of making Python
+    allocate the length it claims. (Not an ``io.RawIOBase``: mcap would wrap that in a
+    ``BufferedReader``, whose ``read(n)`` allocates n bytes first.)"""
+
+    def __init__(self, f: Any, size: int) -> None:
+        self._f, self._left = f, size
+
+    def read(self, n: int | None = -1) -> bytes:
+        data = self._f.read(self._left if n is None or n < 0 else min(n, self._left))
+        self._left -= len(data)
+        return bytes(data)
+
+
 def open_log(path: str | Path) -> RunLog:
     """Read a netsim log. Raises :class:`LogFormatError` when it cannot be one."""
     p = Path(path)
@@ -169,10 +184,14 @@ def _read(p: Path, f: Any) -> RunLog:
                 keep(topic, orjson.loads(rec.data))
 
     try:
-        # no record can be longer than the file: a corrupt length never makes us allocate more
+        # no record, and no field in one, can be longer than the file: a corrupt length never
+        # makes us allocate more
         size = os.fstat(f.fileno()).st_size
         reader = StreamReader(
-            f, emit_chunks=True, validate_crcs=True, record_size_limit=min(RECORD_LIMIT, size)
+            cast(IO[bytes], _Capped(f, size)),
+            emit_chunks=True,
+            validate_crcs=True,
+            record_size_limit=min(RECORD_LIMIT, size),
         )
         for rec in reader.records:
             if isinstance(rec, Chunk):

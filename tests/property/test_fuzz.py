@@ -241,3 +241,20 @@ def test_damaged_logs_read_partially_or_fail_cleanly(tmp_path, real_log, data):
     assert isinstance(run.messages, dict)
     for rec in run.records():  # every message that was read decodes into its typed record
         assert rec.time_ns >= 0
+
+
+def test_a_corrupt_length_inside_a_record_allocates_nothing(tmp_path, real_log):
+    """Hypothesis found it: one flipped bit in the scenario attachment's 8-byte data length
+    claimed 2^46 bytes, and reading it raised MemoryError. Reads are capped by what is left of
+    the file, so the log is reported incomplete instead."""
+    blob = bytearray(real_log)
+    at = blob.index(b"application/toml") + len(b"application/toml")
+    blob[at + 5] ^= 0x40
+    path = tmp_path / "damaged.mcap"
+    path.write_bytes(bytes(blob))
+    try:
+        run = open_log(path)
+    except LogFormatError as exc:
+        assert str(exc).startswith(str(path))
+    else:
+        assert run.truncated

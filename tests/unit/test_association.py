@@ -113,3 +113,67 @@ def test_an_ok_link_beats_serving_one_more_user():
 def test_a_lone_urllc_user_takes_its_ok_link_over_a_faster_one():
     links = LinkTable(np.ones((1, 2), bool), np.array([[False, True]]), np.array([[3e7, 1e6]]))
     assert associate(links, np.array([True]), 1, np.full(1, -1), 0.0).tolist() == [1]
+
+
+def lexicographic_optimum(links, is_urllc, cap, previous, stickiness):
+    """The tiered optimum by an independent exact method: a min-cost flow in Python integers.
+
+    Tier 4 is rounded to whole bit/s and the tiers are packed into one integer with
+    arbitrary precision, so the order is exact whatever the size. Only each UAV's S best
+    links can matter (S = the most users servable): if an optimum used a worse link of
+    UAV j, one of j's S best users would be free, and moving j's slot to it loses nothing.
+    """
+    import networkx as nx
+
+    k = links.eligible.shape[1]
+    rows = np.flatnonzero(links.eligible.any(axis=1))
+    c = min(cap, len(rows))
+    s_max = min(len(rows), c * k)
+    rate_max = float(np.where(links.eligible, links.rate_bps, 0.0).max())
+    t4 = np.rint(links.rate_bps + stickiness * rate_max * (previous[:, None] == np.arange(k)))
+    t4 = t4.astype(np.int64)
+    m = s_max * (int(t4[links.eligible].max()) + 1) + 1
+    ok = links.urllc_ok & is_urllc[:, None]
+    g = nx.DiGraph()
+    g.add_node("src", demand=-s_max)
+    g.add_node("sink", demand=s_max)
+    g.add_edge("src", "sink", capacity=s_max, weight=0)  # slots left empty
+    for j in range(k):
+        users = np.flatnonzero(links.eligible[:, j])
+        order = np.lexsort((-t4[users, j], -is_urllc[users].astype(int), -ok[users, j].astype(int)))
+        best = users[order[:s_max]]
+        for i in best:
+            w = int(ok[i, j]) * m**3 + int(is_urllc[i]) * m**2 + m + int(t4[i, j])
+            g.add_edge(("u", int(i)), ("v", j), capacity=1, weight=-w)
+            g.add_edge("src", ("u", int(i)), capacity=1, weight=0)
+        g.add_edge(("v", j), "sink", capacity=c, weight=0)
+    total = -nx.min_cost_flow_cost(g)
+    t1, rest = divmod(total, m**3)
+    t2, rest = divmod(rest, m**2)
+    t3, t4_sum = divmod(rest, m)
+    return (t1, t2, t3, t4_sum)
+
+
+def test_exact_tier_by_tier_at_a_hundred_thousand_users():
+    # 10^5 users, 12 UAVs of 8 antennas; the last UAV reaches only 3 users and cannot fill,
+    # few links meet URLLC: every tier is active. A single weighted objective needs weights
+    # of (N+1)^2 ~ 1e10 here and rounds tier 4 away (it lost 78 Mbit/s, 0.4 % of the rate sum).
+    n, k, cap = 100_000, 12, 8
+    rng = np.random.default_rng(1)
+    eligible = np.zeros((n, k), bool)
+    eligible[np.arange(n), rng.integers(0, k - 1, n)] = True
+    eligible[np.arange(n), rng.integers(0, k - 1, n)] = True
+    eligible[:, k - 1] = False
+    eligible[:3, k - 1] = True
+    is_urllc = rng.random(n) < 0.3
+    ok = eligible & (rng.random((n, k)) < 0.001)
+    links = LinkTable(eligible, ok, rng.uniform(1e6, 3e8, (n, k)))
+    previous = rng.integers(-1, k, n)
+    got = associate(links, is_urllc, cap, previous, 0.1)
+    assert np.bincount(got[got >= 0], minlength=k).max() <= cap
+    assert np.all(eligible[got >= 0, got[got >= 0]])
+    want = lexicographic_optimum(links, is_urllc, cap, previous, 0.1)
+    have = objective(links, is_urllc, got, previous, 0.1)
+    assert have[:3] == want[:3]
+    assert want[:3] == (56, 88, 91)  # the instance really has every tier at work
+    assert abs(have[3] - want[3]) <= have[2]  # tier 4 rounded to 1 bit/s per served user
