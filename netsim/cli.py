@@ -6,15 +6,19 @@ User errors (bad scenario, bad override, unreadable file) print one line,
 
 from __future__ import annotations
 
-import sys
-from collections.abc import Iterator
-from contextlib import contextmanager
-from pathlib import Path
+from netsim import signals
 
-import click
+signals.install()  # before the heavy imports: a Ctrl-C from here on exits 130, not a traceback
 
-from netsim import __version__
-from netsim.errors import NetsimError, OutputError
+import sys  # noqa: E402
+from collections.abc import Iterator  # noqa: E402
+from contextlib import contextmanager  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import click  # noqa: E402
+
+from netsim import __version__  # noqa: E402
+from netsim.errors import NetsimError, OutputError, printable  # noqa: E402
 
 EXIT_USER_ERROR = 2
 
@@ -25,17 +29,30 @@ def _user_errors() -> Iterator[None]:
         yield
     except NetsimError as exc:
         for line in str(exc).splitlines():  # one line per error, each a whole message
-            click.echo(f"netsim: {line}", err=True)
+            click.echo(f"netsim: {printable(line, 2000)}", err=True)
         sys.exit(EXIT_USER_ERROR)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, "--version", prog_name="netsim")
-def main() -> None:
+def cli() -> None:
     """Discrete-event simulator of UAV-assisted mmWave networks (URLLC + eMBB)."""
 
 
-@main.command()
+def main(argv: list[str] | None = None) -> None:
+    """The ``netsim`` command. SIGINT / SIGTERM at any point exit 130 / 143 with one line;
+    the commands that write files finish them first."""
+    signals.install()
+    try:
+        cli.main(args=argv, prog_name="netsim")
+    except signals.Interrupted as stop:
+        click.echo("netsim: interrupted", err=True)
+        sys.exit(stop.code)
+    finally:  # the work is done and its files are whole: later signals do not change the exit code
+        signals.ignore()
+
+
+@cli.command()
 @click.argument("scenario", type=click.Path(path_type=Path))
 @click.option("--seed", type=click.IntRange(min=0), default=None, help="Root seed (overrides scenario.seed).")
 @click.option(
@@ -55,8 +72,10 @@ def main() -> None:
     "--out",
     type=click.Path(path_type=Path, dir_okay=False),
     default=None,
-    help="Path of the run's MCAP log [default: runs/<scenario>-<seed>.mcap].",
+    help="Path of the run's MCAP log [default: runs/<scenario>-<seed>-<planner>.mcap, or -2, -3, ... "
+    "after it if taken].",
 )
+@click.option("--force", is_flag=True, help="Replace the --out file if it exists.")
 @click.option("--no-log", is_flag=True, help="Write no log; print the results only.")
 @click.option(
     "--reproducible",
@@ -70,6 +89,7 @@ def run(
     duration: float | None,
     overrides: tuple[str, ...],
     out: Path | None,
+    force: bool,
     no_log: bool,
     reproducible: bool,
     quiet: bool,
@@ -78,10 +98,10 @@ def run(
     from netsim.cli_run import run_command
 
     with _user_errors():
-        run_command(scenario, seed, duration, overrides, out, no_log, quiet, reproducible)
+        run_command(scenario, seed, duration, overrides, out, no_log, quiet, reproducible, force)
 
 
-@main.command()
+@cli.command()
 @click.argument("scenarios", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE", help="Overrides to check too.")
 def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...]) -> None:
@@ -105,15 +125,15 @@ def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...]) -> None:
             for msg in str(exc).splitlines():
                 if not msg.startswith(str(path)):
                     msg = f"{path}: {msg}"
-                click.echo(f"netsim: {msg}", err=True)
+                click.echo(f"netsim: {printable(msg, 2000)}", err=True)
             failed += 1
             continue
-        click.echo(f"{path}: ok")
+        click.echo(f"{path}: ok" + (" (sets nothing: netsim's defaults)" if loaded.empty else ""))
     if failed:
         sys.exit(EXIT_USER_ERROR)
 
 
-@main.command()
+@cli.command()
 @click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option(
     "--csv",
@@ -133,6 +153,7 @@ def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...]) -> None:
 def analyze(logs: tuple[Path, ...], csv_dir: Path | None, plots_dir: Path | None, as_json: bool) -> None:
     """Recompute the results of one or more runs from their MCAP logs alone."""
     import json
+    import math
 
     from rich.console import Console
 
@@ -159,7 +180,12 @@ def analyze(logs: tuple[Path, ...], csv_dir: Path | None, plots_dir: Path | None
                 }
                 for (k, s), r in zip(summaries.items(), runs, strict=True)
             }
-            click.echo(json.dumps(doc, indent=2))
+            # JSON has no NaN or infinity: a metric that is undefined (no URLLC users) is null
+            clean = {
+                k: {f: (None if isinstance(v, float) and not math.isfinite(v) else v) for f, v in d.items()}
+                for k, d in doc.items()
+            }
+            click.echo(json.dumps(clean, indent=2, allow_nan=False))
         else:
             Console().print(results_table(summaries))
         for run in runs:
@@ -178,7 +204,7 @@ def analyze(logs: tuple[Path, ...], csv_dir: Path | None, plots_dir: Path | None
             raise OutputError(f"cannot write: {exc}") from None
 
 
-@main.command()
+@cli.command()
 @click.argument("log", type=click.Path(path_type=Path))
 @click.option(
     "--save",
@@ -190,15 +216,18 @@ def analyze(logs: tuple[Path, ...], csv_dir: Path | None, plots_dir: Path | None
 @click.option("--spawn", is_flag=True, help="Open the native Rerun viewer.")
 @click.option("--port", type=click.IntRange(1, 65535), default=9876, help="gRPC port of the viewer/server.")
 @click.option("--web-port", type=click.IntRange(1, 65535), default=9090, help="Port of the web viewer.")
-def replay(log: Path, save: Path | None, serve: bool, spawn: bool, port: int, web_port: int) -> None:
+@click.option("--force", is_flag=True, help="Replace the --save file if it exists.")
+def replay(
+    log: Path, save: Path | None, serve: bool, spawn: bool, port: int, web_port: int, force: bool
+) -> None:
     """Replay a run's MCAP log in Rerun (native viewer, web viewer, or an .rrd file)."""
     with _user_errors():
         from replay import replay_command
 
-        sys.exit(replay_command(log, save, serve, spawn, port, web_port))
+        sys.exit(replay_command(log, save, serve, spawn, port, web_port, force))
 
 
-@main.command()
+@cli.command()
 @click.argument("sweep_file", type=click.Path(path_type=Path))
 @click.option("--workers", type=click.IntRange(1, 256), default=2, help="Local Dask worker processes.")
 @click.option("--scheduler", default=None, metavar="ADDRESS", help="Use an existing Dask scheduler instead.")
@@ -231,7 +260,7 @@ def sweep(
         sys.exit(sweep_command(sweep_file, workers, scheduler, out, keep_logs, serial, force_new))
 
 
-@main.command()
+@cli.command()
 @click.argument("results", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option(
     "--by", "by", default="planner.kind", show_default=True, help="The key whose values are compared."

@@ -15,13 +15,16 @@ from netsim.config import LoadedScenario, load_scenario
 from netsim.config.schema import Scenario
 from netsim.engine import RunResult, Simulation, World, build_world
 from netsim.errors import ConfigError, OutputError
+from netsim.outputs import free_name
 from netsim.record.sink import NullSink, Sink
-from netsim.signals import Interrupted, interruptible
+from netsim.signals import Interrupted, interruptible, shielded
 
 
 def default_log_path(loaded: LoadedScenario) -> Path:
-    sc = loaded.config.scenario
-    return Path("runs") / f"{sc.name}-{sc.seed}.mcap"
+    """``runs/<scenario>-<seed>-<planner>.mcap``, or the first free ``…-N.mcap`` after it: a
+    default name never replaces an earlier run."""
+    sc = loaded.config
+    return free_name(Path("runs") / f"{sc.scenario.name}-{sc.scenario.seed}-{sc.planner.kind}.mcap")
 
 
 def format_value(v: float | int) -> str:
@@ -79,6 +82,7 @@ def run_command(
     no_log: bool,
     quiet: bool,
     reproducible: bool = False,
+    force: bool = False,
 ) -> RunResult:
     try:
         loaded = load_scenario(scenario, overrides, seed=seed, duration_s=duration)
@@ -90,31 +94,44 @@ def run_command(
             raise ConfigError(f"{names[exc.key]} ({exc.key})", exc.message, exc.source, exc.more) from None
         raise
     sc = loaded.config
+    if loaded.empty:
+        Console(stderr=True).print(
+            f"netsim: note: {scenario} sets nothing (empty or comments only): running netsim's defaults",
+            soft_wrap=True,
+        )
     try:
         world = build_world(sc)
     except ConfigError as exc:
         raise exc.with_source(str(scenario)) from None
     log_path = None if no_log else (out or default_log_path(loaded))
     sink: Sink = NullSink()
+    console = Console()
+    err = Console(stderr=True)
     if log_path is not None:
         from netsim.record.mcap_sink import McapSink
 
-        sink = McapSink.open(log_path, loaded)
-    console = Console()
-    err = Console(stderr=True)
+        mcap = McapSink.open(log_path, loaded, force=force)
+        for stale in mcap.atomic.stale if mcap.atomic else ():
+            err.print(
+                f"netsim: note: {stale} is the partial log of a run that was killed (kept)", soft_wrap=True
+            )
+        sink = mcap
     show_bar = not quiet and sys.stderr.isatty()
     if show_bar and not kernels.cached():  # a terminal only: scripted runs keep a clean stderr
         err.print("netsim: compiling the LoS kernels (first run after an install, ~10 s; cached after)")
     try:
         with interruptible():
-            result = _simulate(world, sink, sc, show_bar, err, reproducible)
-    except Interrupted as stop:
-        sink.close()
-        where = f"; log finished up to the interruption: {log_path}" if log_path else ""
-        err.print(f"netsim: interrupted{where}")
-        sys.exit(stop.code)
+            try:
+                result = _simulate(world, sink, sc, show_bar, err, reproducible)
+            except Interrupted as stop:
+                with shielded():  # a second Ctrl-C must not cut the close
+                    sink.close()
+                where = f"; log finished up to the interruption: {log_path}" if log_path else ""
+                err.print(f"netsim: interrupted{where}")
+                sys.exit(stop.code)
     except OSError as exc:  # e.g. the disk filled up mid-run: what was flushed stays readable
-        raise OutputError(f"{log_path}: cannot write the log: {exc.strerror or exc}") from None
+        partial = getattr(sink, "partial", None) or log_path
+        raise OutputError(f"{partial}: cannot write the log: {exc.strerror or exc}") from None
     if not quiet:
         console.print(
             f"{sc.scenario.name} · seed {sc.scenario.seed} · planner {result.planner} · "

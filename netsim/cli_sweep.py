@@ -20,7 +20,7 @@ from rich.table import Table
 
 from netsim.signals import Interrupted, interruptible
 from netsim.sweep import Sweep, load_sweep, run_sweep
-from netsim.sweep.runner import claim_folder, point_summaries
+from netsim.sweep.runner import claim_folder, point_summaries, read_rows, scheduler_address
 
 EXIT_RUN_FAILED = 1
 
@@ -61,12 +61,18 @@ def sweep_command(
     serial: bool,
     force_new: bool = False,
 ) -> int:
+    if scheduler is not None:
+        scheduler_address(scheduler)  # a bad address is refused before anything is written
     sw = load_sweep(path)
     out = out or Path("runs") / "sweeps" / sw.name
     claim_folder(sw, out, force_new)  # before anything is printed: a refusal is one line
+    read_rows(out / "results.csv")  # likewise a damaged results file
     total = len(sw.tasks())
     err = Console(stderr=True)
-    err.print(f"sweep {sw.name}: {len(sw.points)} points x {len(sw.seeds)} seeds = {total} runs -> {out}")
+    err.print(
+        f"sweep {sw.name}: {len(sw.points)} points x {len(sw.seeds)} seeds = {total} runs -> {out}",
+        soft_wrap=True,
+    )
     t0 = time.monotonic()
     try:
         with interruptible():

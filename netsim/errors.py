@@ -6,6 +6,15 @@ it into one line and exit code 2.
 
 from __future__ import annotations
 
+MAX_ECHO = 300  # characters of a user's text that an error message repeats
+
+
+def printable(text: str, limit: int = MAX_ECHO) -> str:
+    """``text`` safe for one terminal line: control characters (newlines, ANSI escapes) shown
+    as escapes, and at most ``limit`` characters (a multi-megabyte value is not echoed back)."""
+    safe = "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+    return safe if len(safe) <= limit else f"{safe[:limit]}… ({len(text):,} characters)"
+
 
 class NetsimError(Exception):
     """Base class of every error netsim raises on purpose."""
@@ -45,7 +54,7 @@ class ConfigError(NetsimError):
         super().__init__(self.one_line())
 
     def _line(self, key: str | None, message: str) -> str:
-        return ": ".join([*(p for p in (self.source, key) if p), message])
+        return ": ".join(printable(p) for p in (self.source, key, message) if p)
 
     def one_line(self) -> str:
         """The first error's line, then one line for each further error (up to a cap)."""

@@ -1,4 +1,9 @@
-"""SIGINT / SIGTERM as an exception, so that a command can finish its output and exit 130 / 143."""
+"""SIGINT / SIGTERM as an exception, so that a command can finish its output and exit 130 / 143.
+
+A signal never lands in the middle of a write: code that must not be cut (a log record, the
+close of a file) runs under :func:`critical` (the signal is held and raised when the section
+ends) or :func:`shielded` (held, and only reported afterwards), so a file is always whole.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +11,8 @@ import signal
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import FrameType
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class Interrupted(BaseException):
@@ -16,16 +23,71 @@ class Interrupted(BaseException):
         self.code = code
 
 
+_depth = 0  # nesting of critical / shielded sections
+_pending: int | None = None  # a signal held while in one
+
+
 def _raise(signum: int, frame: FrameType | None) -> None:
+    global _pending
+    if _depth > 0:
+        _pending = signum
+        return
     raise Interrupted(128 + signum)
+
+
+def install() -> None:
+    """From now on SIGINT and SIGTERM raise :class:`Interrupted` (the CLI's first act)."""
+    for s in SIGNALS:
+        signal.signal(s, _raise)
+
+
+def ignore() -> None:
+    """SIGINT and SIGTERM are ignored from now on (a command on its way out)."""
+    for s in SIGNALS:
+        signal.signal(s, signal.SIG_IGN)
 
 
 @contextmanager
 def interruptible() -> Iterator[None]:
     """Within the block, SIGINT and SIGTERM raise :class:`Interrupted` (handlers restored after)."""
-    old = {s: signal.signal(s, _raise) for s in (signal.SIGINT, signal.SIGTERM)}
+    old = {s: signal.signal(s, _raise) for s in SIGNALS}
     try:
         yield
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+
+
+@contextmanager
+def critical() -> Iterator[None]:
+    """A section no signal cuts: one that arrives is raised as :class:`Interrupted` at its end."""
+    global _depth, _pending
+    _depth += 1
+    try:
+        yield
+    finally:
+        _depth -= 1
+    if _depth == 0 and _pending is not None:
+        signum, _pending = _pending, None
+        raise Interrupted(128 + signum)
+
+
+class Held:
+    """What :func:`shielded` held: ``code`` is 128 + the signal, or 0 if none came."""
+
+    code = 0
+
+
+@contextmanager
+def shielded() -> Iterator[Held]:
+    """Like :func:`critical`, but a signal is only recorded in the yielded :class:`Held`
+    (for closing a file while already stopping: the second Ctrl-C must not cut the close)."""
+    global _depth, _pending
+    held = Held()
+    _depth += 1
+    try:
+        yield held
+    finally:
+        _depth -= 1
+        if _depth == 0 and _pending is not None:
+            held.code, _pending = 128 + _pending, None

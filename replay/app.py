@@ -19,6 +19,7 @@ from pathlib import Path
 
 from netsim.errors import NetsimError
 from netsim.log.reader import open_log
+from netsim.outputs import AtomicFile, free_name
 from netsim.signals import Interrupted, interruptible
 from replay.convert import save_rrd
 
@@ -65,9 +66,16 @@ def private_env() -> dict[str, str]:
 
 
 def replay_command(
-    log: Path, save: Path | None, serve: bool, spawn: bool, port: int = 9876, web_port: int = 9090
+    log: Path,
+    save: Path | None,
+    serve: bool,
+    spawn: bool,
+    port: int = 9876,
+    web_port: int = 9090,
+    force: bool = False,
 ) -> int:
-    """Convert ``log`` and act on it; returns the exit code."""
+    """Convert ``log`` and act on it; returns the exit code. The recording never replaces
+    the log, nor an existing file unless ``force``; it appears under its name only when whole."""
     run = open_log(log)
     if run.truncated:
         print(
@@ -75,21 +83,24 @@ def replay_command(
         )
     t0 = time.perf_counter()
     scratch: Path | None = None  # a folder of ours, removed when the server stops
-    if serve or spawn or (save is None and has_display()):
-        if save is None:
-            scratch = Path(tempfile.mkdtemp(prefix="netsim-replay-"))
-            target = scratch / f"{log.stem}.rrd"
-        else:
-            target = save
-    else:
-        target = save or log.with_suffix(".rrd")
+    if save is not None:
+        target = save
+    elif serve or spawn or has_display():
+        scratch = Path(tempfile.mkdtemp(prefix="netsim-replay-"))
+        target = scratch / f"{log.stem}.rrd"
+    else:  # beside the log, never over it nor over an earlier recording
+        beside = log.with_suffix(".rrd")
+        target = free_name(beside if beside.resolve() != log.resolve() else log.with_name(log.name + ".rrd"))
+    out = AtomicFile(target, [log], force=force, what="recording")
     try:
         with interruptible():
-            save_rrd(run, target)
+            save_rrd(run, out.partial)
+            out.commit()
     except Interrupted as stop:
-        print(f"netsim: interrupted; {target} holds what was converted so far", file=sys.stderr)
+        print(f"netsim: interrupted; the recording so far is in {out.abandon()}", file=sys.stderr)
         return stop.code
     except OSError as exc:
+        out.abandon()
         raise ReplayError(f"{target}: cannot write the recording: {exc.strerror or exc}") from None
     took = time.perf_counter() - t0
     if save is not None or not (serve or spawn or has_display()):

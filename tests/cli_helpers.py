@@ -22,7 +22,7 @@ def netsim(*args: str, cwd: Path | None = None, env: dict | None = None, timeout
     )
 
 
-def start_netsim(*args: str, env: dict | None = None) -> subprocess.Popen:
+def start_netsim(*args: str, env: dict | None = None, cwd: Path | None = None) -> subprocess.Popen:
     """``python -m netsim ARGS`` in the background, output piped (text mode), no stdin."""
     return subprocess.Popen(
         [sys.executable, "-m", "netsim", *args],
@@ -31,6 +31,7 @@ def start_netsim(*args: str, env: dict | None = None) -> subprocess.Popen:
         text=True,
         stdin=subprocess.DEVNULL,
         env=env,
+        cwd=cwd,
     )
 
 
@@ -43,14 +44,18 @@ def wait_for_size(path: Path, size: int, timeout: float = 60) -> None:
         time.sleep(0.05)
 
 
-def killed_run(scenario: Path, out: Path, size: int) -> None:
-    """Start a long run logging to ``out``, SIGKILL it once the log holds ``size`` bytes."""
+def killed_run(scenario: Path, out: Path, size: int) -> Path:
+    """Start a long run logging to ``out``, SIGKILL it once the log holds ``size`` bytes; the
+    log is then where a killed run leaves it, ``out`` + ``.partial`` (returned)."""
     import os
     import signal
 
     proc = start_netsim(
         "run", str(scenario), "--duration", "30000", "--out", str(out), "--set", "planner.kind=centroid"
     )
-    wait_for_size(out, size)
+    partial = out.with_name(out.name + ".partial")
+    wait_for_size(partial, size)
     os.kill(proc.pid, signal.SIGKILL)
     proc.communicate(timeout=30)
+    assert not out.exists()  # never under its final name
+    return partial

@@ -150,7 +150,7 @@ def _timed_run(sc, loaded, log_path: Path | None):  # type: ignore[no-untyped-de
                 parts[self._phase] = parts.get(self._phase, 0.0) + (now - self._t) - (logged - self._logged)
             self._phase, self._t, self._logged = phase, now, logged
 
-    inner = McapSink.open(log_path, loaded) if log_path is not None else NullSink()
+    inner = McapSink.open(log_path, loaded, force=True) if log_path is not None else NullSink()
     world = build_world(sc)
     sim = PhaseClock(world, TimedSink(inner))
     sim._phase, sim._t, sim._logged = None, 0.0, 0.0  # type: ignore[attr-defined]
@@ -301,7 +301,7 @@ def bench_log() -> None:
             without.append(time.perf_counter() - t0)
             with tempfile.TemporaryDirectory() as d:
                 t0 = time.perf_counter()
-                Simulation(build_world(sc), McapSink.open(Path(d) / "run.mcap", loaded)).run()
+                Simulation(build_world(sc), McapSink.open(Path(d) / "run.mcap", loaded, force=True)).run()
                 with_log.append(time.perf_counter() - t0)
         a, b = statistics.median(with_log), statistics.median(without)
         print(f"  {kind:10s} with log {a:6.2f} s, without {b:6.2f} s: log share {max(a - b, 0) / a:5.1%}")
@@ -391,7 +391,7 @@ from netsim.engine import Simulation, build_world
 from netsim.record.mcap_sink import McapSink
 loaded = load_scenario(sys.argv[1], sys.argv[3:])
 t0 = time.perf_counter()
-Simulation(build_world(loaded.config), McapSink.open(Path(sys.argv[2]), loaded)).run()
+Simulation(build_world(loaded.config), McapSink.open(Path(sys.argv[2]), loaded, force=True)).run()
 wall = time.perf_counter() - t0
 print(wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
 """

@@ -19,6 +19,7 @@ from pydantic import BaseModel, ValidationError
 
 from netsim.config.schema import Scenario, check_scenario
 from netsim.errors import ConfigError
+from netsim.inputs import SCENARIO_LIMIT, InputError, read_capped
 
 
 @dataclass(frozen=True)
@@ -29,6 +30,7 @@ class LoadedScenario:
     source: str
     text: str
     overrides: tuple[str, ...] = ()
+    empty: bool = False  # the file sets nothing (empty or comments only): netsim's defaults
 
 
 def _tuplify(value: Any) -> Any:
@@ -99,6 +101,29 @@ def validate_mapping(data: Mapping[str, Any], source: str) -> Scenario:
     return sc
 
 
+MAX_DEPTH = 16  # nesting of tables and arrays in a scenario; netsim's schema needs 4
+MAX_PARTS = 16  # parts of a dotted key
+
+
+def _toml(text: str) -> dict[str, Any]:
+    """``tomllib.loads`` with nesting refused before any recursion of ours (tomllib's own is
+    bounded by Python's recursion limit, which it reports as RecursionError)."""
+    try:
+        data = tomllib.loads(text)
+    except RecursionError:
+        raise tomllib.TOMLDecodeError(f"nested more than {MAX_DEPTH} deep") from None
+    stack: list[tuple[Any, int, str]] = [(data, 0, "")]
+    while stack:  # iterative: no recursion on what the file holds
+        node, depth, where = stack.pop()
+        if depth > MAX_DEPTH:
+            raise tomllib.TOMLDecodeError(f"{where or 'value'}: nested more than {MAX_DEPTH} deep")
+        if isinstance(node, dict):
+            stack.extend((v, depth + 1, f"{where}.{k}" if where else str(k)) for k, v in node.items())
+        elif isinstance(node, list):
+            stack.extend((v, depth + 1, f"{where}[{i}]") for i, v in enumerate(node))
+    return data
+
+
 def parse_override(item: str) -> tuple[list[str], Any]:
     """Parse ``key.path=value``; the value is a TOML value, or a bare string."""
     if "=" not in item:
@@ -106,12 +131,14 @@ def parse_override(item: str) -> tuple[list[str], Any]:
     key, raw = item.split("=", 1)
     key = key.strip()
     parts = key.split(".")
-    if not key or any(not p for p in parts):
-        raise ConfigError(None, f"--set {item!r}: bad key path {key!r}")
+    if not key or any(not p for p in parts) or len(parts) > MAX_PARTS:
+        raise ConfigError(None, f"--set {item[:80]!r}: bad key path")
     raw = raw.strip()
     try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
+        value = _toml(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError as exc:
+        if "nested more than" in str(exc):
+            raise ConfigError(key, f"--set value {exc}") from None
         value = raw  # a bare word such as planner.kind=paper
     return parts, value
 
@@ -130,7 +157,19 @@ def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str,
             if not isinstance(nxt, dict):
                 raise ConfigError(".".join(parts[: i + 1]), f"is a value, not a section (--set {item})")
             node = nxt
-        node[parts[-1]] = value
+        last = parts[-1]
+        if isinstance(value, dict) and isinstance(node.get(last), dict):
+            # a table merges into the section: --set 'scenario={name="x"}' keeps its other keys
+            node[last] = _merged(node[last], value)
+        else:
+            node[last] = value
+    return out
+
+
+def _merged(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in extra.items():
+        out[k] = _merged(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
     return out
 
 
@@ -140,14 +179,13 @@ def _deepcopy(data: Mapping[str, Any]) -> dict[str, Any]:
 
 def read_toml(path: str | Path) -> tuple[dict[str, Any], str]:
     """Read a TOML file; every failure is a one-line :class:`ConfigError`."""
-    p = Path(path)
     src = str(path)
-    if p.is_dir():
-        raise ConfigError(None, "is a directory, not a scenario file", src)
     try:
-        raw = p.read_bytes()
+        raw = read_capped(path, SCENARIO_LIMIT)
     except FileNotFoundError:
         raise ConfigError(None, "no such file", src) from None
+    except InputError as exc:
+        raise ConfigError(None, str(exc), src) from None
     except OSError as exc:
         raise ConfigError(None, f"cannot read: {exc.strerror}", src) from None
     try:
@@ -155,7 +193,7 @@ def read_toml(path: str | Path) -> tuple[dict[str, Any], str]:
     except UnicodeDecodeError as exc:
         raise ConfigError(None, f"not UTF-8 text (byte {exc.start})", src) from None
     try:
-        data = tomllib.loads(text)
+        data = _toml(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(None, f"TOML syntax error: {exc}", src) from None
     return data, text
@@ -182,6 +220,7 @@ def load_scenario(
     and ``--set scenario.duration_s=...``.
     """
     data, text = read_toml(path)
+    empty = not data
     extra = list(overrides)
     if seed is not None:
         extra.append(f"scenario.seed={seed}")
@@ -193,4 +232,4 @@ def load_scenario(
         raise exc.with_source(str(path)) from None
     resolve_paths(data, path)
     config = validate_mapping(data, str(path))
-    return LoadedScenario(config=config, source=str(path), text=text, overrides=tuple(extra))
+    return LoadedScenario(config=config, source=str(path), text=text, overrides=tuple(extra), empty=empty)

@@ -30,6 +30,7 @@ Finite = Annotated[float, Field(ge=-1000, le=1000, allow_inf_nan=False)]
 Range = tuple[NonNeg, NonNeg]
 
 
+NAME_PATTERN = r"^[A-Za-z0-9_-][A-Za-z0-9_.-]*$"  # a file name part: no "..", no hidden names
 WARMUP_S = 30.0  # 10 planning slots of the paper (Δt = 3 s): docs/statistics.md measures it
 
 
@@ -43,7 +44,7 @@ def default_warmup_s(duration_s: float, epoch_s: float) -> float:
 
 
 class ScenarioSection(_Section):
-    name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")] = "scenario"
+    name: Annotated[str, Field(min_length=1, max_length=64, pattern=NAME_PATTERN)] = "scenario"
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
     duration_s: Annotated[float, Field(gt=0, le=10 * 86400, allow_inf_nan=False)] = 300.0
     tick_s: Annotated[float, Field(ge=0.001, le=3600, allow_inf_nan=False)] = 0.5
@@ -213,6 +214,9 @@ def _is_multiple(value_s: float, base_s: float) -> bool:
     return abs(ratio - round(ratio)) < 1e-9 * max(1.0, ratio)
 
 
+MAX_EFFICIENCY = 100  # bit/s/Hz: 2^100 overflows nothing, and no radio comes near it
+
+
 def _to_ms(value_s: float) -> float:
     return value_s * 1000.0
 
@@ -220,6 +224,18 @@ def _to_ms(value_s: float) -> float:
 def check_scenario(sc: Scenario) -> None:
     """Cross-field rules. Raises :class:`ConfigError` naming the key at fault."""
     s = sc.scenario
+    if s.duration_s < s.epoch_s:
+        raise ConfigError(
+            "scenario.duration_s",
+            f"must be at least one planning slot, scenario.epoch_s={s.epoch_s} (got {s.duration_s})",
+        )
+    efficiency = sc.traffic.urllc_rate_bps / sc.radio.bandwidth_hz
+    if efficiency > MAX_EFFICIENCY:
+        raise ConfigError(
+            "traffic.urllc_rate_bps",
+            f"needs {efficiency:.3g} bit/s/Hz over radio.bandwidth_hz={sc.radio.bandwidth_hz:g}; above "
+            f"{MAX_EFFICIENCY} bit/s/Hz (an SNR of ~{3 * MAX_EFFICIENCY} dB) no link can meet it",
+        )
     timing = (("tick_s", s.tick_s), ("epoch_s", s.epoch_s), ("duration_s", s.duration_s))
     for key, value in (*timing, ("warmup_s", s.warmup_s)):
         ms = _to_ms(value)

@@ -44,7 +44,6 @@ class World:
 
     config: Scenario
     buildings: Buildings
-    area: Area
     allocator: Allocator
     channel: Channel
     mobility: Mobility
@@ -58,9 +57,7 @@ def uav_start_positions(sc: Scenario, alloc: Allocator) -> FloatArray:
     """``grid``: centres of a near-square grid of cells; ``hotspots``: above the hotspots."""
     k = sc.uavs.count
     w, h = sc.region.size_m
-    if sc.uavs.placement == "hotspots":
-        if len(alloc.centres) == 0:
-            raise ConfigError("uavs.placement", "'hotspots' needs users.placement = 'hotspots'")
+    if sc.uavs.placement == "hotspots":  # the schema requires users.placement = "hotspots"
         return np.array(alloc.centres[np.arange(k) % len(alloc.centres)], dtype=np.float64)
     nx = math.ceil(math.sqrt(k * w / h))
     ny = math.ceil(k / nx)
@@ -93,7 +90,6 @@ def build_world(sc: Scenario) -> World:
     return World(
         config=sc,
         buildings=buildings,
-        area=area,
         allocator=alloc,
         channel=Channel.from_config(sc.radio),
         mobility=mobility,

@@ -37,6 +37,10 @@ log = logging.getLogger(__name__)
 DAMAGE = (McapError, CRCValidationError, struct.error, zstandard.ZstdError, ValueError, EOFError)
 READS = ("2",)  # the log formats this reader reads (netsim.record.mcap_sink.LOG_FORMAT)
 RECORD_LIMIT = 1 << 30  # no single record of ours comes near 1 GiB; a larger length is corruption
+# A chunk's declared uncompressed size is allocated before it is decompressed: it must stay
+# within RATIO_LIMIT × its compressed size (+ 1 MiB) and within RECORD_LIMIT. netsim's chunks
+# compress 4–6× (JSON of floats); a zstd "bomb" of zeros compresses ~30,000×.
+RATIO_LIMIT = 64
 _BY_TOPIC: dict[str, type[Record]] = {cls.topic: cls for cls in ALL_RECORDS}
 
 
@@ -140,11 +144,27 @@ class _Capped:
         return bytes(data)
 
 
+class ChunkTooLarge(McapError):
+    """A chunk declares more uncompressed bytes than netsim ever writes: damage or a bomb."""
+
+
+def _check_chunk(chunk: Chunk) -> None:
+    declared, packed = chunk.uncompressed_size, len(chunk.data)
+    bound = min(RECORD_LIMIT, RATIO_LIMIT * packed + (1 << 20))
+    if declared > bound:
+        raise ChunkTooLarge(
+            f"a chunk declares {declared} bytes from {packed} compressed, over netsim's bound of "
+            f"{bound} ({RATIO_LIMIT}x + 1 MiB)"
+        )
+
+
 def open_log(path: str | Path) -> RunLog:
     """Read a netsim log. Raises :class:`LogFormatError` when it cannot be one."""
     p = Path(path)
     if p.is_dir():
         raise LogFormatError(f"{p}: is a directory, not a log")
+    if p.exists() and not p.is_file():  # a device or a FIFO: endless, or a reader that waits
+        raise LogFormatError(f"{p}: is not a regular file (a device, a FIFO or a socket)")
     try:
         f = open(p, "rb")
     except FileNotFoundError:
@@ -195,6 +215,7 @@ def _read(p: Path, f: Any) -> RunLog:
         )
         for rec in reader.records:
             if isinstance(rec, Chunk):
+                _check_chunk(rec)
                 inner = breakup_chunk(rec, validate_crc=True)  # whole chunk or nothing
                 decoded = []
                 for r in inner:

@@ -18,8 +18,9 @@ import orjson
 from mcap.writer import CompressionType, Writer
 
 from netsim import __version__
-from netsim.errors import OutputError
+from netsim.outputs import AtomicFile
 from netsim.record.records import ALL_RECORDS, Record
+from netsim.signals import critical
 
 PROFILE = "netsim"
 # The log format's version: bumped whenever a topic gains, loses or changes a field.
@@ -82,11 +83,25 @@ def encode(record: Record) -> bytes:
     return orjson.dumps(record.as_dict(), default=_default, option=orjson.OPT_SERIALIZE_NUMPY)
 
 
-class McapSink:
-    """Writes records to an MCAP file. Use :meth:`open`; call :meth:`close` to finish it."""
+def scenario_inputs(loaded: Any) -> list[Path]:
+    """The files a scenario reads: itself and its city file."""
+    sc = loaded.config
+    found = [Path(loaded.source)]
+    if sc.buildings.kind == "file" and sc.buildings.file:
+        found.append(Path(sc.buildings.file))
+    return found
 
-    def __init__(self, stream: IO[bytes], path: Path) -> None:
+
+class McapSink:
+    """Writes records to an MCAP file. Use :meth:`open`; call :meth:`close` to finish it.
+
+    The log is written as ``NAME.partial`` and renamed to its name by :meth:`close`
+    (:class:`netsim.outputs.AtomicFile`); records and the close are never cut by a signal.
+    """
+
+    def __init__(self, stream: IO[bytes], path: Path, atomic: AtomicFile | None = None) -> None:
         self.path = path
+        self.atomic = atomic
         self.stream = stream
         self.writer = Writer(stream, compression=CompressionType.ZSTD)
         self.writer.start(profile=PROFILE, library=f"netsim {__version__}")
@@ -104,14 +119,11 @@ class McapSink:
         self.closed = False
 
     @classmethod
-    def open(cls, path: Path, loaded: Any) -> McapSink:
-        """Create the file (and its folder) now, so an unwritable path fails before the run."""
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            stream = open(path, "wb")
-        except OSError as exc:
-            raise OutputError(f"{path}: cannot write the log: {exc.strerror or exc}") from None
-        sink = cls(stream, path)
+    def open(cls, path: Path, loaded: Any, force: bool = False) -> McapSink:
+        """Create the partial file (and its folder) now, so an unwritable path, an input given
+        as the output or an existing log fails before the run."""
+        atomic = AtomicFile(path, scenario_inputs(loaded), force=force, what="log")
+        sink = cls(atomic.stream, path, atomic)
         sc = loaded.config
         sink.writer.add_metadata(
             "netsim",
@@ -134,21 +146,35 @@ class McapSink:
         )
         return sink
 
+    @property
+    def partial(self) -> Path | None:
+        """Where the log is while it is written (None once it is in place, or if not atomic)."""
+        return None if self.atomic is None or self.atomic.committed else self.atomic.partial
+
     def emit(self, record: Record) -> None:
-        self.writer.add_message(
-            self.channels[record.topic],
-            log_time=record.time_ns,
-            publish_time=record.time_ns,
-            data=encode(record),
-        )
-        self.messages += 1
+        data = encode(record)
+        with critical():
+            self.writer.add_message(
+                self.channels[record.topic],
+                log_time=record.time_ns,
+                publish_time=record.time_ns,
+                data=data,
+            )
+            self.messages += 1
 
     def epoch_done(self, time_ns: int) -> None:
-        self.writer.flush()
+        with critical():
+            self.writer.flush()
 
     def close(self) -> None:
+        """Finish the file (summary, footer) and move it into place; a signal that arrives
+        meanwhile is raised once the file is whole."""
         if self.closed:
             return
-        self.closed = True
-        self.writer.finish()
-        self.stream.close()
+        with critical():
+            self.closed = True
+            self.writer.finish()
+            if self.atomic is not None:
+                self.atomic.commit()
+            else:
+                self.stream.close()

@@ -12,20 +12,24 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import math
 import sys
 import time
 import traceback
+import urllib.parse
 from collections.abc import Callable, Generator, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from netsim.analysis.summary import RunSummary
-from netsim.errors import NetsimError, OutputError
+from netsim.errors import NetsimError, OutputError, printable
 from netsim.sweep.spec import Sweep, Task, point_identity
 
 METRICS = tuple(RunSummary.__dataclass_fields__)
+
+log = logging.getLogger(__name__)
 
 
 def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
@@ -47,7 +51,8 @@ def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
         if log_dir is not None:
             from netsim.record.mcap_sink import McapSink
 
-            sink = McapSink.open(Path(log_dir) / f"{task.run_id}.mcap", loaded)
+            # the sweep owns its folder: a task run again replaces its own earlier attempt
+            sink = McapSink.open(Path(log_dir) / f"{task.run_id}.mcap", loaded, force=True)
         result = Simulation(world, sink).run()  # planner wall time is always recorded
         row.update(status="ok", error="", **result.summary.as_dict())
     except Exception as exc:  # a failed run is recorded, and the sweep goes on
@@ -78,11 +83,40 @@ def read_rows(path: Path) -> dict[str, dict[str, Any]]:
     """Rows of an existing results.csv by run id (the last row of a run wins)."""
     if not path.exists():
         return {}
+    rows: dict[str, dict[str, Any]] = {}
     try:
         with open(path, newline="") as f:
-            return {r["run_id"]: dict(r) for r in csv.DictReader(f) if r.get("run_id")}
+            lines = f.read().splitlines(keepends=True)
+        reader = csv.DictReader(lines)
+        for r in reader:
+            if _row_ok(r):
+                rows[r["run_id"]] = dict(r)
+            elif reader.line_num == len(lines):
+                # the last line cut by a kill: its run simply runs again
+                log.warning("%s: line %d is incomplete; that run will run again", path, reader.line_num)
+            else:
+                raise OutputError(
+                    f"{path}: line {reader.line_num} is damaged (missing or extra fields, an unknown "
+                    "status or a metric that is not a number); repair or remove it, or use --force-new"
+                )
     except (OSError, csv.Error, UnicodeDecodeError) as exc:
-        raise OutputError(f"{path}: cannot read the results to resume: {exc}") from None
+        raise OutputError(f"{path}: cannot read the results to resume: {printable(str(exc), 200)}") from None
+    return rows
+
+
+def _row_ok(r: dict[Any, Any]) -> bool:
+    """A whole row: every column present, nothing extra, a known status, numbers where 'ok'."""
+    if None in r or any(v is None for v in r.values()) or not r.get("run_id"):
+        return False
+    if r.get("status") not in ("ok", "failed"):
+        return False
+    if r["status"] == "ok":
+        try:
+            [float(r[m]) for m in METRICS if m in r]
+            int(r["point"]), int(r["seed"])
+        except ValueError:
+            return False
+    return True
 
 
 @dataclass
@@ -179,7 +213,7 @@ def dask_results(
         client = Client(cluster)
     else:
         try:
-            client = Client(scheduler, timeout="10s")
+            client = Client(scheduler_address(scheduler), timeout="10s")
         except (OSError, TimeoutError) as exc:
             raise OutputError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
     try:
@@ -269,6 +303,28 @@ def point_summaries(sweep: Sweep, out: Path, metrics: tuple[str, ...]) -> list[d
             entry[m] = mean_ci([float(r[m]) for r in mine])
         out_rows.append(entry)
     return out_rows
+
+
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
+
+
+def scheduler_address(text: str) -> str:
+    """``--scheduler`` as ``tcp://HOST:PORT`` on this machine, or a one-line OutputError.
+    netsim connects to nothing beyond the loopback interface: reach a remote scheduler through
+    an SSH tunnel (``ssh -L 8786:localhost:8786 host``, then ``--scheduler 127.0.0.1:8786``)."""
+    raw = text if "://" in text else f"tcp://{text}"
+    bad = f"--scheduler {printable(text, 200)!r}: expected tcp://HOST:PORT on this machine"
+    try:
+        url = urllib.parse.urlsplit(raw)
+        port = url.port
+    except ValueError:
+        raise OutputError(bad) from None
+    if url.scheme != "tcp" or port is None or not url.hostname or url.path not in ("", "/"):
+        raise OutputError(bad)
+    if url.hostname not in LOOPBACK:
+        raise OutputError(f"{bad}; {url.hostname} is not this machine (use an SSH tunnel to 127.0.0.1)")
+    host = f"[{url.hostname}]" if ":" in url.hostname else url.hostname
+    return f"tcp://{host}:{port}"
 
 
 def run_sweep(

@@ -35,6 +35,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
@@ -43,15 +44,16 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from netsim import __version__
 from netsim.config.loader import apply_overrides, read_toml, resolve_paths, validate_mapping
-from netsim.config.schema import Scenario
+from netsim.config.schema import NAME_PATTERN, Scenario
 from netsim.errors import ConfigError
+from netsim.inputs import CITY_LIMIT, InputError, read_capped
 
 Scalar = int | float | str | bool
 
 
 class _SweepSection(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
-    name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")]
+    name: Annotated[str, Field(min_length=1, max_length=64, pattern=NAME_PATTERN)]
     base: Annotated[str, Field(min_length=1)]
     seeds: Annotated[int, Field(ge=1, le=100_000)] = 1
     seed_start: Annotated[int, Field(ge=0, lt=2**62)] = 0
@@ -100,7 +102,9 @@ def point_identity(sc: Scenario) -> str:
     files: dict[str, str] = {}
     if sc.buildings.kind == "file" and sc.buildings.file:
         try:
-            files["buildings.file"] = _sha256(Path(sc.buildings.file).read_bytes())
+            files["buildings.file"] = _sha256(read_capped(sc.buildings.file, CITY_LIMIT))
+        except InputError as exc:
+            raise ConfigError("buildings.file", f"{sc.buildings.file}: {exc}") from None
         except OSError as exc:
             raise ConfigError("buildings.file", f"cannot read: {exc.strerror or exc}") from None
         doc["buildings"].pop("file")  # where the city lives does not matter, what it holds does
@@ -188,6 +192,10 @@ class Sweep:
         }
 
 
+MAX_POINTS = 10_000  # grid points of one sweep (each is validated before anything runs)
+MAX_TASKS = 1_000_000  # runs of one sweep (points x seeds)
+
+
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file; every grid point is checked against the base scenario."""
     src = str(path)
@@ -213,6 +221,16 @@ def load_sweep(path: str | Path) -> Sweep:
     except ConfigError as exc:
         raise ConfigError("sweep.base", f"{base}: {exc.message}", src) from None
     keys = tuple(spec.grid)
+    n_points = math.prod(len(v) for v in spec.grid.values())
+    if n_points > MAX_POINTS:  # counted before a single point is built
+        raise ConfigError("grid", f"{n_points:,} grid points, over the cap of {MAX_POINTS:,}", src)
+    if n_points * spec.sweep.seeds > MAX_TASKS:
+        raise ConfigError(
+            "sweep.seeds",
+            f"{n_points:,} points x {spec.sweep.seeds:,} seeds = {n_points * spec.sweep.seeds:,} runs, "
+            f"over the cap of {MAX_TASKS:,}",
+            src,
+        )
     points = tuple(tuple(zip(keys, combo, strict=True)) for combo in itertools.product(*spec.grid.values()))
     fixed = tuple(spec.set.items())
     clash = sorted(set(spec.set) & set(spec.grid))

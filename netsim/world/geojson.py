@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from netsim.errors import ConfigError
+from netsim.errors import ConfigError, printable
+from netsim.inputs import CITY_LIMIT, InputError, read_capped
 from netsim.world.buildings import Buildings
 
 KEY = "buildings.file"
@@ -32,33 +32,53 @@ def _rings(geom: Any, where: str, path: str) -> list[Any]:
     if not isinstance(coords, list) or not coords:
         raise _fail(path, f"{where}: no coordinates")
     polygons = [coords] if geom["type"] == "Polygon" else coords
-    return [poly[0] for poly in polygons if isinstance(poly, list) and poly]
+    for j, poly in enumerate(polygons):
+        if not isinstance(poly, list) or not poly or not isinstance(poly[0], list):
+            part = f"polygon {j}" if geom["type"] == "MultiPolygon" else "the polygon"
+            raise _fail(path, f"{where}: {part} must be a list of rings (lists of [x, y] points)")
+    return [poly[0] for poly in polygons]
 
 
 def load_geojson(file: str, size_m: tuple[float, float]) -> Buildings:
     """Read, check and triangulate the footprints; every problem is a one-line ConfigError."""
     path = str(file)
     try:
-        doc = json.loads(Path(file).read_text(encoding="utf-8"))
+        doc = json.loads(read_capped(file, CITY_LIMIT).decode("utf-8"))
     except FileNotFoundError:
         raise _fail(path, "no such file") from None
+    except InputError as exc:
+        raise _fail(path, str(exc)) from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise _fail(path, f"not a readable GeoJSON file ({exc})") from None
+        raise _fail(path, f"not a readable GeoJSON file ({printable(str(exc), 120)})") from None
+    except RecursionError:
+        raise _fail(path, "not a readable GeoJSON file (nested too deeply)") from None
     if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection":
         raise _fail(path, "expected a GeoJSON FeatureCollection")
+    features = doc.get("features") or []
+    if not isinstance(features, list):
+        raise _fail(path, "features must be a list of Feature objects")
     polygons: list[np.ndarray] = []
     heights: list[float] = []
-    for i, feat in enumerate(doc.get("features") or []):
+    for i, feat in enumerate(features):
         where = f"feature {i}"
-        props = (feat or {}).get("properties") or {}
+        if not isinstance(feat, dict):
+            raise _fail(path, f"{where}: must be a Feature object, not {type(feat).__name__}")
+        props = feat.get("properties") or {}
+        if not isinstance(props, dict):
+            raise _fail(path, f"{where}: properties must be an object")
         h = props.get("height")
+        if isinstance(h, int) and not isinstance(h, bool) and abs(h) > 10**6:
+            h = math.inf  # an integer beyond any building (a 400-digit one does not fit a float)
         if isinstance(h, bool) or not isinstance(h, int | float) or not math.isfinite(h) or h <= 0:
             raise _fail(path, f"{where}: properties.height must be a positive number of metres")
-        for ring in _rings((feat or {}).get("geometry"), where, path):
+        for ring in _rings(feat.get("geometry"), where, path):
             try:
-                pts = np.array(ring, dtype=np.float64)[:, :2]
-            except (ValueError, IndexError, TypeError):
+                arr = np.array(ring, dtype=np.float64)
+            except (ValueError, TypeError, OverflowError):
                 raise _fail(path, f"{where}: coordinates must be [x, y] pairs") from None
+            if arr.ndim != 2 or arr.shape[1] not in (2, 3) or len(arr) < 3:
+                raise _fail(path, f"{where}: a ring must be at least 3 [x, y] pairs")
+            pts = arr[:, :2]
             if not np.all(np.isfinite(pts)):
                 raise _fail(path, f"{where}: coordinates must be finite")
             if (

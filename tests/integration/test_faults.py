@@ -13,7 +13,9 @@ from pathlib import Path
 
 import psutil
 import pytest
+from cli_helpers import netsim
 
+from netsim.log import open_log
 from netsim.sweep import load_sweep, run_sweep
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -100,17 +102,20 @@ def test_sigint_during_replay_leaves_a_readable_rrd(tmp_path):
         text=True,
         stdin=subprocess.DEVNULL,
     )
+    partial = tmp_path / "run.rrd.partial"
     deadline = time.time() + 60
-    while time.time() < deadline and not rrd.exists():  # the recording is open: conversion under way
+    while time.time() < deadline and not partial.exists():  # the recording is open: conversion under way
         time.sleep(0.02)
     time.sleep(0.3)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, (out, err)
     assert "interrupted" in err and "Traceback" not in err
+    assert f"the recording so far is in {partial}" in err
+    assert not rrd.exists()  # only a whole recording gets its name
     from rerun.chunk import RrdReader
 
-    assert list(RrdReader(str(rrd)).stream().to_chunks())
+    assert list(RrdReader(str(partial)).stream().to_chunks())
 
 
 def test_a_killed_sweep_worker_loses_no_row(tmp_path):
@@ -143,15 +148,40 @@ def test_a_killed_sweep_worker_loses_no_row(tmp_path):
         assert len(final) == 12 and all(r["status"] == "ok" for r in final.values())
 
 
-def test_full_disk_is_one_line(tmp_path):
+def _file_size_cap(limit: int):
+    """In the child: files cannot grow past ``limit`` bytes (writes fail with EFBIG, as on a
+    full disk; SIGXFSZ ignored so that the write returns the error instead of killing)."""
+
+    def apply() -> None:
+        import resource
+
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return apply
+
+
+def test_full_disk_is_one_line_and_keeps_what_was_written(tmp_path):
+    log = tmp_path / "run.mcap"
     r = subprocess.run(
-        [sys.executable, "-m", "netsim", "run", str(URBAN), "--duration", "30", "--out", "/dev/full"],
+        [sys.executable, "-m", "netsim", "run", str(URBAN), "--duration", "300", "--out", str(log)],
         capture_output=True,
         text=True,
         stdin=subprocess.DEVNULL,
         timeout=120,
+        preexec_fn=_file_size_cap(200_000),
     )
     assert r.returncode == 2
+    partial = tmp_path / "run.mcap.partial"
+    assert r.stderr.strip().splitlines() == [f"netsim: {partial}: cannot write the log: File too large"]
+    assert not log.exists()
+    run = open_log(partial)  # the chunks flushed before the disk filled are readable
+    assert run.truncated and len(run.messages["/ue/state"]) > 0
+
+
+def test_devices_are_not_outputs(tmp_path):
+    r = netsim("run", str(URBAN), "--duration", "6", "--out", "/dev/full", "--force", timeout=120)
+    assert r.returncode == 2
     assert r.stderr.strip().splitlines() == [
-        "netsim: /dev/full: cannot write the log: No space left on device"
+        "netsim: /dev/full: is not a regular file; refusing to write the log there"
     ]

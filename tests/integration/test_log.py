@@ -111,8 +111,7 @@ def test_same_seed_gives_byte_identical_payloads(tmp_path):
 
 
 def test_sigkill_leaves_a_log_analysable_up_to_its_last_chunk(tmp_path):
-    out = tmp_path / "killed.mcap"
-    killed_run(URBAN, out, 300_000)
+    out = killed_run(URBAN, tmp_path / "killed.mcap", 300_000)
     with open(out, "rb") as f:  # no footer: the stock seeking reader gives up
         try:
             summary = make_reader(f).get_summary()

@@ -89,15 +89,14 @@ def test_blueprint_and_timelines_are_present(replayed):
 
 
 def test_polygon_city_and_killed_run_replay(tmp_path):
-    log = tmp_path / "campus.mcap"
-    killed_run(CAMPUS, log, 200_000)
+    log = killed_run(CAMPUS, tmp_path / "campus.mcap", 200_000)  # campus.mcap.partial
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
     r = netsim("replay", str(log), env=env)  # no display: saves next to the log
     assert r.returncode == 0, r.stderr
     assert "no display" in r.stdout and "incomplete log" in r.stderr
     run = open_log(log)
-    reader = RrdReader(str(log.with_suffix(".rrd")))
+    reader = RrdReader(str(tmp_path / "campus.mcap.rrd"))
     rows = sum(c.num_rows for c in chunks(reader, "/world/users"))
     assert rows == len(run.messages["/ue/state"]) > 0
     assert chunks(reader, "/world/footprints")

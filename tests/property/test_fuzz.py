@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -258,3 +260,25 @@ def test_a_corrupt_length_inside_a_record_allocates_nothing(tmp_path, real_log):
         assert str(exc).startswith(str(path))
     else:
         assert run.truncated
+
+
+def test_a_chunk_declaring_a_gigabyte_is_refused_before_allocation(tmp_path, real_log):
+    """A CRC check comes after decompression, and decompression allocates the declared size
+    first: a chunk claiming 1 GiB from ~20 KB (a zstd bomb's ratio) is refused on the claim."""
+    import struct
+
+    blob = bytearray(real_log)
+    at = 8  # after the magic: walk the records (opcode, u64 length) to the first chunk (0x06)
+    while blob[at] != 0x06:
+        at += 9 + struct.unpack_from("<Q", blob, at + 1)[0]
+    struct.pack_into("<Q", blob, at + 9 + 16, 1 << 30)  # after start and end times
+    path = tmp_path / "bomb.mcap"
+    path.write_bytes(bytes(blob))
+    code = (
+        "import resource, sys; from netsim.log import open_log; run = open_log(sys.argv[1]); "
+        "print(run.truncated, run.problem.split(':')[0], resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+    )
+    out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True)
+    truncated, problem, rss_kib = out.stdout.split()
+    assert truncated == "True" and problem == "ChunkTooLarge"
+    assert int(rss_kib) < 400_000  # far below the 1 GiB claimed

@@ -177,3 +177,33 @@ def test_exact_tier_by_tier_at_a_hundred_thousand_users():
     assert have[:3] == want[:3]
     assert want[:3] == (56, 88, 91)  # the instance really has every tier at work
     assert abs(have[3] - want[3]) <= have[2]  # tier 4 rounded to 1 bit/s per served user
+
+
+@pytest.mark.parametrize("seed", range(150))
+def test_matches_the_exact_optimum_on_medium_instances(seed):
+    """Up to 40 users, 5 UAVs and 5 antennas, classes and URLLC links in every mix: every tier
+    equal to the integer min-cost flow's optimum (tier 4 to 1 bit/s per served user)."""
+    rng = np.random.default_rng(1000 + seed)
+    n, k, cap = int(rng.integers(1, 41)), int(rng.integers(1, 6)), int(rng.integers(1, 6))
+    eligible = rng.random((n, k)) < rng.uniform(0.2, 1.0)
+    eligible[rng.integers(0, n), rng.integers(0, k)] = True
+    ok = eligible & (rng.random((n, k)) < rng.uniform(0.0, 0.8))
+    is_urllc = rng.random(n) < rng.uniform(0.0, 1.0)
+    rates = rng.choice([rng.uniform(1e6, 3e8, (n, k)), np.full((n, k), 2e7)])  # ties too
+    links = LinkTable(eligible, ok, rates)
+    previous = rng.integers(-1, k, n)
+    stickiness = float(rng.choice([0.0, 0.1, 1.0]))
+    got = associate(links, is_urllc, cap, previous, stickiness)
+    assert np.bincount(got[got >= 0], minlength=k).max(initial=0) <= cap
+    assert np.all(eligible[got >= 0, got[got >= 0]])
+    have = objective(links, is_urllc, got, previous, stickiness)
+    want = lexicographic_optimum(links, is_urllc, cap, previous, stickiness)
+    assert have[:3] == want[:3]
+    assert abs(have[3] - want[3]) <= have[2] + 1
+
+
+def test_the_exact_bound_is_stated():
+    n = 200_001  # one more user than stage A can weigh exactly; refused before any allocation
+    links = LinkTable(np.ones((n, 1), bool), np.zeros((n, 1), bool), np.ones((n, 1)))
+    with pytest.raises(ValueError, match=r"association of 200001 users exceeds the exact bound 200000"):
+        associate(links, np.zeros(n, bool), 300_000, np.full(n, -1), 0.0)

@@ -117,3 +117,12 @@ def test_file_errors(tmp_path):
     latin.write_bytes(b"# caf\xe9\n")
     with pytest.raises(ConfigError, match="not UTF-8"):
         load_scenario(latin)
+
+
+def test_a_table_override_merges_into_its_section():
+    from netsim.config import load_scenario
+
+    root = __import__("pathlib").Path(__file__).resolve().parents[2]
+    loaded = load_scenario(root / "scenarios" / "urban.toml", ['scenario={name="x"}'])
+    sc = loaded.config.scenario
+    assert sc.name == "x" and sc.duration_s == 300.0 and sc.seed == 1  # the file's other keys stay

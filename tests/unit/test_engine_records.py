@@ -7,6 +7,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import time
 
 import numpy as np
 import pytest
@@ -45,11 +46,13 @@ def scenario(*overrides: str):
     return validate_mapping(apply_overrides({}, list(overrides)), "<test>")
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture  # per test: mutation testing maps tests to the code they run
 def paper_run():
     sc = scenario("scenario.duration_s=30.0", "users.count=40", "planner.kind='paper'")
     sink, ticks = ClockSink(), []
+    t0 = time.perf_counter()
     result = run_scenario(sc, sink, on_tick=ticks.append)
+    assert 0 < result.wall_s <= time.perf_counter() - t0  # the run's own wall time, nothing else
     return sc, build_world(sc), sink, ticks, result
 
 
@@ -237,6 +240,28 @@ def test_link_table_on_a_hand_placed_state():
     assert ok[1] and not ok[0]  # the link 300 m away is in LoS but too slow
     assert links.urllc_ok[[0, 2], [0, 1]].tolist() == ok.tolist()
     assert not links.urllc_ok[1].any() and not links.urllc_ok[3].any()
+
+
+def test_the_urllc_rate_is_a_closed_bound():
+    """A link whose mean rate is exactly R_req meets it (rate >= R_req, not >)."""
+    base = ["buildings.kind='none'", "users.count=1", "uavs.count=1", "uavs.coverage_radius_m=100.0"]
+    sim = Simulation(build_world(scenario(*base)), MemorySink())
+    sim.state.uav_pos[:] = [[200.0, 200.0]]
+    sim.state.ue_pos[:] = [[260.0, 200.0]]
+    exact = float(sim.link_table().rate_bps[0, 0])
+    sim = Simulation(build_world(scenario(*base, f"traffic.urllc_rate_bps={exact!r}")), MemorySink())
+    sim.state.uav_pos[:] = [[200.0, 200.0]]
+    sim.state.ue_pos[:] = [[260.0, 200.0]]
+    links = sim.link_table()
+    assert links.rate_bps[0, 0] == exact and links.urllc_ok[0, 0]
+
+
+def test_uavs_serving_nobody_are_counted_as_zero():
+    sc = scenario("scenario.duration_s=6.0", "users.count=1", "uavs.count=4")
+    sink = MemorySink()
+    Simulation(build_world(sc), sink).run()
+    for rec in sink.topic(UavState.topic):
+        assert rec.served.shape == (4,) and rec.served.sum() <= 1
 
 
 def test_link_table_uses_the_link_state_of_each_pair():

@@ -25,7 +25,7 @@ from netsim.record import (
 NOISE_DBM = -174 + 10 * math.log10(1e6) + 8.0
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture  # per test: mutation testing maps tests to the code they run
 def urban_like():
     """120 s, 80 users among 80 buildings under hovering UAVs (a planner would seek line of
     sight), so that both LoS and NLoS links are common, URLLC ones included."""

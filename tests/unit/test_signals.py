@@ -1,0 +1,47 @@
+"""Signals are held inside critical sections and raised (or reported) once they end."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import pytest
+
+from netsim.signals import Interrupted, critical, interruptible, shielded
+
+
+def test_a_signal_inside_a_critical_section_waits_for_its_end():
+    done = []
+    with interruptible(), pytest.raises(Interrupted) as stop:
+        with critical():
+            os.kill(os.getpid(), signal.SIGTERM)
+            done.append("after the signal")  # still running: the section is not cut
+        done.append("never")  # raised at the end of the section
+    assert done == ["after the signal"] and stop.value.code == 143
+
+
+def test_nested_sections_hold_until_the_outermost_ends():
+    with interruptible(), pytest.raises(Interrupted) as stop:
+        with critical():
+            with critical():
+                os.kill(os.getpid(), signal.SIGINT)
+            assert True  # the inner end does not raise
+        pytest.fail("the outer end raises")
+    assert stop.value.code == 130
+
+
+def test_shielded_reports_instead_of_raising():
+    with interruptible():
+        with shielded() as held:
+            with critical():  # a close inside: its end does not raise either
+                os.kill(os.getpid(), signal.SIGINT)
+                os.kill(os.getpid(), signal.SIGINT)
+        assert held.code == 130
+
+
+def test_outside_a_section_the_signal_raises_at_once():
+    with interruptible(), pytest.raises(Interrupted):
+        os.kill(os.getpid(), signal.SIGTERM)
+        for _ in range(10**6):  # the handler runs between bytecodes, well before this ends
+            pass
+        pytest.fail("not interrupted")
