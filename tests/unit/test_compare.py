@@ -365,3 +365,31 @@ def test_a_folder_compares_its_own_definition_and_a_file_may_not_mix_two(tmp_pat
     with pytest.raises(CompareError) as exc:
         load_rows([tmp_path / "results.csv"])
     assert "mixes the rows of 2 sweep definitions (aaa, bbb)" in one_line_error(exc)
+
+
+T_975_1 = 12.706204736174698  # Student t, 1 degree of freedom, 97.5 % quantile (tables)
+
+
+def test_the_t_interval_of_two_values_by_hand():
+    # [1, 3]: mean 2, sd √2, se 1: 2 ± t(0.975, 1)
+    assert mean_ci([1.0, 3.0]) == pytest.approx((2.0, 2.0 - T_975_1, 2.0 + T_975_1), rel=1e-9)
+    st = paired_stats([1.0, 3.0])
+    assert (st["ci_low"], st["ci_high"]) == pytest.approx((2.0 - T_975_1, 2.0 + T_975_1), rel=1e-9)
+    assert st["sd_diff"] == pytest.approx(math.sqrt(2.0)) and st["boot_method"] == "none (n < 10)"
+    m, low, high = mean_ci([5.0])
+    assert m == 5.0 and math.isnan(low) and math.isnan(high)
+    assert all(math.isnan(x) for x in mean_ci([]))
+
+
+def test_equal_differences_have_no_spread():
+    st = paired_stats([1.0, 1.0, 1.0])
+    assert st["sd_diff"] == 0.0 and st["p_wilcoxon"] == pytest.approx(2 / 8)  # all 3 positive
+
+
+def test_the_bootstrap_level_and_its_fallback():
+    d = [0.3, -0.1, 0.7, 0.2, 0.9, 0.4, 0.5, 0.1, 0.6, 0.0]  # n = 10: the bootstrap's first size
+    wide, narrow = paired_stats(d, 0.95), paired_stats(d, 0.80)
+    assert wide["boot_method"] == narrow["boot_method"] == "BCa"
+    assert (
+        wide["boot_low"] < narrow["boot_low"] < narrow["mean_diff"] < narrow["boot_high"] < wide["boot_high"]
+    )
