@@ -275,10 +275,11 @@ def test_a_chunk_declaring_a_gigabyte_is_refused_before_allocation(tmp_path, rea
     path = tmp_path / "bomb.mcap"
     path.write_bytes(bytes(blob))
     code = (
-        "import resource, sys; from netsim.log import open_log; run = open_log(sys.argv[1]); "
-        "print(run.truncated, run.problem.split(':')[0], resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+        "import resource, sys; from netsim.log import open_log; "
+        "peak = lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss; before = peak(); "
+        "run = open_log(sys.argv[1]); print(run.truncated, run.problem.split(':')[0], peak() - before)"
     )
     out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True)
-    truncated, problem, rss_kib = out.stdout.split()
+    truncated, problem, grew_kib = out.stdout.split()
     assert truncated == "True" and problem == "ChunkTooLarge"
-    assert int(rss_kib) < 400_000  # far below the 1 GiB claimed
+    assert int(grew_kib) < 100_000  # reading it grew the peak by far less than the 1 GiB claimed
