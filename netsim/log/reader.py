@@ -27,7 +27,7 @@ from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 
 from netsim.config.loader import validate_mapping
 from netsim.config.schema import Scenario
-from netsim.errors import NetsimError
+from netsim.errors import NetsimError, printable
 from netsim.record.records import ALL_RECORDS, Record
 
 log = logging.getLogger(__name__)
@@ -101,6 +101,95 @@ class RunLog:
             for k in keys:
                 out[k] = np.array([m[k] for m in msgs])
         return out
+
+
+_KINDS = {"FloatArray": "f", "IntArray": "i", "BoolArray": "b", "tuple[str, ...]": "U"}
+_ID_RANGES = {  # (topic, field) -> the ids' range: users or UAVs, and whether -1 (none) is allowed
+    ("/ue/state", "id"): ("users", False),
+    ("/uav/state", "id"): ("uavs", False),
+    ("/link/state", "ue"): ("users", False),
+    ("/link/state", "uav"): ("uavs", False),
+    ("/association", "ue"): ("users", False),
+    ("/association", "uav"): ("uavs", True),
+    ("/plan", "uav"): ("uavs", False),
+}
+
+
+def _array_kind(v: Any, kind: str) -> bool:
+    """A JSON list whose items are all of one kind: numbers ("f"), integers, booleans, strings."""
+    try:
+        a = np.asarray(v)
+    except (ValueError, TypeError, OverflowError):
+        return False
+    if a.ndim != 1:
+        return a.size == 0
+    if a.size == 0:
+        return True
+    if kind == "f":
+        return a.dtype.kind in "if"
+    return a.dtype.kind == kind
+
+
+def _pairs(v: Any) -> bool:
+    return isinstance(v, list) and all(isinstance(q, list) and len(q) == 2 and _array_kind(q, "f") for q in v)
+
+
+def _message_problem(topic: str, cls: type[Record], msg: Any, counts: dict[str, int]) -> str | None:
+    """What is wrong with one decoded message, or None: types, equal lengths, ids in range."""
+    if not isinstance(msg, dict):
+        return "not an object"
+    t = msg.get("time_ns")
+    if type(t) is not int or t < 0:
+        return "time_ns: not a non-negative integer"
+    lengths: set[int] = set()
+    for f in fields(cls):
+        if f.name == "time_ns":
+            continue
+        v, ann = msg.get(f.name), str(f.type)
+        if ann == "int":
+            ok = type(v) is int and v >= 0
+        elif ann == "float":
+            ok = type(v) in (int, float)
+        elif f.name == "boxes":
+            ok = isinstance(v, list) and all(
+                isinstance(r, list) and len(r) == 6 and all(x is None or type(x) in (int, float) for x in r)
+                for r in v
+            )
+        elif ann in _KINDS:
+            ok = isinstance(v, list) and _array_kind(v, _KINDS[ann])
+        elif ann == "tuple[tuple[int, ...], ...]":
+            ok = isinstance(v, list) and all(isinstance(x, list) and _array_kind(x, "i") for x in v)
+        elif ann in ("tuple[FloatArray, ...]",):
+            ok = isinstance(v, list) and all(_pairs(x) for x in v)
+        else:  # a field type this check does not know: a programming error
+            raise TypeError(f"no payload check for {cls.__name__}.{f.name}: {ann}")
+        if not ok:
+            return f"{f.name}: not the type its schema says"
+        if isinstance(v, list):
+            lengths.add(len(v))
+        rng = _ID_RANGES.get((topic, f.name))
+        if rng is not None and v:
+            a = np.asarray(v, dtype=np.int64)
+            lo = -1 if rng[1] else 0
+            if a.min() < lo or a.max() >= counts[rng[0]]:
+                return f"{f.name}: an id outside 0..{counts[rng[0]] - 1} ({rng[0]} of the scenario)"
+    if len(lengths) > 1:
+        return f"arrays of different lengths ({', '.join(map(str, sorted(lengths)))})"
+    return None
+
+
+def _check_payloads(messages: dict[str, list[Any]], scenario: Scenario) -> str | None:
+    """The first malformed message of a known topic, as 'topic message i: what', or None."""
+    counts = {"users": scenario.users.count, "uavs": scenario.uavs.count}
+    for topic, msgs in messages.items():
+        cls = _BY_TOPIC.get(topic)
+        if cls is None:
+            continue
+        for i, msg in enumerate(msgs):
+            problem = _message_problem(topic, cls, msg, counts)
+            if problem:
+                return f"{topic} message {i}: {problem}"
+    return None
 
 
 def to_record(cls: type[Record], msg: dict[str, Any]) -> Record:
@@ -240,6 +329,9 @@ def _read(p: Path, f: Any) -> RunLog:
     for key in ("version", "seed", "planner", "scenario"):
         if key not in metadata:
             raise LogFormatError(f"{p}: netsim metadata lacks {key!r}")
+    if not metadata["seed"].isdigit():
+        seed = printable(metadata["seed"], 40)
+        raise LogFormatError(f"{p}: netsim metadata: seed {seed!r} is not a number")
     fmt = metadata.get("log_format", "1")
     if fmt not in READS:
         raise LogFormatError(
@@ -259,6 +351,9 @@ def _read(p: Path, f: Any) -> RunLog:
                 f"{p}: {topic} lacks {', '.join(missing)}: a log of netsim {metadata['version']} "
                 "in an older format; rerun the scenario to read it with this version"
             )
+    bad = _check_payloads(messages, scenario)
+    if bad:
+        raise LogFormatError(f"{p}: {bad}: not a log netsim wrote (tampered or damaged inside a valid chunk)")
     if truncated:
         n = sum(len(v) for v in messages.values())
         log.warning(

@@ -140,3 +140,94 @@ def test_a_damaged_results_row_is_named_by_its_line(tmp_path):
     lines[2] = lines[2].replace(",ok,", ",??,")
     csv_path.write_text("".join(lines))
     one_line(netsim(*args, cwd=tmp_path), "results.csv: line 3 is damaged")
+
+
+def _rewrite(src: Path, dst: Path, tamper) -> None:
+    """Copy a log record by record (valid CRCs, a valid MCAP file), letting ``tamper`` change
+    the metadata or one message's JSON."""
+    import json as _json
+
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+
+    with open(src, "rb") as f:
+        reader = make_reader(f)
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        attachments = list(reader.iter_attachments())
+        with open(dst, "wb") as out:
+            w = Writer(out, compression=CompressionType.ZSTD)
+            w.start(profile="netsim", library="test")
+            tamper(meta=meta["netsim"])
+            w.add_metadata("netsim", meta["netsim"])
+            for a in attachments:
+                w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
+            channels: dict[int, int] = {}
+            seen: dict[str, int] = {}
+            for schema, channel, message in reader.iter_messages():
+                if channel.id not in channels:
+                    sid = w.register_schema(schema.name, schema.encoding, schema.data)
+                    channels[channel.id] = w.register_channel(channel.topic, channel.message_encoding, sid)
+                i = seen.get(channel.topic, 0)
+                seen[channel.topic] = i + 1
+                msg = _json.loads(message.data)
+                msg = tamper(topic_=channel.topic, index_=i, msg=msg)
+                w.add_message(
+                    channels[channel.id], message.log_time, _json.dumps(msg).encode(), message.publish_time
+                )
+            w.finish()
+
+
+def _at(topic: str, index: int, change):
+    """A tamper that changes message ``index`` of ``topic``."""
+
+    def tamper(meta=None, topic_=None, index_=None, msg=None):
+        return change(msg) if msg is not None and (topic_, index_) == (topic, index) else msg
+
+    return tamper
+
+
+TAMPERED = {
+    "a /metrics message that is {}": ("/metrics", 2, lambda m: {}),
+    "a null field": ("/ue/state", 3, lambda m: {**m, "x": None}),
+    "a negative user id": ("/link/state", 2, lambda m: {**m, "ue": [-5] * len(m["ue"])}),
+    "a user id out of range": ("/link/state", 2, lambda m: {**m, "ue": [3_000_000_000] * len(m["ue"])}),
+    "ragged arrays": ("/ue/state", 1, lambda m: {**m, "x": m["x"][:-1]}),
+    "a string time": ("/uav/state", 1, lambda m: {**m, "time_ns": "1000"}),
+    "strings for numbers": ("/link/state", 2, lambda m: {**m, "snr_db": ["x"] * len(m["snr_db"])}),
+}
+
+
+@pytest.fixture(scope="module")
+def clean_log(tmp_path_factory):
+    d = tmp_path_factory.mktemp("clean")
+    assert (
+        netsim("run", str(URBAN), "-q", "--duration", "12", "--out", str(d / "run.mcap"), cwd=d).returncode
+        == 0
+    )
+    return d / "run.mcap"
+
+
+@pytest.mark.parametrize("case", list(TAMPERED))
+def test_a_tampered_log_is_one_line_in_analyze_and_replay(tmp_path, clean_log, case):
+    topic, index, change = TAMPERED[case]
+    bad = tmp_path / "bad.mcap"
+    _rewrite(clean_log, bad, _at(topic, index, change))
+    one_line(netsim("analyze", str(bad), "--plots", str(tmp_path / "p"), cwd=tmp_path), str(bad), topic)
+    one_line(netsim("replay", str(bad), "--save", str(tmp_path / "r.rrd"), cwd=tmp_path), str(bad), topic)
+
+
+def test_a_tampered_seed_is_one_line(tmp_path, clean_log):
+    def tamper(meta=None, topic_=None, index_=None, msg=None):
+        if meta is not None:
+            meta["seed"] = "abc"
+        return msg
+
+    bad = tmp_path / "bad.mcap"
+    _rewrite(clean_log, bad, tamper)
+    one_line(netsim("analyze", str(bad), cwd=tmp_path), "seed 'abc' is not a number")
+
+
+def test_the_rewrite_itself_keeps_a_readable_log(tmp_path, clean_log):
+    copy = tmp_path / "copy.mcap"
+    _rewrite(clean_log, copy, lambda meta=None, topic_=None, index_=None, msg=None: msg)
+    assert netsim("analyze", str(copy), cwd=tmp_path).returncode == 0
