@@ -139,12 +139,15 @@ def test_signal_finishes_the_log(tmp_path, sig):
         stdin=subprocess.DEVNULL,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
+    partial = tmp_path / "run.mcap.partial"  # where the log is while it is written
     deadline = time.time() + 60
-    while time.time() < deadline and (not out.exists() or out.stat().st_size < 200_000):
+    while time.time() < deadline and (not partial.exists() or partial.stat().st_size < 200_000):
         time.sleep(0.1)
+    assert proc.poll() is None and not out.exists()  # still running: only the partial file yet
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + sig, err
+    assert not partial.exists()  # finished and moved into place
     assert "interrupted" in err and "Traceback" not in err
     with open(out, "rb") as f:
         summary = make_reader(f).get_summary()  # footer and summary present: a complete file
