@@ -25,18 +25,26 @@ class Interrupted(BaseException):
 
 _depth = 0  # nesting of critical / shielded sections
 _pending: int | None = None  # a signal held while in one
+_stopping = False  # Interrupted was raised: later signals are held (the command is finishing up)
 
 
 def _raise(signum: int, frame: FrameType | None) -> None:
-    global _pending
-    if _depth > 0:
+    global _pending, _stopping
+    if _depth > 0 or _stopping:  # never cut a write, nor the clean-up that follows a first signal
         _pending = signum
         return
+    _stopping = True
     raise Interrupted(128 + signum)
+
+
+def _reset() -> None:
+    global _pending, _stopping
+    _pending, _stopping = None, False
 
 
 def install() -> None:
     """From now on SIGINT and SIGTERM raise :class:`Interrupted` (the CLI's first act)."""
+    _reset()
     for s in SIGNALS:
         signal.signal(s, _raise)
 
@@ -50,6 +58,7 @@ def ignore() -> None:
 @contextmanager
 def interruptible() -> Iterator[None]:
     """Within the block, SIGINT and SIGTERM raise :class:`Interrupted` (handlers restored after)."""
+    _reset()
     old = {s: signal.signal(s, _raise) for s in SIGNALS}
     try:
         yield
@@ -61,14 +70,14 @@ def interruptible() -> Iterator[None]:
 @contextmanager
 def critical() -> Iterator[None]:
     """A section no signal cuts: one that arrives is raised as :class:`Interrupted` at its end."""
-    global _depth, _pending
+    global _depth, _pending, _stopping
     _depth += 1
     try:
         yield
     finally:
         _depth -= 1
-    if _depth == 0 and _pending is not None:
-        signum, _pending = _pending, None
+    if _depth == 0 and _pending is not None and not _stopping:
+        signum, _pending, _stopping = _pending, None, True
         raise Interrupted(128 + signum)
 
 

@@ -136,12 +136,12 @@ def test_a_killed_run_leaves_a_readable_partial_that_the_next_run_names(here):
 
 
 def test_a_second_signal_does_not_cut_the_close(here):
-    proc = start("run", "my.toml", "--duration", "300", "-q", "--out", "s.mcap", cwd=here)
-    started_logging(proc, here / "s.mcap.partial")
-    proc.send_signal(signal.SIGINT)
-    for _ in range(20):  # Ctrl-C hammered while the log closes
-        time.sleep(0.01)
+    proc = start("run", "my.toml", "--duration", "30000", "-q", "--out", "s.mcap", cwd=here)
+    wait_for_size(here / "s.mcap.partial", 2_000_000)  # a log whose close takes a while
+    assert proc.poll() is None
+    while proc.poll() is None:  # Ctrl-C hammered until the process is gone, the close included
         proc.send_signal(signal.SIGINT)
+        time.sleep(0.0005)
     assert proc.wait(timeout=60) == 130
     assert whole(here / "s.mcap") and not open_log(here / "s.mcap").truncated
 

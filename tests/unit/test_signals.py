@@ -45,3 +45,14 @@ def test_outside_a_section_the_signal_raises_at_once():
         for _ in range(10**6):  # the handler runs between bytecodes, well before this ends
             pass
         pytest.fail("not interrupted")
+
+
+def test_after_the_first_signal_the_clean_up_is_not_cut():
+    with interruptible():
+        with pytest.raises(Interrupted):
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(10**6):
+                pass
+        os.kill(os.getpid(), signal.SIGINT)  # a second Ctrl-C while the command finishes up
+        for _ in range(10**5):
+            pass  # not interrupted: held
