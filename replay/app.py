@@ -15,7 +15,9 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from netsim.errors import NetsimError
 from netsim.log.reader import open_log
@@ -109,7 +111,7 @@ def replay_command(
         print(f"wrote {target} in {took:.2f} s; open it with: rerun {target}")
     if serve:
         try:
-            return _serve(target, port, web_port)
+            return _serve(target, port, web_port, scratch)
         finally:
             if scratch is not None:
                 shutil.rmtree(scratch, ignore_errors=True)
@@ -138,7 +140,40 @@ def _stop_group(proc: subprocess.Popen[bytes]) -> None:
     proc.wait(timeout=5)
 
 
-def _serve(rrd: Path, port: int, web_port: int) -> int:
+# The server runs under a watchdog that leads the server's process group. The watchdog starts
+# the server, exits with its exit code, and meanwhile blocks on a pipe whose only writer is
+# netsim: when netsim ends, however it ends (SIGKILL included), the read returns and the
+# watchdog stops the whole group and removes the served recording's folder.
+WATCHDOG = """
+import os, shutil, signal, subprocess, sys, threading
+signal.signal(signal.SIGTERM, signal.SIG_IGN)
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+fd, scratch, cmd = int(sys.argv[1]), sys.argv[2], sys.argv[3:]
+server = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, restore_signals=True,
+                          preexec_fn=lambda: [signal.signal(s, signal.SIG_DFL) for s in (2, 15)])
+gone = threading.Event()
+def watch():
+    while os.read(fd, 1):
+        pass
+    gone.set()
+    os.killpg(0, signal.SIGTERM)
+    try:
+        server.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        pass
+    if scratch:
+        shutil.rmtree(scratch, ignore_errors=True)
+    os.killpg(0, signal.SIGKILL)
+watcher = threading.Thread(target=watch, daemon=True)
+watcher.start()
+code = server.wait()
+if gone.is_set():
+    watcher.join(10)
+sys.exit(code if code >= 0 else 128 - code)
+"""
+
+
+def _serve(rrd: Path, port: int, web_port: int, scratch: Path | None = None) -> int:
     cmd = [
         rerun_binary(),
         "--serve-web",
@@ -150,19 +185,40 @@ def _serve(rrd: Path, port: int, web_port: int) -> int:
         str(web_port),
         str(rrd),
     ]
-    # `rerun` on PATH is a Python wrapper around the real binary: run both in their own process
-    # group, so that stopping the server stops every process of it. Its stderr goes to a file,
-    # not a pipe nobody reads until the end (a full pipe would block the server).
+    # `rerun` on PATH is a Python wrapper around the real binary: the watchdog, the wrapper and
+    # the binary run in one process group of their own, so that stopping the group stops every
+    # process of the server. The server's stderr goes to a file, not a pipe nobody reads until
+    # the end (a full pipe would block the server).
     errlog = tempfile.TemporaryFile()
-    proc = subprocess.Popen(
-        cmd,
-        env=private_env(),
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=errlog,
-        start_new_session=True,
-    )
-    url = f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp://127.0.0.1:{port}/proxy"
+    lifeline_r, lifeline = os.pipe()
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-c", WATCHDOG, str(lifeline_r), str(scratch or ""), *cmd],
+            env=private_env(),
+            pass_fds=(lifeline_r,),
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=errlog,
+            start_new_session=True,
+        )
+    finally:
+        os.close(lifeline_r)
+    released: list[bool] = []
+
+    def release() -> None:  # netsim lets go of the group: the watchdog stops what is left of it
+        if not released:
+            released.append(True)
+            os.close(lifeline)
+
+    try:
+        url = f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp://127.0.0.1:{port}/proxy"
+        return _wait_for(proc, errlog, url, release)
+    finally:
+        release()
+
+
+def _wait_for(proc: subprocess.Popen[bytes], errlog: Any, url: str, release: Callable[[], None]) -> int:
+    """Serve until the server stops or netsim is told to stop (then stop the server's group)."""
     print(f"serving the web viewer at {url} (Ctrl-C to stop)", flush=True)
 
     def stop(signum: int, frame: object) -> None:
@@ -172,6 +228,7 @@ def _serve(rrd: Path, port: int, web_port: int) -> int:
     try:
         code = proc.wait()
     except _Stop as halt:
+        release()
         _stop_group(proc)
         print("netsim: stopped the Rerun server", file=sys.stderr)
         return halt.code

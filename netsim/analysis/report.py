@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import csv
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -104,15 +105,39 @@ def write_csv(run: RunLog, folder: Path) -> list[Path]:
 
 def write_plots(runs: Sequence[RunLog], folder: Path) -> list[Path]:
     """Throughput over time by class, CDF of per-user throughput, URLLC satisfaction over
-    time, and each run's UAV trajectories over its building map."""
+    time, and each run's UAV trajectories over its building map, as PNG files in ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    return [_save(fig, folder / name) for name, fig in figures(runs)]
+
+
+def figures(runs: Sequence[RunLog]) -> Iterator[tuple[str, Any]]:
+    """(file name, matplotlib figure) for every plot of :func:`write_plots`, in its order,
+    one at a time (each is saved and closed before the next is drawn)."""
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Polygon
+    yield "throughput.png", _throughput_figure(runs)
+    yield "user_throughput_cdf.png", _user_cdf_figure(runs)
+    yield "urllc_satisfaction.png", _satisfaction_figure(runs)
+    for run in runs:
+        yield f"{run.path.stem}-trajectories.png", _trajectory_figure(run)
 
-    folder.mkdir(parents=True, exist_ok=True)
-    written: list[Path] = []
+
+def per_user_mean_bps(run: RunLog) -> np.ndarray:
+    """Each user's mean throughput over the measured ticks (the warm-up left out) [bit/s]."""
+    users = user_table(run)
+    if not users or len(users["ue"]) == 0:
+        return np.zeros(0)
+    n = int(users["ue"].max()) + 1
+    measured = ~users["warmup"]
+    ticks = int(measured.sum()) // n  # every tick holds every user
+    sums = np.bincount(users["ue"][measured], weights=users["rate_bps"][measured], minlength=n)
+    return sums / max(ticks, 1)
+
+
+def _throughput_figure(runs: Sequence[RunLog]) -> Any:
+    import matplotlib.pyplot as plt
+
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for k, run in enumerate(runs):
         m = run.table("/metrics")
@@ -121,68 +146,73 @@ def write_plots(runs: Sequence[RunLog], folder: Path) -> list[Path]:
         if k == 0:
             for ax in axes:
                 _shade_warmup(ax, run)
-        label = run.path.stem
         for ax, key in zip(axes, ("sum_bps", "urllc_bps", "embb_bps"), strict=True):
-            ax.plot(m["time_s"], m[key] / 1e6, lw=1, label=label)
-            ax.set_ylabel(f"{key.split('_')[0]} [Mbit/s]")
+            ax.plot(m["time_s"], m[key] / 1e6, lw=1, label=run.path.stem)
+    for ax, name in zip(axes, ("sum", "urllc", "embb"), strict=True):
+        ax.set_ylabel(f"{name} [Mbit/s]")
     axes[-1].set_xlabel("simulation time [s]")
     axes[0].legend(fontsize=8)
     axes[0].set_title("throughput by class")
-    written.append(_save(fig, folder / "throughput.png"))
+    return fig
+
+
+def _user_cdf_figure(runs: Sequence[RunLog]) -> Any:
+    import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 5))
     for run in runs:
-        users = user_table(run)
-        if not users or len(users["ue"]) == 0:
-            continue
-        n = int(users["ue"].max()) + 1
-        measured = ~users["warmup"]  # the warm-up is not part of any user's mean
-        per_user = np.bincount(users["ue"][measured], weights=users["rate_bps"][measured], minlength=n) / max(
-            int(measured.sum()) / n, 1
-        )
-        x = np.sort(per_user) / 1e6
-        ax.step(x, np.arange(1, n + 1) / n, where="post", label=run.path.stem)
+        per_user = per_user_mean_bps(run)
+        n = len(per_user)
+        if n:
+            ax.step(np.sort(per_user) / 1e6, np.arange(1, n + 1) / n, where="post", label=run.path.stem)
     ax.set_xlabel("per-user mean throughput after the warm-up [Mbit/s]")
     ax.set_ylabel("CDF")
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
-    written.append(_save(fig, folder / "user_throughput_cdf.png"))
+    return fig
+
+
+def _satisfaction_figure(runs: Sequence[RunLog]) -> Any:
+    import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(9, 4))
     for k, run in enumerate(runs):
         m = run.table("/metrics")
-        if m and k == 0:
+        if not m:
+            continue
+        if k == 0:
             _shade_warmup(ax, run)
-        if m:
-            total = np.maximum(m["urllc_total"], 1)
-            ax.plot(m["time_s"], m["urllc_satisfied"] / total, lw=1, label=run.path.stem)
+        total = np.maximum(m["urllc_total"], 1)
+        ax.plot(m["time_s"], m["urllc_satisfied"] / total, lw=1, label=run.path.stem)
     ax.set_xlabel("simulation time [s]")
     ax.set_ylabel("URLLC users satisfied (fraction)")
     ax.set_ylim(-0.02, 1.02)
     ax.legend(fontsize=8)
-    written.append(_save(fig, folder / "urllc_satisfaction.png"))
+    return fig
 
-    for run in runs:
-        fig, ax = plt.subplots(figsize=(7, 7))
-        w, h = run.scenario.region.size_m
-        blds = run.messages.get("/world/buildings", [])
-        for foot in blds[0]["footprints"] if blds else []:
-            ax.add_patch(Polygon(np.array(foot), closed=True, color="0.75"))
-        uav = run.table("/uav/state")
-        if uav:
-            for j in np.unique(uav["id"]):
-                sel = uav["id"] == j
-                ax.plot(uav["x"][sel], uav["y"][sel], lw=1.2, label=f"UAV {j}")
-                ax.plot(uav["x"][sel][:1], uav["y"][sel][:1], "ko", ms=3)
-        ax.set_xlim(0, w)
-        ax.set_ylim(0, h)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_title(f"UAV trajectories: {run.path.stem}")
-        ax.legend(fontsize=8, loc="upper right")
-        written.append(_save(fig, folder / f"{run.path.stem}-trajectories.png"))
-    return written
+
+def _trajectory_figure(run: RunLog) -> Any:
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon
+
+    fig, ax = plt.subplots(figsize=(7, 7))
+    w, h = run.scenario.region.size_m
+    blds = run.messages.get("/world/buildings", [])
+    for foot in blds[0]["footprints"] if blds else []:
+        ax.add_patch(Polygon(np.array(foot), closed=True, color="0.75"))
+    uav = run.table("/uav/state")
+    for j in np.unique(uav["id"]) if uav else []:
+        sel = uav["id"] == j
+        ax.plot(uav["x"][sel], uav["y"][sel], lw=1.2, label=f"UAV {j}")
+        ax.plot(uav["x"][sel][:1], uav["y"][sel][:1], "ko", ms=3)
+    ax.set_xlim(0, w)
+    ax.set_ylim(0, h)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"UAV trajectories: {run.path.stem}")
+    ax.legend(fontsize=8, loc="upper right")
+    return fig
 
 
 def _save(fig: object, path: Path) -> Path:

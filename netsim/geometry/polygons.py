@@ -1,4 +1,4 @@
-"""Simple polygons: orientation, ear-clipping triangulation, and segment-vs-prism tests.
+"""Simple polygons: orientation, validity, triangulation, and segment-vs-prism tests.
 
 A non-convex extruded footprint is handled as the union of the closed
 triangular prisms of its triangulation: a point or segment meets the building
@@ -24,27 +24,19 @@ def signed_area(poly: FloatArray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
-def _cross(o: FloatArray, a: FloatArray, b: FloatArray) -> float:
-    return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
+def simple_problem(poly: FloatArray) -> str:
+    """Why the ring is not a simple polygon ("" if it is): GEOS's validity test through
+    shapely, O(n log n) in the vertices (a self-intersection, a self-touching ring, a
+    ring too short or of no area), naming the place."""
+    import shapely
 
-
-def _segments_cross(a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray) -> bool:
-    """Proper crossing of segments ab and cd (shared end points do not count)."""
-    d1, d2 = _cross(c, d, a), _cross(c, d, b)
-    d3, d4 = _cross(a, b, c), _cross(a, b, d)
-    return (d1 * d2 < 0) and (d3 * d4 < 0)
+    reason = shapely.is_valid_reason(shapely.Polygon(poly))
+    return "" if reason == "Valid Geometry" else str(reason)
 
 
 def is_simple(poly: FloatArray) -> bool:
-    """No two non-adjacent edges cross (O(n²), fine for building footprints)."""
-    n = len(poly)
-    for i in range(n):
-        for j in range(i + 2, n):
-            if i == 0 and j == n - 1:
-                continue
-            if _segments_cross(poly[i], poly[(i + 1) % n], poly[j], poly[(j + 1) % n]):
-                return False
-    return True
+    """No two edges of the ring cross or touch except neighbours at their shared vertex."""
+    return not simple_problem(poly)
 
 
 def normalise_polygon(poly: FloatArray) -> FloatArray:
@@ -60,46 +52,19 @@ def normalise_polygon(poly: FloatArray) -> FloatArray:
 
 
 def triangulate(poly: FloatArray) -> FloatArray:
-    """Ear-clipping triangulation of a simple counter-clockwise polygon: (n − 2, 3, 2).
+    """Triangles of a simple polygon, counter-clockwise: (n − 2, 3, 2) for n vertices, no
+    vertex added (GEOS's constrained Delaunay triangulation through shapely, O(n log n));
+    triangles of no area (collinear vertices) are left out, the union is unchanged."""
+    import shapely
 
-    Collinear vertices are removed first. O(n²) per polygon.
-    """
-    pts = [np.asarray(v, dtype=np.float64) for v in poly]
-    idx = list(range(len(pts)))
-    tris: list[FloatArray] = []
-    guard = 0
-    while len(idx) > 3 and guard < 10 * len(pts) ** 2:
-        guard += 1
-        n = len(idx)
-        for k in range(n):
-            i0, i1, i2 = idx[k - 1], idx[k], idx[(k + 1) % n]
-            a, b, c = pts[i0], pts[i1], pts[i2]
-            turn = _cross(a, b, c)
-            if turn == 0:  # collinear vertex: drop it, the shape is unchanged
-                idx.pop(k)
-                break
-            if turn < 0:
-                continue  # reflex
-            inside = False
-            for j in idx:
-                if j in (i0, i1, i2):
-                    continue
-                p = pts[j]
-                if _cross(a, b, p) >= 0 and _cross(b, c, p) >= 0 and _cross(c, a, p) >= 0:
-                    inside = True
-                    break
-            if inside:
-                continue
-            tris.append(np.array([a, b, c]))
-            idx.pop(k)
-            break
-        else:
-            raise ValueError("polygon is not simple (no ear found)")
-    if len(idx) == 3:
-        a, b, c = (pts[i] for i in idx)
-        if _cross(a, b, c) > 0:
-            tris.append(np.array([a, b, c]))
-    return np.array(tris, dtype=np.float64).reshape(-1, 3, 2)
+    parts = shapely.get_parts(shapely.constrained_delaunay_triangles(shapely.Polygon(poly)))
+    if len(parts) == 0:
+        return np.zeros((0, 3, 2))
+    tri = shapely.get_coordinates(parts).reshape(len(parts), 4, 2)[:, :3].copy()
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    turn = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    tri[turn < 0] = tri[turn < 0][:, ::-1]
+    return np.ascontiguousarray(tri[turn != 0], dtype=np.float64)
 
 
 def _edge_terms(tri: FloatArray, p: FloatArray, d: FloatArray) -> tuple[FloatArray, FloatArray]:

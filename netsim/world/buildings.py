@@ -15,7 +15,8 @@ from numpy.typing import NDArray
 
 from netsim.config.schema import BuildingsSection
 from netsim.errors import ConfigError
-from netsim.geometry.polygons import is_simple, normalise_polygon, signed_area, triangulate
+from netsim.geometry.polygons import normalise_polygon, signed_area, simple_problem, triangulate
+from netsim.world.cells import Cells, clash_nearby
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -168,8 +169,9 @@ class Buildings:
         polys = [normalise_polygon(p) for p in polygons]
         tris, owner = [], []
         for i, p in enumerate(polys):
-            if len(p) < 3 or signed_area(p) <= 0 or not is_simple(p):
-                raise ValueError(f"polygon {i} is degenerate or self-intersecting")
+            problem = simple_problem(p) if len(p) >= 3 else "fewer than 3 distinct vertices"
+            if problem:
+                raise ValueError(f"polygon {i} is not simple: {problem}")
             t = triangulate(p)
             tris.append(t)
             owner.append(np.full(len(t), i))
@@ -264,46 +266,74 @@ def generate_buildings(
     return city.with_height(np.inf) if cfg.two_d else city
 
 
+JAM_BATCHES = 1000  # this many batches in a row without a placement: the city is full
+
+
 def _random_boxes(cfg: BuildingsSection, size_m: tuple[float, float], rng: np.random.Generator) -> FloatArray:
-    """Non-overlapping boxes, sides ~ U(size_m), heights ~ U(height_m), ``min_gap_m`` apart."""
+    """Non-overlapping boxes, sides ~ U(size_m), heights ~ U(height_m), ``min_gap_m`` apart.
+
+    Random sequential placement: candidates are drawn in batches of 64 and kept when they
+    clash with no building placed so far. Clashes are looked up in a grid of cells one
+    largest building (plus the gap) wide, so each candidate costs O(1), not O(placed).
+    A count that cannot fit by area is refused at once, and a placement that stops
+    making progress (:data:`JAM_BATCHES` batches in a row) is refused where it stands.
+    """
     width, height = size_m
     gap = cfg.min_gap_m
-    placed = np.zeros((0, 4))
+    smallest, largest = cfg.size_m
+    # boxes grown by gap/2 on every side are disjoint and lie in the region grown by gap/2
+    if cfg.count * (smallest + gap) ** 2 > (width + gap) * (height + gap):
+        need = cfg.count * (smallest + gap) ** 2
+        raise ConfigError(
+            "buildings.count",
+            f"{cfg.count} buildings cannot fit in {width} x {height} m: even with sides of "
+            f"{smallest} m and buildings.min_gap_m={gap} they need {need:.4g} m², more than the "
+            f"{(width + gap) * (height + gap):.4g} m² of the region (grown by the gap)",
+        )
+    cell = largest + gap if largest + gap > 0 else 1.0
+    nx, ny = max(int(width // cell) + 1, 1), max(int(height // cell) + 1, 1)
+    grid: Cells = {}
     out: list[list[float]] = []
     attempts = 0
     max_attempts = 200 * cfg.count + 1000
-    while len(out) < cfg.count and attempts < max_attempts:
+    idle = 0
+    while len(out) < cfg.count and attempts < max_attempts and idle < JAM_BATCHES:
         batch = 64
         attempts += batch
+        before = len(out)
         w = rng.uniform(cfg.size_m[0], cfg.size_m[1], batch)
         d = rng.uniform(cfg.size_m[0], cfg.size_m[1], batch)
         x0 = rng.uniform(0, 1, batch) * np.maximum(width - w, 0.0)
         y0 = rng.uniform(0, 1, batch) * np.maximum(height - d, 0.0)
         h = rng.uniform(cfg.height_m[0], cfg.height_m[1], batch)
         for k in range(batch):
-            cand = np.array([x0[k], y0[k], x0[k] + w[k], y0[k] + d[k]])
-            if cand[2] > width or cand[3] > height:
+            c0, c1, c2, c3 = float(x0[k]), float(y0[k]), float(x0[k] + w[k]), float(y0[k] + d[k])
+            if c2 > width or c3 > height:
                 continue
-            if len(placed):
-                clash = (
-                    (placed[:, 0] - gap < cand[2])
-                    & (cand[0] < placed[:, 2] + gap)
-                    & (placed[:, 1] - gap < cand[3])
-                    & (cand[1] < placed[:, 3] + gap)
-                )
-                if clash.any():
-                    continue
-            placed = np.vstack([placed, cand])
-            out.append([cand[0], cand[1], 0.0, cand[2], cand[3], h[k]])
+            gx, gy = min(int(c0 // cell), nx - 1), min(int(c1 // cell), ny - 1)
+
+            def clash(j: int, c: tuple[float, float, float, float] = (c0, c1, c2, c3)) -> bool:
+                p = out[j]
+                return p[0] - gap < c[2] and c[0] < p[3] + gap and p[1] - gap < c[3] and c[1] < p[4] + gap
+
+            if clash_nearby(grid, gx, gy, clash):
+                continue
+            grid.setdefault((gx, gy), []).append(len(out))
+            out.append([c0, c1, 0.0, c2, c3, float(h[k])])
             if len(out) == cfg.count:
                 break
+        idle = 0 if len(out) > before else idle + 1
     if len(out) < cfg.count:
-        raise ConfigError(
-            "buildings.count",
-            f"could place only {len(out)} of {cfg.count} non-overlapping buildings of "
-            f"sides {list(cfg.size_m)} m with buildings.min_gap_m={gap} in {width} x {height} m",
-        )
+        raise _unfit(cfg, len(out), size_m)
     return np.array(out, dtype=np.float64).reshape(-1, 6)
+
+
+def _unfit(cfg: BuildingsSection, placed: int, size_m: tuple[float, float]) -> ConfigError:
+    return ConfigError(
+        "buildings.count",
+        f"could place only {placed} of {cfg.count} non-overlapping buildings of "
+        f"sides {list(cfg.size_m)} m with buildings.min_gap_m={cfg.min_gap_m} in {size_m[0]} x {size_m[1]} m",
+    )
 
 
 def _manhattan_boxes(

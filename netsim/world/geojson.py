@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from netsim.errors import ConfigError, printable
+from netsim.geometry.polygons import normalise_polygon, simple_problem
 from netsim.inputs import CITY_LIMIT, InputError, read_capped
 from netsim.world.buildings import Buildings
 
@@ -88,6 +89,12 @@ def load_geojson(file: str, size_m: tuple[float, float]) -> Buildings:
                 or (pts[:, 1].max() > size_m[1])
             ):
                 raise _fail(path, f"{where}: footprint leaves the {size_m[0]} x {size_m[1]} m region")
+            ccw = normalise_polygon(pts)
+            if len(ccw) < 3:
+                raise _fail(path, f"{where}: a footprint needs 3 distinct corners")
+            problem = simple_problem(ccw)
+            if problem:
+                raise _fail(path, f"{where}: the footprint is not a simple polygon ({problem})")
             polygons.append(pts)
             heights.append(float(h))
     try:

@@ -32,6 +32,7 @@ from netsim.config.schema import UsersSection
 from netsim.errors import ConfigError
 from netsim.rng import Draws
 from netsim.world.buildings import Buildings
+from netsim.world.cells import Cells, clash_nearby
 from netsim.world.los import blocked, inside_footprint
 
 FloatArray = NDArray[np.float64]
@@ -112,7 +113,7 @@ def place_users(cfg: UsersSection, alloc: Allocator, draws: Draws) -> FloatArray
     todo = np.arange(n, dtype=np.int64)
     sep = cfg.min_separation_m
     sep2 = sep * sep
-    grid: dict[tuple[int, int], list[int]] = {}
+    grid: Cells = {}
     for attempt in range(200):
         if len(todo) == 0:
             return pos
@@ -127,18 +128,11 @@ def place_users(cfg: UsersSection, alloc: Allocator, draws: Draws) -> FloatArray
         for k in ok:
             cx, cy = int(cells[k, 0]), int(cells[k, 1])
             x, y = cand[k]
-            clash = False
-            for dx in (-1, 0, 1):
-                for dy in (-1, 0, 1):
-                    for j in grid.get((cx + dx, cy + dy), ()):
-                        if (pos[j, 0] - x) ** 2 + (pos[j, 1] - y) ** 2 < sep2:
-                            clash = True
-                            break
-                    if clash:
-                        break
-                if clash:
-                    break
-            if clash:
+
+            def clash(j: int, x: float = x, y: float = y) -> bool:
+                return bool((pos[j, 0] - x) ** 2 + (pos[j, 1] - y) ** 2 < sep2)
+
+            if clash_nearby(grid, cx, cy, clash):
                 continue
             i = int(todo[k])
             pos[i] = cand[k]

@@ -117,48 +117,58 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_serve_binds_loopback_only_and_stops_on_sigint(replayed, tmp_path):
-    import urllib.request
-
-    import psutil
-
-    run, _ = replayed
+def _start_serving(run_path, tmp_path):
     port, web = _free_port(), _free_port()
     scratch = tmp_path / "tmp"
     scratch.mkdir()
     env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache"), "TMPDIR": str(scratch)}
+    cmd = [sys.executable, "-m", "netsim", "replay", str(run_path), "--serve"]
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "netsim",
-            "replay",
-            str(run.path),
-            "--serve",
-            "--port",
-            str(port),
-            "--web-port",
-            str(web),
-        ],
+        [*cmd, "--port", str(port), "--web-port", str(web)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         stdin=subprocess.DEVNULL,
         env=env,
     )
+    return proc, port, web, scratch
+
+
+def _listening(ports, timeout=30.0):
+    import psutil
+
+    deadline, found = time.time() + timeout, []
+    while time.time() < deadline:
+        found = [
+            c.laddr
+            for c in psutil.net_connections("tcp")
+            if c.status == psutil.CONN_LISTEN and c.laddr.port in ports
+        ]
+        if len(found) >= len(ports):
+            break
+        time.sleep(0.2)
+    return found
+
+
+def _servers(web):
+    import psutil
+
+    return [
+        p
+        for p in psutil.process_iter(["cmdline"])
+        if f"--web-viewer-port {web}" in " ".join(p.info["cmdline"] or [])
+    ]
+
+
+def test_serve_binds_loopback_only_and_stops_on_sigint(replayed, tmp_path):
+    import urllib.request
+
+    run, _ = replayed
+    proc, port, web, scratch = _start_serving(run.path, tmp_path)
     try:
         line = proc.stdout.readline()
         assert f"http://127.0.0.1:{web}/" in line
-        deadline, listening = time.time() + 30, []
-        while time.time() < deadline:
-            listening = [
-                c.laddr
-                for c in psutil.net_connections("tcp")
-                if c.status == psutil.CONN_LISTEN and c.laddr.port in (port, web)
-            ]
-            if len(listening) >= 2:
-                break
-            time.sleep(0.2)
+        listening = _listening((port, web))
         assert listening and all(a.ip == "127.0.0.1" for a in listening), listening
         with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10) as resp:
             assert resp.status == 200
@@ -167,10 +177,23 @@ def test_serve_binds_loopback_only_and_stops_on_sigint(replayed, tmp_path):
         proc.communicate(timeout=30)
     assert proc.returncode == 130
     time.sleep(0.5)
-    left = [
-        p
-        for p in psutil.process_iter(["cmdline"])
-        if f"--web-viewer-port {web}" in " ".join(p.info["cmdline"] or [])
-    ]
-    assert not left, "the Rerun server outlived netsim replay --serve"
+    assert not _servers(web), "the Rerun server outlived netsim replay --serve"
+    assert not list(scratch.glob("netsim-replay-*")), "the served recording's folder was left behind"
+
+
+def test_a_killed_replay_takes_its_server_and_folder_with_it(replayed, tmp_path):
+    run, _ = replayed
+    proc, port, web, scratch = _start_serving(run.path, tmp_path)
+    try:
+        assert f"http://127.0.0.1:{web}/" in proc.stdout.readline()
+        assert len(_listening((port, web))) == 2
+        assert list(scratch.glob("netsim-replay-*"))
+    finally:
+        proc.kill()  # SIGKILL: no handler of netsim runs
+        proc.communicate(timeout=30)
+    deadline = time.time() + 15
+    while time.time() < deadline and (_servers(web) or list(scratch.glob("netsim-replay-*"))):
+        time.sleep(0.2)
+    assert not _servers(web), "a SIGKILLed netsim replay --serve left its Rerun server running"
+    assert not _listening((port, web), timeout=0.5), "the ports are still held"
     assert not list(scratch.glob("netsim-replay-*")), "the served recording's folder was left behind"

@@ -393,3 +393,95 @@ def test_the_bootstrap_level_and_its_fallback():
     assert (
         wide["boot_low"] < narrow["boot_low"] < narrow["mean_diff"] < narrow["boot_high"] < wide["boot_high"]
     )
+
+
+# --- load_rows on MCAP logs, in process -------------------------------------------------
+
+URBAN = Path(__file__).resolve().parents[2] / "scenarios" / "urban.toml"
+
+
+class Until:
+    """A sink that forwards the records before ``stop_s`` only (a run cut short, closed cleanly)."""
+
+    def __init__(self, sink: Any, stop_s: float) -> None:
+        self.sink, self.stop_ns = sink, round(stop_s * 1e9)
+
+    def emit(self, record: Any) -> None:
+        if record.time_ns < self.stop_ns:
+            self.sink.emit(record)
+
+    def epoch_done(self, time_ns: int) -> None:
+        self.sink.epoch_done(time_ns)
+
+    def close(self) -> None:
+        self.sink.close()
+
+
+def simulate(path: Path, *overrides: str, stop_s: float | None = None) -> Any:
+    from netsim.config import load_scenario
+    from netsim.engine import Simulation, build_world
+    from netsim.record.mcap_sink import McapSink
+
+    loaded = load_scenario(URBAN, ["scenario.duration_s=24.0", "users.count=10", *overrides])
+    sink: Any = McapSink.open(path, loaded)
+    if stop_s is not None:
+        sink = Until(sink, stop_s)
+    return Simulation(build_world(loaded.config), sink).run()
+
+
+def test_logs_give_one_row_each_with_the_keys_that_differ(tmp_path: Path):
+    results, paths = {}, []
+    for kind in ("hover", "paper"):
+        for seed in (1, 2):
+            p = tmp_path / f"{kind}-{seed}.mcap"
+            results[kind, seed] = simulate(p, f"planner.kind={kind}", f"scenario.seed={seed}")
+            paths.append(p)
+    got = load_rows(paths)
+    # the seed and the name differ between every log, yet are never keys; the planner always is
+    assert got.keys == ["planner.kind"]
+    assert got.source == f"{paths[0]} and 3 other logs"
+    assert got.failed == ()
+    assert [(r["planner.kind"], r["seed"], r["log"]) for r in got.rows] == [
+        (k, s, str(tmp_path / f"{k}-{s}.mcap")) for k in ("hover", "paper") for s in (1, 2)
+    ]
+    for r in got.rows:
+        summary = results[r["planner.kind"], r["seed"]].summary.as_dict()
+        assert {m: r[m] for m in METRICS} == summary
+    (c,) = compare_rows(got.rows, got.keys, "planner.kind", metrics=["mean_sum_mbps"], source=got.source)
+    want = [
+        results["paper", s].summary.mean_sum_mbps - results["hover", s].summary.mean_sum_mbps for s in (1, 2)
+    ]
+    assert (c.baseline, c.value, c.n) == ("hover", "paper", 2)
+    assert c.mean_diff == pytest.approx(sum(want) / 2, rel=1e-12)
+
+    # one log: its own source name; a key that differs (users.count) is found, in scenario order
+    assert load_rows(paths[:1]).source == str(paths[0])
+    extra = tmp_path / "paper-2-users.mcap"
+    simulate(extra, "planner.kind=paper", "scenario.seed=2", "users.count=12")
+    got = load_rows([*paths, extra])
+    assert got.keys == ["users.count", "planner.kind"]  # the scenario's own order: users before planner
+    assert [r["users.count"] for r in got.rows] == [10, 10, 10, 10, 12]
+
+
+def test_an_incomplete_or_interrupted_log_is_refused(tmp_path: Path):
+    import logging
+
+    whole = tmp_path / "whole.mcap"
+    simulate(whole)
+    cut = tmp_path / "cut.mcap"
+    data = whole.read_bytes()
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    reader_log = logging.getLogger("netsim.log.reader")
+    level = reader_log.level
+    with pytest.raises(CompareError) as exc:
+        load_rows([whole, cut])
+    assert one_line_error(exc) == f"{cut}: an incomplete log (cut short): refused; rerun that run"
+    assert reader_log.level == level  # the reader's warnings are muted only while loading
+
+    short = tmp_path / "short.mcap"
+    simulate(short, stop_s=18.0)  # closed cleanly, but only 6 of its 12 measured seconds
+    with pytest.raises(CompareError) as exc:
+        load_rows([whole, short])
+    assert one_line_error(exc) == (
+        f"{short}: the run measured 12 of its 24 ticks (interrupted?): refused; rerun that run"
+    )

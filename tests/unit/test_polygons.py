@@ -118,7 +118,10 @@ def test_geojson_loads_polygons_multipolygons_and_fills_holes(tmp_path):
             {"type": "FeatureCollection", "features": [feature([[[0, 0], [500, 0], [1, 1]]])]},
             "feature 0: footprint leaves",
         ),
-        ({"type": "FeatureCollection", "features": [feature([BOWTIE])]}, "self-intersecting"),
+        (
+            {"type": "FeatureCollection", "features": [feature([BOWTIE])]},
+            "feature 0: the footprint is not a simple polygon (Self-intersection[5 5])",
+        ),
         ({"type": "FeatureCollection", "features": [POINT]}, "Polygon or MultiPolygon"),
     ],
 )
@@ -136,3 +139,51 @@ def test_geojson_missing_and_corrupt(tmp_path):
     bad.write_bytes(b"{not json")
     with pytest.raises(ConfigError, match="not a readable GeoJSON"):
         load_geojson(str(bad), SIZE)
+
+
+def _proper_crossings(poly: np.ndarray) -> int:
+    """Pairs of non-adjacent edges that cross properly, by brute force over every pair."""
+    a, b = poly, np.roll(poly, -1, axis=0)
+
+    def cross(o, p, q):
+        return (p[..., 0] - o[..., 0]) * (q[..., 1] - o[..., 1]) - (p[..., 1] - o[..., 1]) * (
+            q[..., 0] - o[..., 0]
+        )
+
+    A, B, C, D = a[:, None], b[:, None], a[None, :], b[None, :]
+    hit = (cross(C, D, A) * cross(C, D, B) < 0) & (cross(A, B, C) * cross(A, B, D) < 0)
+    hit = np.triu(hit, 2)  # i < j - 1: neighbours share a vertex
+    hit[0, -1] = False  # the last edge and the first share one too
+    return int(hit.sum())
+
+
+def test_simple_rings_against_brute_force(rng):
+    from netsim.geometry.polygons import is_simple, simple_problem
+
+    for _ in range(60):
+        n = int(rng.integers(4, 12))
+        angles = 2 * np.pi * (np.arange(n) + rng.uniform(0, 0.8, n)) / n  # gaps below π: simple
+        radii = rng.uniform(5, 50, n)
+        star = np.c_[100 + radii * np.cos(angles), 100 + radii * np.sin(angles)]
+        assert _proper_crossings(star) == 0 and is_simple(star)
+        shuffled = star[rng.permutation(n)]
+        if _proper_crossings(shuffled):
+            assert not is_simple(shuffled)
+            assert simple_problem(shuffled).startswith("Self-intersection")
+
+
+def test_a_4000_vertex_footprint_is_checked_and_triangulated():
+    # a wavy ring of 4,000 vertices (validation and triangulation are O(n log n): ear clipping
+    # and the pairwise crossing test took 45 s on such rings)
+    t = np.linspace(0, 2 * np.pi, 4000, endpoint=False)
+    r = 50 + 20 * np.sin(7 * t) * np.cos(3 * t)
+    ring = np.c_[100 + r * np.cos(t), 100 + r * np.sin(t)]
+    tris = triangulate(normalise_polygon(ring))
+    assert len(tris) == 3998
+    areas = [signed_area(x) for x in tris]
+    assert min(areas) > 0 and sum(areas) == pytest.approx(signed_area(ring), rel=1e-9)
+    city = Buildings.from_polygons([ring], np.array([20.0]), SIZE)
+    assert inside_footprint(city, np.array([[100.0, 100.0], [199.0, 199.0]])).tolist() == [True, False]
+    ring[10], ring[2010] = ring[2010].copy(), ring[10].copy()  # two far vertices swapped: crossings
+    with pytest.raises(ValueError, match="polygon 0 is not simple: Self-intersection"):
+        Buildings.from_polygons([ring], np.array([20.0]), SIZE)
