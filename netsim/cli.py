@@ -52,6 +52,16 @@ def main(argv: list[str] | None = None) -> None:
         signals.ignore()
 
 
+MAX_MEMORY = click.option(
+    "--max-memory",
+    type=click.FloatRange(min=0, min_open=True),
+    default=None,
+    metavar="GIB",
+    help="Refuse a run whose estimated peak memory exceeds this many GiB [default: 80 % of this "
+    "machine's memory].",
+)
+
+
 @cli.command()
 @click.argument("scenario", type=click.Path(path_type=Path))
 @click.option("--seed", type=click.IntRange(min=0), default=None, help="Root seed (overrides scenario.seed).")
@@ -83,6 +93,7 @@ def main(argv: list[str] | None = None) -> None:
     help="Record planning wall times as 0, so that the same seed gives a byte-identical log.",
 )
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar and no table.")
+@MAX_MEMORY
 def run(
     scenario: Path,
     seed: int | None,
@@ -93,19 +104,23 @@ def run(
     no_log: bool,
     reproducible: bool,
     quiet: bool,
+    max_memory: float | None,
 ) -> None:
     """Run SCENARIO (a TOML file) and print its results table."""
     from netsim.cli_run import run_command
 
     with _user_errors():
-        run_command(scenario, seed, duration, overrides, out, no_log, quiet, reproducible, force)
+        run_command(scenario, seed, duration, overrides, out, no_log, quiet, reproducible, force, max_memory)
 
 
 @cli.command()
 @click.argument("scenarios", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE", help="Overrides to check too.")
-def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...]) -> None:
-    """Check scenario or sweep files (schema, ranges, buildability; every grid point of a sweep)."""
+@MAX_MEMORY
+def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...], max_memory: float | None) -> None:
+    """Check scenario or sweep files (schema, ranges, buildability, the estimated memory and
+    work of a run; every grid point of a sweep)."""
+    from netsim import budget
     from netsim.config import load_scenario
     from netsim.config.loader import read_toml
     from netsim.engine import build_world
@@ -120,6 +135,8 @@ def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...]) -> None:
                 click.echo(f"{path}: ok (sweep {sw.name}: {len(sw.points)} points x {len(sw.seeds)} seeds)")
                 continue
             loaded = load_scenario(path, overrides)
+            cost = budget.estimate(loaded.config)
+            budget.check(cost, budget.limit_bytes(max_memory))
             build_world(loaded.config)
         except NetsimError as exc:
             for msg in str(exc).splitlines():
@@ -129,6 +146,7 @@ def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...]) -> None:
             failed += 1
             continue
         click.echo(f"{path}: ok" + (" (sets nothing: netsim's defaults)" if loaded.empty else ""))
+        click.echo(f"  {cost.describe()}")
     if failed:
         sys.exit(EXIT_USER_ERROR)
 

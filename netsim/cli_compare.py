@@ -17,8 +17,7 @@ satisfaction and served fraction) is compared on the differences d = value - bas
 - ``n``: pairs (seeds); ``baseline``: the baseline's mean; ``mean diff``: mean of d;
 - ``t CI``: 95 % Student-t interval of the mean of d;
 - ``boot CI``: 95 % bootstrap interval of the mean of d (scipy, BCa, 9999 resamples, a fixed
-  generator seed, so the same input prints the same numbers; marked ``pct`` where BCa is
-  undefined and the percentile interval is shown);
+  generator seed, so the same input prints the same numbers; not given below 10 pairs);
 - ``p (t)``: paired t-test; ``p (W)``: Wilcoxon signed-rank (exact for small n; 1 when every
   difference is 0);
 - ``d_z``: effect size, Cohen's d_z = mean(d) / sd(d).
@@ -69,7 +68,7 @@ from netsim.errors import OutputError
 
 LEGEND = (
     "paired by seed, d = value - baseline; baseline: its mean; t CI: 95 % Student-t interval of "
-    "mean d; boot CI: 95 % bootstrap interval (BCa; pct = percentile); p (t): paired t-test; "
+    "mean d; boot CI: 95 % bootstrap interval (BCa); p (t): paired t-test; "
     "p (W): Wilcoxon signed-rank; d_z: Cohen's d_z = mean d / sd d"
 )
 _UNITS = {"m": "m", "mps": "m/s", "s": "s", "hz": "Hz", "ghz": "GHz", "db": "dB", "dbm": "dBm"}
@@ -146,8 +145,6 @@ def _table(comps: Sequence[Comparison], source: str) -> Table:
         table.add_column(name, justify="right" if right else "left")
     for c in comps:
         boot = f"[{_num(c.boot_low)}, {_num(c.boot_high)}]"
-        if c.boot_method == "percentile":
-            boot += " pct"
         table.add_row(
             escape(c.value),
             escape(", ".join(f"{k}={v}" for k, v in c.fixed) or "-"),

@@ -9,7 +9,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from netsim import kernels
+from netsim import budget, kernels
 from netsim.analysis.summary import ROWS, RunSummary
 from netsim.config import LoadedScenario, load_scenario
 from netsim.config.schema import Scenario
@@ -83,6 +83,7 @@ def run_command(
     quiet: bool,
     reproducible: bool = False,
     force: bool = False,
+    max_memory_gib: float | None = None,
 ) -> RunResult:
     try:
         loaded = load_scenario(scenario, overrides, seed=seed, duration_s=duration)
@@ -100,6 +101,7 @@ def run_command(
             soft_wrap=True,
         )
     try:
+        budget.check(budget.estimate(sc), budget.limit_bytes(max_memory_gib))
         world = build_world(sc)
     except ConfigError as exc:
         raise exc.with_source(str(scenario)) from None

@@ -26,6 +26,7 @@ ORANGE = (255, 140, 0)
 LOS_GREEN = (60, 200, 120)
 NLOS_ORANGE = (255, 160, 60)
 CIRCLE = np.linspace(0, 2 * np.pi, 49)
+TRAIL_EPOCHS = 40  # a UAV's trail: its positions at the last 40 planning epochs, then now
 
 
 @dataclass(frozen=True)
@@ -151,8 +152,9 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
     )
     per_epoch = max(1, round(sc.scenario.epoch_s / sc.scenario.tick_s))
     trails = []
-    for k in range(n_ticks):
-        keep = np.r_[np.arange(0, k, per_epoch), k]
+    for k in range(n_ticks):  # the last TRAIL_EPOCHS epochs: the recording stays linear in ticks
+        first = max(0, (k // per_epoch - TRAIL_EPOCHS) * per_epoch)
+        keep = np.r_[np.arange(first, k, per_epoch), k]
         trails.append([np.column_stack([ax[keep, j], ay[keep, j], az[keep, j]]) for j in range(k_uav)])
     rec.send_columns("world/trails", indexes=tl.indexes(), columns=_strip_columns(trails))
     radius = np.full(k_uav, sc.uavs.coverage_radius_m)

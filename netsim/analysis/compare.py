@@ -81,7 +81,8 @@ class CompareError(NetsimError):
 def canonical(v: Any) -> str:
     """The text a key value is compared by: numbers in one form (``46.0`` -> ``"46"``,
     ``"0.50"`` -> ``"0.5"``), booleans as ``true``/``false``, lists element by element;
-    other strings as they are (stripped), ``None`` as ``""``."""
+    other strings as they are (stripped), ``None`` as ``""``. A numpy scalar is taken by its
+    text (``np.int64(3)`` is ``"3"``, ``np.float32(0.1)`` is ``"0.1"``)."""
     if v is None:
         return ""
     if isinstance(v, bool):
@@ -94,8 +95,6 @@ def canonical(v: Any) -> str:
         return "[" + ", ".join(canonical(x) for x in v) + "]"
     if isinstance(v, dict):
         return "{" + ", ".join(f"{k}: {canonical(x)}" for k, x in v.items()) + "}"
-    if hasattr(v, "item") and not isinstance(v, str):  # a numpy scalar
-        return canonical(v.item())
     s = str(v).strip()
     if s.lower() in ("true", "false"):
         return s.lower()
@@ -116,7 +115,7 @@ def canonical(v: Any) -> str:
 def _float_text(x: float) -> str:
     if math.isfinite(x) and x == int(x) and abs(x) < 2**53:
         return str(int(x))
-    return repr(x)
+    return repr(float(x))  # a numpy float64 is a float whose repr is "np.float64(...)"
 
 
 def typed(text: str) -> Scalar:
@@ -225,7 +224,8 @@ def _read_parquet(path: Path) -> tuple[list[dict[str, Any]], list[str]]:
     try:
         table = pq.read_table(path)
     except (OSError, ValueError, pa.ArrowException) as exc:
-        raise CompareError(f"{path}: cannot read: {str(exc).splitlines()[0] if str(exc) else exc}") from None
+        first = str(exc).strip().splitlines()[:1]  # the reader's first line, or what the error is
+        raise CompareError(f"{path}: cannot read: {first[0] if first else type(exc).__name__}") from None
     return table.to_pylist(), list(table.column_names)
 
 
@@ -527,7 +527,10 @@ def _pairs(
         parts = [
             f"seeds only for {by}={name}: {_seed_list(s)}" for name, s in ((v, only_v), (base, only_b)) if s
         ]
-        logs = _logs([r for s in only_v for r in cell[s]] + [r for s in only_b for r in base_cell[s]])
+        logs = _logs(
+            [r for s in sorted(only_v, key=_order) for r in cell[s]]
+            + [r for s in sorted(only_b, key=_order) for r in base_cell[s]]
+        )
         why = lost & (only_v | only_b)
         note = (
             f" (the other run of seed {_seed_list(why)} failed: see its error in the results)" if why else ""

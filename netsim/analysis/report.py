@@ -151,7 +151,7 @@ def _throughput_figure(runs: Sequence[RunLog]) -> Any:
     for ax, name in zip(axes, ("sum", "urllc", "embb"), strict=True):
         ax.set_ylabel(f"{name} [Mbit/s]")
     axes[-1].set_xlabel("simulation time [s]")
-    axes[0].legend(fontsize=8)
+    _legend(axes[0])
     axes[0].set_title("throughput by class")
     return fig
 
@@ -167,8 +167,7 @@ def _user_cdf_figure(runs: Sequence[RunLog]) -> Any:
             ax.step(np.sort(per_user) / 1e6, np.arange(1, n + 1) / n, where="post", label=run.path.stem)
     ax.set_xlabel("per-user mean throughput after the warm-up [Mbit/s]")
     ax.set_ylabel("CDF")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=8)
+    _legend(ax)
     return fig
 
 
@@ -187,7 +186,7 @@ def _satisfaction_figure(runs: Sequence[RunLog]) -> Any:
     ax.set_xlabel("simulation time [s]")
     ax.set_ylabel("URLLC users satisfied (fraction)")
     ax.set_ylim(-0.02, 1.02)
-    ax.legend(fontsize=8)
+    _legend(ax)
     return fig
 
 
@@ -211,8 +210,14 @@ def _trajectory_figure(run: RunLog) -> Any:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(f"UAV trajectories: {run.path.stem}")
-    ax.legend(fontsize=8, loc="upper right")
+    _legend(ax, loc="upper right")
     return fig
+
+
+def _legend(ax: Any, loc: str = "best") -> None:
+    """A small legend, when something on the axes has a label (none for an empty log)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8, loc=loc)
 
 
 def _save(fig: object, path: Path) -> Path:

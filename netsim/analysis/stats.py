@@ -6,7 +6,7 @@ import math
 import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any, TypedDict
+from typing import TypedDict
 
 import numpy as np
 
@@ -57,9 +57,10 @@ def paired_stats(d: Sequence[float] | np.ndarray, level: float = 0.95) -> Paired
     - ``ci_low``, ``ci_high``: the two-sided Student-t interval of the mean, at ``level``;
     - ``boot_low``, ``boot_high``: a bootstrap interval of the mean (``scipy.stats.bootstrap``,
       one sample, :data:`BOOTSTRAP_RESAMPLES` resamples, a generator seeded with
-      :data:`BOOTSTRAP_SEED`, so deterministic). ``boot_method`` says which: ``"BCa"``, or
-      ``"percentile"`` where BCa is undefined, or ``"none"`` when every difference is equal
-      (the interval is then that value);
+      :data:`BOOTSTRAP_SEED`, so deterministic), BCa. ``boot_method`` says what was given:
+      ``"BCa"``; ``"none"`` when every difference is equal (the interval is then that value);
+      ``"none (n < 10)"`` below :data:`BOOTSTRAP_MIN_N` pairs; ``"none (BCa undefined)"``
+      (NaN bounds) where BCa's bias or acceleration is undefined;
     - ``p_value``: two-sided one-sample t-test of mean(d) = 0, i.e. the paired t-test;
     - ``p_wilcoxon``: two-sided Wilcoxon signed-rank test (``scipy.stats.wilcoxon``, zero
       differences dropped, exact for small samples); 1.0 when every difference is 0;
@@ -92,13 +93,14 @@ def paired_stats(d: Sequence[float] | np.ndarray, level: float = 0.95) -> Paired
             dz = m / sd
             # below BOOTSTRAP_MIN_N the bootstrap interval covers far less than its level
             # (normal differences: BCa 95 % covers 75 % at n = 3, 85 % at 5, 90 % at 10)
-            methods = ("BCa", "percentile") if n >= BOOTSTRAP_MIN_N else ()
-            boot_method = "none" if methods else f"none (n < {BOOTSTRAP_MIN_N})"
-            for method in methods:
-                boot_low, boot_high = _bootstrap(a, level, method)
-                if math.isfinite(boot_low) and math.isfinite(boot_high):
-                    boot_method = method
-                    break
+            if n < BOOTSTRAP_MIN_N:
+                boot_method = f"none (n < {BOOTSTRAP_MIN_N})"
+            else:
+                boot_low, boot_high = _bootstrap(a, level)
+                boot_method = "BCa"
+                if not (math.isfinite(boot_low) and math.isfinite(boot_high)):
+                    boot_low = boot_high = nan
+                    boot_method = "none (BCa undefined)"
         p_w = _wilcoxon(a)
     return PairedStats(
         n=n,
@@ -124,20 +126,22 @@ def _wilcoxon(a: np.ndarray) -> float:
         return float(stats.wilcoxon(a).pvalue)  # zero differences dropped (zero_method="wilcox")
 
 
-def _bootstrap(a: np.ndarray, level: float, method: str) -> tuple[float, float]:
+def _bootstrap(a: np.ndarray, level: float) -> tuple[float, float]:
+    """The BCa bootstrap interval of the mean (scipy's default method), NaN where undefined."""
     from scipy import stats
 
-    kwargs: dict[str, Any] = dict(
-        n_resamples=BOOTSTRAP_RESAMPLES, confidence_level=level, method=method, vectorized=True
-    )
     rng = np.random.default_rng(BOOTSTRAP_SEED)
     try:
         with warnings_off():
-            try:
-                res = stats.bootstrap((a,), np.mean, rng=rng, **kwargs)
-            except TypeError:  # scipy < 1.15 calls the generator random_state
-                res = stats.bootstrap((a,), np.mean, random_state=rng, **kwargs)
-    except ValueError:  # a sample this method cannot handle
+            res = stats.bootstrap(
+                (a,),
+                np.mean,
+                n_resamples=BOOTSTRAP_RESAMPLES,
+                confidence_level=level,
+                rng=rng,
+                vectorized=True,
+            )
+    except ValueError:  # a sample the method cannot handle
         return math.nan, math.nan
     ci = res.confidence_interval
     return float(ci.low), float(ci.high)

@@ -87,10 +87,14 @@ def paper_zone(
     return Disk(circle.center, coverage_radius - circle.radius)
 
 
-def lattice_in_disks(centers: ArrayLike, radii: ArrayLike, cell: float = 1.0) -> FloatArray:
-    """Lattice centres ((i + ½)·cell, (j + ½)·cell) in the intersection of the disks: (m, 2).
+def lattice_in_disks(
+    centers: ArrayLike, radii: ArrayLike, cell: float = 1.0, region: tuple[float, float] | None = None
+) -> FloatArray:
+    """Lattice centres ((i + ½)·cell, (j + ½)·cell) in the intersection of the disks: (m, 2),
+    and inside the rectangle [0, w] × [0, h] when ``region = (w, h)`` is given.
 
-    Enumerates the cells of the smallest disk's bounding box only.
+    Enumerates the cells of the smallest disk's bounding box only, cut to the region: the
+    work and the memory are bounded by the region's cells however large the disks are.
     """
     c, r = _as(centers, radii)
     if len(c) == 0:
@@ -100,6 +104,12 @@ def lattice_in_disks(centers: ArrayLike, radii: ArrayLike, cell: float = 1.0) ->
     k = int(np.argmin(r))
     lo = np.floor((c[k] - r[k]) / cell - 0.5).astype(np.int64)
     hi = np.ceil((c[k] + r[k]) / cell - 0.5).astype(np.int64)
+    if region is not None:  # centres in [0, w]: 0 <= i <= w / cell - 1/2 (one more for rounding)
+        lo = np.maximum(lo, 0)
+        last = np.floor(np.asarray(region, dtype=np.float64) / cell - 0.5).astype(np.int64) + 1
+        hi = np.minimum(hi, last)
+        if np.any(hi < lo):
+            return np.zeros((0, 2))
     ix = np.arange(lo[0], hi[0] + 1)
     iy = np.arange(lo[1], hi[1] + 1)
     gx, gy = np.meshgrid((ix + 0.5) * cell, (iy + 0.5) * cell, indexing="ij")
@@ -133,10 +143,12 @@ def lattice_in_each_disk(
     return pts[keep], np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
 
 
-def lattice_in_disk(center: ArrayLike, radius: float, cell: float = 1.0) -> FloatArray:
-    """Lattice centres inside one closed disk: (m, 2)."""
+def lattice_in_disk(
+    center: ArrayLike, radius: float, cell: float = 1.0, region: tuple[float, float] | None = None
+) -> FloatArray:
+    """Lattice centres inside one closed disk (and the region, if given): (m, 2)."""
     c = np.asarray(center, dtype=np.float64).reshape(1, 2)
-    return lattice_in_disks(c, np.array([radius], dtype=np.float64), cell)
+    return lattice_in_disks(c, np.array([radius], dtype=np.float64), cell, region)
 
 
 def lattice_in_zone(zone: Disk, reach: Disk, cell: float = 1.0) -> FloatArray:

@@ -60,8 +60,8 @@ class PointSets:
 
 def candidate_cells(snap: Snapshot, cell: float) -> FloatArray:
     """e_0 first, then the lattice centres of A inside the region: (N, 2)."""
-    pts = lattice_in_disk(snap.position, snap.reach_m, cell)
     w, h = snap.region_m
+    pts = lattice_in_disk(snap.position, snap.reach_m, cell, (w, h))  # enumerated within the region
     pts = pts[(pts[:, 0] >= 0) & (pts[:, 0] <= w) & (pts[:, 1] >= 0) & (pts[:, 1] <= h)]
     return np.vstack([snap.position[None, :], pts])
 

@@ -42,7 +42,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from netsim import __version__
+from netsim import __version__, budget
 from netsim.config.loader import apply_overrides, read_toml, resolve_paths, validate_mapping
 from netsim.config.schema import NAME_PATTERN, Scenario
 from netsim.errors import ConfigError
@@ -244,12 +244,20 @@ def load_sweep(path: str | Path) -> Sweep:
     draft = Sweep(
         spec.sweep.name, src, str(base), fixed, keys, points or ((),), seeds, spec.sweep.duration_s, ()
     )
+    from netsim.engine import build_world  # the engine (and its kernels) only once a sweep is read
+
     identities = []
     for point in draft.points:
         try:
             data = apply_overrides(base_data, draft.overrides(point))
             resolve_paths(data, base)
             identities.append(point_identity(validate_mapping(data, src)))
+            # built, not only validated: the first seed's world, and the run's memory estimate
+            first = apply_overrides(base_data, draft.overrides(point, seeds[0]))
+            resolve_paths(first, base)
+            sc = validate_mapping(first, src)
+            budget.check(budget.estimate(sc), budget.limit_bytes(None))
+            build_world(sc)
         except ConfigError as exc:
             where = ", ".join(f"{k}={v}" for k, v in point)
             raise ConfigError(

@@ -231,3 +231,18 @@ def test_the_rewrite_itself_keeps_a_readable_log(tmp_path, clean_log):
     copy = tmp_path / "copy.mcap"
     _rewrite(clean_log, copy, lambda meta=None, topic_=None, index_=None, msg=None: msg)
     assert netsim("analyze", str(copy), cwd=tmp_path).returncode == 0
+
+
+def test_a_run_too_large_for_memory_is_refused_before_it_starts(tmp_path):
+    big = ["--set", "users.count=10000", "--set", "uavs.count=100", "--set", "uavs.antennas=4096"]
+    for cmd in (("run", str(URBAN), "--no-log", "-q"), ("validate", str(URBAN))):
+        r = netsim(*cmd, *big, "--max-memory", "16", cwd=tmp_path)
+        one_line(
+            r, f"{URBAN}: estimated memory: the run would need about 61.4 GiB", "over the limit of 16 GiB"
+        )
+    assert not list(tmp_path.iterdir())  # nothing written
+    r = netsim("validate", str(URBAN), cwd=tmp_path)
+    assert r.returncode == 0
+    assert r.stdout.splitlines()[1].startswith(
+        "  estimated peak memory 301 MiB; 600 ticks x 35 users x 3 UAVs"
+    )

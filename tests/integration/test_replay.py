@@ -197,3 +197,30 @@ def test_a_killed_replay_takes_its_server_and_folder_with_it(replayed, tmp_path)
     assert not _servers(web), "a SIGKILLed netsim replay --serve left its Rerun server running"
     assert not _listening((port, web), timeout=0.5), "the ports are still held"
     assert not list(scratch.glob("netsim-replay-*")), "the served recording's folder was left behind"
+
+
+def test_trails_are_a_window_of_recent_epochs(tmp_path):
+    from netsim.config import load_scenario
+    from netsim.engine import Simulation, build_world
+    from netsim.record.mcap_sink import McapSink
+    from replay.convert import TRAIL_EPOCHS, save_rrd
+
+    loaded = load_scenario(URBAN, ["scenario.duration_s=150.0", "users.count=5"])
+    log = tmp_path / "long.mcap"
+    Simulation(build_world(loaded.config), McapSink.open(log, loaded)).run()
+    run = open_log(log)
+    save_rrd(run, tmp_path / "long.rrd")
+    rows = [
+        r for c in chunks(RrdReader(str(tmp_path / "long.rrd")), "/world/trails") for r in column(c, "strips")
+    ]
+    uav = run.messages["/uav/state"]
+    assert len(rows) == len(uav) == 300
+    per_epoch = 6  # 3 s epochs of 0.5 s ticks
+    for k in (0, 7, 150, 299):
+        first = max(0, (k // per_epoch - TRAIL_EPOCHS) * per_epoch)
+        ticks = [*range(first, k, per_epoch), k]
+        for j, strip in enumerate(rows[k]):
+            want = [[uav[t]["x"][j], uav[t]["y"][j], uav[t]["z"][j]] for t in ticks]
+            assert np.allclose(np.array(strip), want, atol=1e-3)
+    # the window caps every trail: the recording grows linearly with the ticks
+    assert max(len(s) for r in rows for s in r) == TRAIL_EPOCHS + 2

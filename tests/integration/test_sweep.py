@@ -110,7 +110,7 @@ def test_two_worker_cluster_equals_serial_and_resume_skips(tmp_path):
     assert rows(tmp_path / "serial" / "results.csv") == a
 
 
-def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path):
+def test_a_point_that_cannot_be_built_is_refused_before_anything_runs(tmp_path):
     body = TINY.replace('"planner.kind" = ["centroid", "exact"]', '"buildings.count" = [5, 5000]')
     path = write(tmp_path, body)
     r = subprocess.run(
@@ -120,11 +120,23 @@ def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path):
         stdin=subprocess.DEVNULL,
         timeout=300,
     )
-    assert r.returncode == 1, r.stderr
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.count("\n") == 1 and "5000 buildings cannot fit" in r.stderr
+    assert "(grid point buildings.count=5000)" in r.stderr
+    assert not (tmp_path / "out").exists()  # nothing ran, nothing was written
+
+
+def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path):
+    # a real failure at run time: one run's log cannot be written (a folder holds its name)
+    sw = load_sweep(write(tmp_path, TINY))
+    blocked = sw.tasks()[2]
+    (tmp_path / "out" / "logs" / f"{blocked.run_id}.mcap").mkdir(parents=True)
+    assert run_sweep(sw, tmp_path / "out", serial=True, keep_logs=True) == (4, 0, 1)  # ran, skipped, failed
     got = rows(tmp_path / "out" / "results.csv")
-    assert [g["status"] for g in got] == ["ok", "ok", "failed", "failed"]
-    assert "buildings.count: could place only" in got[2]["error"]
-    assert "2 failed" in r.stderr
+    status = {g["run_id"]: g["status"] for g in got}
+    assert status.pop(blocked.run_id) == "failed" and set(status.values()) == {"ok"}
+    (failed,) = [g for g in got if g["status"] == "failed"]
+    assert f"{blocked.run_id}.mcap" in failed["error"]
 
 
 def test_keep_logs_writes_a_readable_log_per_run(tmp_path):

@@ -485,3 +485,395 @@ def test_an_incomplete_or_interrupted_log_is_refused(tmp_path: Path):
     assert one_line_error(exc) == (
         f"{short}: the run measured 12 of its 24 ticks (interrupted?): refused; rerun that run"
     )
+
+
+# --- the texts a user reads, and the orders they see ----------------------------------------
+
+
+def test_canonical_of_every_kind_of_value():
+    import numpy as np
+
+    assert canonical(False) == canonical("False") == canonical("FALSE") == "false"
+    assert canonical({"a": 1.0, "b": [2, "x"]}) == "{a: 1, b: [2, x]}"
+    assert canonical('{"a": 1.0}') == "{a: 1}"
+    assert canonical("[oops") == "[oops"  # not JSON: the text itself
+    assert canonical(np.float64(46.0)) == "46" and canonical(np.int64(3)) == "3"
+    assert canonical(np.bool_(True)) == "true" and canonical(np.float64(0.25)) == "0.25"
+    assert canonical(np.float32(0.1)) == "0.1" and canonical(np.int32(-7)) == "-7"
+    assert [canonical(s) for s in ("INF", "-INF", "+Inf", "NAN")] == ["inf", "-inf", "inf", "nan"]
+    assert [canonical(s) for s in ("nan", "NaN", "inf", "+inf", "-inf", "Infinity", "-infinity")] == [
+        "nan",
+        "nan",
+        "inf",
+        "inf",
+        "-inf",
+        "inf",
+        "-inf",
+    ]
+    assert canonical("+5") == "5" and canonical("-0012") == "-12"
+    # integers are exact beyond 2^53, where a float would round them
+    assert canonical("9007199254740993") == "9007199254740993"
+    assert canonical(2.0**53) == "9007199254740992.0" and canonical(2.0**53 - 1) == "9007199254740991"
+    assert canonical(200.0) == "200" and canonical(1e20) == "1e+20"
+    assert typed("false") is False and typed("true") is True
+    assert type(typed("46")) is int and type(typed("46.5")) is float and typed("-3") == -3
+
+
+def test_values_sort_numbers_by_value_before_text():
+    rows = [row(k, s, 1.0 * s, **{"users.count": k}) for k in ("b", "10", "a", "9") for s in (1, 2)]
+    for r in rows:
+        r["planner.kind"] = "x"
+    out = compare_rows(rows, ["users.count"], "users.count", None, ["mean_sum_mbps"])
+    assert out[0].baseline == "9"
+    assert [c.value for c in out] == ["10", "a", "b"]
+
+
+def test_groups_and_seeds_come_in_numeric_order():
+    key = "users.count"
+    rows = [
+        row(k, s, 1.0 * s + (k == "paper"), **{key: n})
+        for n in ("10", "9")
+        for k in ("c", "paper")
+        for s in (10, 9)
+    ]
+    out = compare_rows(rows, ["planner.kind", key], "planner.kind", "c", ["mean_sum_mbps"])
+    assert [c.fixed for c in out] == [((key, "9"),), ((key, "10"),)]
+    assert out[0].seeds == ("9", "10")
+
+
+def test_a_group_without_the_value_is_skipped_not_the_rest():
+    key = "users.count"
+    rows = [row("c", s, 1.0, **{key: "10"}) for s in (1, 2)]  # the baseline only
+    rows += [row(k, s, 1.0 + (k == "p") * s, **{key: "20"}) for k in ("c", "p") for s in (1, 2)]
+    (c,) = compare_rows(rows, ["planner.kind", key], "planner.kind", "c", ["mean_sum_mbps"])
+    assert c.fixed == ((key, "20"),) and c.mean_diff == pytest.approx(1.5)
+
+
+def test_metrics_default_level_and_method_reach_every_comparison():
+    from netsim.analysis.compare import DEFAULT_METRICS
+
+    rows = [row(k, s, 10.0 * s + (k == "p") * s * s) for k in ("c", "p") for s in (1, 2, 3)]
+    out = compare_rows(rows, ["planner.kind"], "planner.kind", "c", [], level=0.8)
+    assert [c.metric for c in out] == list(DEFAULT_METRICS)
+    c = out[0]
+    st = paired_stats([1.0, 4.0, 9.0], 0.8)
+    assert (c.ci_low, c.ci_high) == (st["ci_low"], st["ci_high"])
+    assert (
+        c.ci_high - c.ci_low
+        < paired_stats([1.0, 4.0, 9.0])["ci_high"] - paired_stats([1.0, 4.0, 9.0])["ci_low"]
+    )
+    assert c.level == 0.8 and c.boot_method == "none (n < 10)"
+    assert c.as_dict() == {
+        "group": {"planner.kind": "p"},
+        "by": "planner.kind",
+        "value": "p",
+        "baseline": "c",
+        "metric": "mean_sum_mbps",
+        "n": 3,
+        "seeds": [1, 2, 3],
+        "mean_baseline": 20.0,
+        "mean_value": pytest.approx(20.0 + 14 / 3),
+        "mean_diff": pytest.approx(14 / 3),
+        "sd_diff": pytest.approx(st["sd_diff"]),
+        "ci_low": pytest.approx(st["ci_low"]),
+        "ci_high": pytest.approx(st["ci_high"]),
+        "boot_low": None,
+        "boot_high": None,
+        "boot_method": "none (n < 10)",
+        "p_value": pytest.approx(st["p_value"]),
+        "p_wilcoxon": pytest.approx(st["p_wilcoxon"]),
+        "effect_size": pytest.approx(st["effect_size"]),
+        "level": 0.8,
+    }
+
+
+def test_the_refusals_word_for_word():
+    def refused(*args, **kw) -> str:
+        with pytest.raises(CompareError) as exc:
+            compare_rows(*args, **kw)
+        return one_line_error(exc)
+
+    two = [row(k, s, 1.0) for k in ("c", "p") for s in (1, 2)]
+    assert refused(two, [], "planner.kind") == (
+        "the runs: unknown key 'planner.kind' for --by; keys: none: no key varies between these runs"
+    )
+    assert refused(two, ["a.b", "c.d"], "x") == "the runs: unknown key 'x' for --by; keys: a.b, c.d"
+    bad = [{k: v for k, v in r.items() if k != "served_fraction"} for r in two[:1]]
+    assert refused(bad, ["planner.kind"], "planner.kind", metrics=["served_fraction"], source="r.csv") == (
+        "r.csv: no column 'served_fraction' (results of an older netsim?)"
+    )
+    failed = [{**r, "status": "failed"} for r in two]
+    assert refused(failed, ["planner.kind"], "planner.kind", source="r.csv") == (
+        "r.csv: no successful runs (status ok)"
+    )
+    # duplicates and unpaired runs name the logs; the group is described, or "no other keys"
+    dup = [row("c", 1, 1.0, log="c1.mcap"), row("c", 1, 1.0, log="c1b.mcap"), *two[2:]]
+    assert refused(dup, ["planner.kind"], "planner.kind", "c", source="logs") == (
+        "logs: planner.kind=p vs baseline planner.kind=c (no other keys): seed 1 appears more than "
+        "once for planner.kind=c (logs c1.mcap, c1b.mcap); each seed must be one run"
+    )
+    key = "users.count"
+    unpaired = [row("c", s, 1.0, log=f"c{s}", **{key: "4", "x": "y"}) for s in (9, 10, 11, 100)]
+    unpaired += [row("p", s, 1.0, log=f"p{s}", **{key: "4", "x": "y"}) for s in (10, 12, 13, 9)]
+    assert refused(unpaired, ["planner.kind", key, "x"], "planner.kind", "c", source="logs") == (
+        "logs: planner.kind=p vs baseline planner.kind=c (users.count=4, x=y): unpaired runs, "
+        "seeds only for planner.kind=p: 12, 13; seeds only for planner.kind=c: 11, 100 "
+        "(logs p12, p13, c11, c100)"
+    )
+    lengths = [
+        row(k, s, 1.0, simulated_s=30.0 if (k, s) != ("p", 2) else 12.0) for k in ("c", "p") for s in (1, 2)
+    ]
+    assert refused(lengths, ["planner.kind"], "planner.kind", source="r.csv") == (
+        "r.csv: planner.kind=p vs baseline planner.kind=c (no other keys): seed 2: the two runs "
+        "measured different times (30.0 s and 12.0 s): compare runs of one length"
+    )
+
+
+def test_a_failed_run_is_named_only_in_its_own_group():
+    key = "users.count"
+    rows = [row(k, s, 1.0, **{key: n}) for n in ("20", "30") for k in ("c", "p") for s in (1, 2)]
+    rows.append(row("c", 3, 1.0, **{key: "30"}))  # seed 3 of p at 30: missing, not failed
+    failed = [row("p", 3, 0.0, status="failed", **{key: "20"})]  # seed 3 of p at 20 failed
+    with pytest.raises(CompareError) as exc:
+        compare_rows(rows, ["planner.kind", key], "planner.kind", "c", failed=failed)
+    msg = one_line_error(exc)
+    assert "users.count=30" in msg and "failed" not in msg
+    rows[-1][key] = "20"
+    with pytest.raises(CompareError) as exc:
+        compare_rows(rows, ["planner.kind", key], "planner.kind", "c", failed=failed)
+    assert one_line_error(exc).endswith(
+        "seeds only for planner.kind=c: 3 (the other run of seed 3 failed: see its error in the results)"
+    )
+
+
+@pytest.mark.parametrize(
+    ("extra", "who"),
+    [({"run_id": "r7", "log": "a.mcap"}, "run r7"), ({"log": "a.mcap"}, "run a.mcap"), ({}, "run seed 1")],
+)
+@pytest.mark.parametrize("side", ["c", "p"])
+def test_a_metric_that_is_not_a_number_names_its_run(extra, who, side):
+    rows = [row(k, s, 1.0) for k in ("c", "p") for s in (1, 2)]
+    bad = next(r for r in rows if r["planner.kind"] == side and r["seed"] == "1")
+    bad.update(extra, mean_sum_mbps="n/a")
+    with pytest.raises(CompareError) as exc:
+        compare_rows(rows, ["planner.kind"], "planner.kind", "c", ["mean_sum_mbps"], source="r.csv")
+    assert one_line_error(exc) == f"r.csv: {who}: mean_sum_mbps is not a number ('n/a')"
+
+
+def test_the_last_row_of_a_run_goes_last():
+    from netsim.analysis.compare import usable_rows
+
+    rows = [{"run_id": "a", "v": 1}, {"run_id": "b", "v": 2}, {"run_id": "a", "v": 3}, {"v": 4}, {"v": 5}]
+    assert [r["v"] for r in usable_rows(rows)] == [2, 3, 4, 5]
+
+
+def test_default_x_key_needs_two_numeric_values():
+    rows = [row("a", 1, 1.0, **{"one": "5", "text": t, "num": n}) for t, n in (("x", "1"), ("y", "2"))]
+    assert default_x_key(rows, ["planner.kind", "one", "text", "num"], "planner.kind") == "num"
+    assert default_x_key(rows, ["num"], "num") is None
+
+
+def test_cell_means_by_hand():
+    from netsim.analysis.compare import Cell, cell_means
+
+    key = "users.count"
+    rows = [row("c", s, v, **{key: "10"}) for s, v in ((1, 1.0), (2, 2.0), (3, 3.0), (4, 4.0))]
+    rows += [row("p", 1, 7.0, **{key: "10"}), row("p", 2, 99.0, status="failed", **{key: "10"})]
+    rows += [row("c", s, v, **{key: "20"}) for s, v in ((1, 1.0), (2, 3.0))]
+    cells = cell_means(rows, ["planner.kind", key], "planner.kind", "mean_sum_mbps")
+    half4 = T_975_3 * math.sqrt(5 / 3) / 2
+    assert cells[0] == Cell(
+        "c", ((key, "10"),), 4, 2.5, pytest.approx(2.5 - half4), pytest.approx(2.5 + half4)
+    )
+    assert cells[1].value == "p" and cells[1].n == 1 and cells[1].mean == 7.0  # the failed run left out
+    assert math.isnan(cells[1].low) and math.isnan(cells[1].high)
+    assert cells[2] == Cell(
+        "c", ((key, "20"),), 2, 2.0, pytest.approx(2.0 - T_975_1), pytest.approx(2.0 + T_975_1)
+    )
+    narrow = cell_means(rows, ["planner.kind", key], "planner.kind", "mean_sum_mbps", level=0.5)
+    assert narrow[0].high - narrow[0].low < cells[0].high - cells[0].low
+    rows[0]["mean_sum_mbps"] = "x"
+    with pytest.raises(CompareError, match=r"^the runs: run seed 1: mean_sum_mbps is not a number \('x'\)$"):
+        cell_means(rows, ["planner.kind", key], "planner.kind", "mean_sum_mbps")
+
+
+# --- load_rows: the files and their faults, word for word -------------------------------
+
+
+def test_load_rows_refusals_word_for_word(tmp_path: Path):
+    import pyarrow.parquet as pq
+
+    with pytest.raises(CompareError) as exc:
+        load_rows([])
+    assert one_line_error(exc) == "no results given"
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    with pytest.raises(CompareError) as exc:
+        load_rows([a, b])
+    assert one_line_error(exc) == f"{a}: give one results folder or file, or only MCAP logs (got 2 paths)"
+    write_csv(a, [{**r, "status": "failed"} for r in sweep_rows()])
+    with pytest.raises(CompareError) as exc:
+        load_rows([a])
+    assert one_line_error(exc) == f"{a}: no successful runs (status ok)"
+    junk = tmp_path / "junk.parquet"
+    junk.write_bytes(b"not parquet at all")
+    try:
+        pq.read_table(junk)
+    except Exception as e:  # the reader's own first line is what the user reads
+        first = str(e).splitlines()[0]
+    with pytest.raises(CompareError) as exc:
+        load_rows([junk])
+    assert one_line_error(exc) == f"{junk}: cannot read: {first}"
+
+
+def test_a_csv_that_cannot_be_read_says_why(tmp_path: Path):
+    from netsim.analysis.compare import _read_csv
+
+    with pytest.raises(CompareError) as exc:
+        _read_csv(tmp_path)  # an OSError: its strerror
+    assert one_line_error(exc) == f"{tmp_path}: cannot read: Is a directory"
+    big = tmp_path / "big.csv"
+    big.write_text("seed,x\n1," + "y" * 200_000 + "\n")  # beyond csv's field limit: a csv.Error
+    with pytest.raises(CompareError) as exc:
+        load_rows([big])
+    assert one_line_error(exc) == f"{big}: cannot read: field larger than field limit (131072)"
+
+
+def test_files_read_directly_and_their_failed_runs(tmp_path: Path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rows = sweep_rows()
+    rows[0]["error"] = "first line\r\nsecond line"  # a quoted field with a CRLF inside survives
+    rows[-1]["error"] = "boom\r\nand more"
+    path = tmp_path / "results.csv"
+    write_csv(path, rows)
+    got = load_rows([path])
+    assert got.source == str(path) and [r["run_id"] for r in got.rows] == ["0-1", "0-2", "1-1", "1-2"]
+    assert got.rows[0]["error"] == "first line\r\nsecond line"
+    assert [(r["run_id"], r["error"]) for r in got.failed] == [("1-3", "boom\r\nand more")]
+    typed_rows = [{**r, "seed": int(r["seed"]), "point": int(r["point"])} for r in rows]
+    pq.write_table(pa.Table.from_pylist(typed_rows), tmp_path / "r.parquet")
+    got = load_rows([tmp_path / "r.parquet"])
+    assert got.source == str(tmp_path / "r.parquet") and len(got.rows) == 4 and len(got.failed) == 1
+    # no status column: every run counts, none failed
+    plain = tmp_path / "plain.csv"
+    with open(plain, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["planner.kind", "seed", "mean_sum_mbps"])
+        w.writerows([["a", 1, 1.0], ["b", 1, 2.0]])
+    got = load_rows([plain])
+    assert got.failed == () and len(got.rows) == 2 and got.keys == ["planner.kind"]
+
+
+def test_sweep_ids_in_folders_and_files(tmp_path: Path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rows = sweep_rows()
+    for r in rows:
+        r["sweep_id"] = "aaa"
+    rows[0]["sweep_id"] = ""  # a row without an id (an older netsim) mixes with nothing
+    write_csv(tmp_path / "r.csv", rows)
+    assert len(load_rows([tmp_path / "r.csv"]).rows) == 4
+    # a folder whose sweep.json has no id keeps every row
+    folder = tmp_path / "f"
+    folder.mkdir()
+    write_csv(folder / "results.csv", sweep_rows())
+    (folder / "sweep.json").write_text('{"name": "x"}')
+    assert len(load_rows([folder]).rows) == 4
+    # a Parquet-only folder filters by its definition's id too
+    pq_folder = tmp_path / "pq"
+    pq_folder.mkdir()
+    stale = [{**r, "sweep_id": "old", "run_id": "x" + r["run_id"]} for r in sweep_rows()]
+    mixed = [{**r, "sweep_id": "new"} for r in sweep_rows()] + stale
+    pq.write_table(pa.Table.from_pylist(mixed), pq_folder / "results.parquet")
+    (pq_folder / "sweep.json").write_text('{"sweep_id": "new"}')
+    got = load_rows([pq_folder])
+    assert {r["sweep_id"] for r in got.rows} == {"new"} and len(got.rows) == 4
+
+
+def test_loading_logs_keeps_the_readers_warnings_to_itself(tmp_path: Path, caplog):
+    import logging
+
+    whole = tmp_path / "whole.mcap"
+    simulate(whole)
+    cut = tmp_path / "cut.mcap"
+    data = whole.read_bytes()
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    with caplog.at_level(logging.WARNING), pytest.raises(CompareError):
+        load_rows([whole, cut])
+    assert [r for r in caplog.records if r.name.startswith("netsim")] == []
+
+
+# --- the bootstrap against a BCa computed by hand -----------------------------------------
+
+
+def bca_by_hand(a: list[float], level: float, resamples: int = 200_000) -> tuple[float, float]:
+    """Efron's BCa interval of the mean, from its definition, with resamples of our own."""
+    import numpy as np
+    from scipy.stats import norm
+
+    x = np.asarray(a)
+    n, mean = len(x), x.mean()
+    gen = np.random.default_rng(99)
+    boot = x[gen.integers(0, n, (resamples, n))].mean(axis=1)
+    z0 = norm.ppf(np.mean(boot < mean))
+    jack = (x.sum() - x) / (n - 1)
+    dev = jack.mean() - jack
+    acc = (dev**3).sum() / (6 * ((dev**2).sum()) ** 1.5)
+    alpha = [(1 - level) / 2, (1 + level) / 2]
+    z = norm.ppf(alpha)
+    adjusted = norm.cdf(z0 + (z0 + z) / (1 - acc * (z0 + z)))
+    low, high = np.quantile(boot, adjusted)
+    return float(low), float(high)
+
+
+def test_the_bootstrap_interval_is_bca():
+    # a skewed sample, where BCa and the percentile interval differ by more than the
+    # resampling noise: the hand-made BCa agrees, the percentile interval does not
+    d = [0.1, 0.2, 0.15, 0.3, 0.05, 0.25, 2.5, 0.2, 0.1, 3.1, 0.12, 0.18]
+    st = paired_stats(d)
+    low, high = bca_by_hand(d, 0.95)
+    assert st["boot_method"] == "BCa"
+    assert st["boot_low"] == pytest.approx(low, abs=0.02) and st["boot_high"] == pytest.approx(high, abs=0.04)
+    import numpy as np
+
+    gen = np.random.default_rng(5)
+    x = np.asarray(d)
+    pct = np.quantile(x[gen.integers(0, len(d), (200_000, len(d)))].mean(axis=1), [0.025, 0.975])
+    assert abs(st["boot_high"] - pct[1]) > 0.15  # so the check above tells BCa from percentile
+
+
+def test_no_differences_no_warning():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        st = paired_stats([])
+    assert st["n"] == 0 and math.isnan(st["mean_diff"]) and st["boot_method"] == "none"
+
+
+@pytest.mark.parametrize(("text", "said"), [("line one\nline two", "line one"), ("", "ArrowInvalid")])
+def test_a_parquet_error_is_its_first_line_or_its_kind(tmp_path: Path, monkeypatch, text, said):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    def broken(path):
+        raise pa.ArrowInvalid(text)
+
+    monkeypatch.setattr(pq, "read_table", broken)
+    path = tmp_path / "r.parquet"
+    path.write_bytes(b"x")
+    with pytest.raises(CompareError) as exc:
+        load_rows([path])
+    assert one_line_error(exc) == f"{path}: cannot read: {said}"
+
+
+def test_an_undefined_bca_interval_is_said_and_not_given(monkeypatch):
+    from netsim.analysis import stats
+
+    for bounds in ((math.nan, 1.0), (0.0, math.inf), (math.nan, math.nan)):
+        monkeypatch.setattr(stats, "_bootstrap", lambda a, level, b=bounds: b)
+        st = paired_stats([0.3, -0.1, 0.7, 0.2, 0.9, 0.4, 0.5, 0.1, 0.6, 0.0])
+        assert st["boot_method"] == "none (BCa undefined)"
+        assert math.isnan(st["boot_low"]) and math.isnan(st["boot_high"])

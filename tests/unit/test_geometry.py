@@ -155,3 +155,24 @@ def test_lattice_in_each_disk_equals_one_disk_at_a_time():
     for k in range(len(centers)):
         one = lattice_in_disk(centers[k], radii[k], 1.0)
         assert np.array_equal(points[start[k] : start[k + 1]], one), k
+
+
+def test_the_lattice_cut_to_the_region_is_the_whole_lattice_filtered(rng):
+    from netsim.geometry.zones import lattice_in_disk
+
+    for _ in range(200):
+        w, h = rng.uniform(1, 60, 2)
+        cell = float(rng.choice([0.1, 0.3, 0.5, 1.0, 2.5]))
+        c = rng.uniform(-10, 70, 2)
+        r = float(rng.uniform(0, 40))
+        whole = lattice_in_disk(c, r, cell)
+        inside = whole[(whole[:, 0] >= 0) & (whole[:, 0] <= w) & (whole[:, 1] >= 0) & (whole[:, 1] <= h)]
+        cut = lattice_in_disk(c, r, cell, (w, h))
+        cut = cut[(cut[:, 0] >= 0) & (cut[:, 0] <= w) & (cut[:, 1] >= 0) & (cut[:, 1] <= h)]
+        assert cut.tolist() == inside.tolist()
+    # centres exactly on the region's edge are enumerated: w = 3 with cells of 2: centres 1 and 3
+    # (and at most one more row and column, which the caller's filter drops)
+    got = lattice_in_disk((0.0, 0.0), 10.0, 2.0, (3.0, 1.0))
+    assert {(1.0, 1.0), (3.0, 1.0)} <= set(map(tuple, got.tolist())) and len(got) <= 3 * 2
+    # a reach of 10^6 m in a 50 m region enumerates the region's cells, not the reach's 4·10^12
+    assert len(lattice_in_disk((25.0, 25.0), 1e6, 1.0, (50.0, 50.0))) <= 51 * 51

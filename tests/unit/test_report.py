@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,14 @@ def simulate(path: Path, *overrides: str):
     mem = MemorySink()
     result = Simulation(build_world(loaded.config), TeeSink([McapSink.open(path, loaded), mem])).run()
     return open_log(path), mem, result
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
 
 
 @pytest.fixture  # per test: mutation testing maps tests to the code they run
@@ -143,7 +152,9 @@ def test_the_plots_show_the_runs_records(tmp_path):
         for line, (_, mem, _) in zip(ax.get_lines(), (a, b), strict=True):
             metrics = mem.topic(MetricsRecord.topic)
             assert line.get_xdata().tolist() == [m.time_ns / 1e9 for m in metrics]
-            assert line.get_ydata().tolist() == pytest.approx([getattr(m, field) / 1e6 for m in metrics])
+            assert line.get_ydata().tolist() == pytest.approx(
+                [getattr(m, field) / 1e6 for m in metrics], rel=1e-12
+            )
             assert line.get_linewidth() == 1
 
     # the CDF of per-user means: a step from 1/n to 1 at the sorted means
@@ -153,7 +164,9 @@ def test_the_plots_show_the_runs_records(tmp_path):
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["paper", "hover"]
     for line, (_, mem, _) in zip(ax.get_lines(), (a, b), strict=True):
         assert line.get_drawstyle() == "steps-post"
-        assert line.get_xdata().tolist() == pytest.approx(np.sort(measured_means(mem, 20, 12.0)) / 1e6)
+        assert line.get_xdata().tolist() == pytest.approx(
+            np.sort(measured_means(mem, 20, 12.0)) / 1e6, rel=1e-12
+        )
         assert line.get_ydata().tolist() == pytest.approx([k / 20 for k in range(1, 21)])
 
     # URLLC satisfaction: satisfied / total per tick, in [0, 1] with a margin
@@ -217,3 +230,201 @@ def test_write_plots_writes_every_figure_as_png(logged, tmp_path):
     for p in paths:
         assert p.parent == out and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert plt.get_fignums() == before  # each figure is closed once saved
+
+
+# --- edge cases: empty logs, missing topics, one measured tick, the plots' style ----------
+
+
+def with_scenario(run, **scenario_keys):
+    """The same log, its scenario section changed (as if the run had been made so)."""
+    sc = run.scenario.model_copy(update={"scenario": run.scenario.scenario.model_copy(update=scenario_keys)})
+    return dataclasses.replace(run, scenario=sc)
+
+
+def without(run, *topics):
+    """The same log without the messages of ``topics``."""
+    messages = {t: m for t, m in run.messages.items() if t not in topics}
+    return dataclasses.replace(
+        run, messages=messages, order=[(t, m) for t, m in run.order if t not in topics]
+    )
+
+
+def test_user_table_types_and_a_link_without_its_tick(logged, tmp_path):
+    run, mem, _ = logged
+    table = user_table(run)
+    assert table["los"].dtype == bool and table["urllc_ok"].dtype == bool
+    assert table["uav"].dtype == np.int64 and table["warmup"].dtype == bool
+    # the users' CSV says True/False for the flags, not 1.0/0.0
+    paths = write_csv(run, tmp_path / "csv")
+    with open(next(p for p in paths if p.name.endswith("-users.csv")), newline="") as f:
+        flags = {r["los"] for r in csv.DictReader(f)}
+    assert flags == {"True", "False"}
+    # a link message whose tick has no user state is skipped; the later ones are kept
+    states = run.messages["/ue/state"][1:]
+    cut = dataclasses.replace(run, messages={**run.messages, "/ue/state": states})
+    table = user_table(cut)
+    links = mem.topic(LinkState.topic)[1:]
+    assert len(table["ue"]) == 20 * len(links)
+    last = links[-1]
+    assert table["rate_bps"][-20:][last.ue].tolist() == last.rate_bps.tolist()
+    # no link messages at all: every user unserved
+    none = user_table(without(run, "/link/state"))
+    assert np.all(none["uav"] == -1) and np.all(none["rate_bps"] == 0.0)
+
+
+def empty_log(run):
+    return dataclasses.replace(run, messages={}, order=[])
+
+
+def test_an_empty_log_gives_empty_tables_and_plots(logged, tmp_path):
+    run, _, _ = logged
+    empty = empty_log(run)
+    assert user_table(empty) == {}
+    assert per_user_mean_bps(empty).shape == (0,)
+    paths = write_csv(empty, tmp_path / "csv")
+    assert [p.name for p in paths] == ["run-ticks.csv", "run-users.csv", "run-uavs.csv"]
+    assert [p.read_bytes() for p in paths] == [b"\r\n"] * 3  # a header of no columns, no rows
+    # an empty first run is skipped, the others are still drawn
+    figs = dict(figures([empty, run]))
+    for ax in figs["throughput.png"].axes:
+        assert [line.get_label() for line in ax.get_lines()] == ["run"]
+        assert warmup_spans(ax) == []  # the warm-up is shaded from the first run only
+    assert [line.get_label() for line in figs["urllc_satisfaction.png"].axes[0].get_lines()] == ["run"]
+    assert [line.get_label() for line in figs["user_throughput_cdf.png"].axes[0].get_lines()] == ["run"]
+    # no buildings and no UAV state: an empty map of the region
+    bare = without(run, "/world/buildings", "/uav/state")
+    ax = dict(figures([bare]))["run-trajectories.png"].axes[0]
+    assert len(ax.patches) == 0 and len(ax.get_lines()) == 0
+    alone = dict(figures([empty]))
+    assert all(fig.axes[0].get_legend() is None for fig in alone.values())  # nothing to name
+    close_all(figs)
+
+
+def close_all(figs):
+    import matplotlib.pyplot as plt
+
+    for fig in figs.values():
+        plt.close(fig)
+
+
+def test_one_measured_tick_and_one_urllc_user(logged):
+    run, mem, _ = logged
+    last = with_scenario(run, warmup_s=23.5)  # only the tick at 23.5 s is measured
+    link = mem.topic(LinkState.topic)[-1]
+    want = np.zeros(20)
+    want[link.ue] = link.rate_bps
+    assert per_user_mean_bps(last).tolist() == want.tolist()
+    everything = with_scenario(run, warmup_s=24.0)  # no tick measured: every mean is 0
+    assert per_user_mean_bps(everything).tolist() == [0.0] * 20
+    one = [{**m, "urllc_total": 1, "urllc_satisfied": 1} for m in run.messages["/metrics"]]
+    single = dataclasses.replace(run, messages={**run.messages, "/metrics": one})
+    ax = dict(figures([single]))["urllc_satisfaction.png"].axes[0]
+    assert ax.get_lines()[0].get_ydata().tolist() == [1.0] * len(one)
+
+
+def test_the_warm_up_is_shaded_only_when_there_is_one(logged):
+    run, _, _ = logged
+    for warmup, spans in ((0.0, []), (1.0, [(0.0, 1.0)]), (12.0, [(0.0, 12.0)])):
+        ax = dict(figures([with_scenario(run, warmup_s=warmup)]))["urllc_satisfaction.png"].axes[0]
+        assert warmup_spans(ax) == spans
+
+
+def test_the_plots_style(logged, tmp_path):
+    from matplotlib.colors import to_rgba
+
+    run, _, _ = logged
+    figs = dict(figures([run]))
+    sizes = {name: tuple(fig.get_size_inches()) for name, fig in figs.items()}
+    assert sizes == {
+        "throughput.png": (9, 8),
+        "user_throughput_cdf.png": (7, 5),
+        "urllc_satisfaction.png": (9, 4),
+        "run-trajectories.png": (7, 7),
+    }
+    axes = figs["throughput.png"].axes
+    assert all(axes[0].get_shared_x_axes().joined(axes[0], ax) for ax in axes)
+    for name in (
+        "throughput.png",
+        "user_throughput_cdf.png",
+        "urllc_satisfaction.png",
+        "run-trajectories.png",
+    ):
+        legend = figs[name].axes[0].get_legend()
+        assert {t.get_fontsize() for t in legend.get_texts()} == {8.0}, name
+    assert figs["run-trajectories.png"].axes[0].get_legend()._loc == 1  # "upper right"
+    assert figs["throughput.png"].axes[0].get_legend()._loc == 0  # "best"
+    for name in ("throughput.png", "urllc_satisfaction.png"):
+        for ax in figs[name].axes:
+            (span,) = [p for p in ax.patches if p.get_label() == "warm-up (not measured)"]
+            assert span.get_facecolor() == to_rgba("0.9") and span.get_zorder() == 0
+            assert {line.get_linewidth() for line in ax.get_lines()} == {1.0}
+    ax = figs["run-trajectories.png"].axes[0]
+    assert all(p.get_closed() and p.get_facecolor() == to_rgba("0.75") for p in ax.patches)
+    paths, starts = ax.get_lines()[0::2], ax.get_lines()[1::2]
+    assert {line.get_linewidth() for line in paths} == {1.2}
+    assert {(line.get_markersize(), line.get_color()) for line in starts} == {(3.0, "k")}
+    close_all(figs)
+
+
+def png_size_and_dpi(path: Path) -> tuple[int, int, float]:
+    """Width and height [px] from IHDR, and the resolution [dots per inch] from pHYs."""
+    import struct
+
+    data = path.read_bytes()
+    w, h = struct.unpack(">II", data[16:24])
+    at = data.index(b"pHYs")
+    ppm_x, _, unit = struct.unpack(">IIB", data[at + 4 : at + 13])
+    assert unit == 1  # metres
+    return w, h, ppm_x * 0.0254
+
+
+def test_saved_plots_are_100_dpi_and_cropped_to_their_contents(logged, tmp_path):
+    run, _, _ = logged
+    out = tmp_path / "plots"
+    out.mkdir()
+    write_plots([run], out)  # an existing folder is fine
+    paths = write_plots([run], out)  # and writing again into it too
+    for p, (fw, fh) in zip(paths, ((9, 8), (7, 5), (9, 4), (7, 7)), strict=True):
+        w, h, dpi = png_size_and_dpi(p)
+        assert dpi == pytest.approx(100, abs=0.01)
+        assert (w, h) != (fw * 100, fh * 100)  # the tight box, not the whole canvas
+        assert abs(w - fw * 100) < 150 and abs(h - fh * 100) < 150
+
+
+def test_csv_tables_have_their_columns(logged, tmp_path):
+    run, mem, _ = logged
+    folder = tmp_path / "a" / "b"
+    write_csv(run, folder)
+    paths = write_csv(run, folder)  # again, into the existing folder
+    assert [p.name for p in paths] == ["run-ticks.csv", "run-users.csv", "run-uavs.csv"]
+    headers = []
+    for p in paths:
+        with open(p, newline="") as f:
+            headers.append(next(csv.reader(f)))
+    assert headers[0] == [
+        "time_s",
+        "sum_bps",
+        "urllc_bps",
+        "embb_bps",
+        "urllc_satisfied",
+        "urllc_total",
+        "served",
+        "warmup",
+    ]
+    assert headers[2][:2] == ["time_s", "uav"] and headers[2][-1] == "warmup"
+    with open(paths[0], newline="") as f:
+        ticks = list(csv.DictReader(f))
+    metrics = mem.topic(MetricsRecord.topic)
+    assert [float(r["sum_bps"]) for r in ticks] == [m.sum_bps for m in metrics]
+    assert [r["warmup"] for r in ticks] == [str(m.time_ns < 12e9) for m in metrics]
+
+
+def test_no_users_and_one_user_one_tick(tmp_path):
+    run, _, _ = simulate(tmp_path / "none.mcap", "users.count=0")
+    table = user_table(run)
+    assert len(table["ue"]) == 0 and per_user_mean_bps(run).shape == (0,)
+    run, mem, _ = simulate(tmp_path / "one.mcap", "users.count=1")
+    first = {t: m[:1] for t, m in run.messages.items()}  # the first tick only, measured
+    one = with_scenario(dataclasses.replace(run, messages=first), warmup_s=0.0)
+    (link,) = mem.topic(LinkState.topic)[:1]
+    assert per_user_mean_bps(one).tolist() == [float(link.rate_bps[0]) if len(link.ue) else 0.0]
