@@ -614,11 +614,11 @@ def test_the_refusals_word_for_word():
     )
     key = "users.count"
     unpaired = [row("c", s, 1.0, log=f"c{s}", **{key: "4", "x": "y"}) for s in (9, 10, 11, 100)]
-    unpaired += [row("p", s, 1.0, log=f"p{s}", **{key: "4", "x": "y"}) for s in (10, 12, 13, 9)]
+    unpaired += [row("p", s, 1.0, log=f"p{s}", **{key: "4", "x": "y"}) for s in (10, 12, 1000, 9)]
     assert refused(unpaired, ["planner.kind", key, "x"], "planner.kind", "c", source="logs") == (
         "logs: planner.kind=p vs baseline planner.kind=c (users.count=4, x=y): unpaired runs, "
-        "seeds only for planner.kind=p: 12, 13; seeds only for planner.kind=c: 11, 100 "
-        "(logs p12, p13, c11, c100)"
+        "seeds only for planner.kind=p: 12, 1000; seeds only for planner.kind=c: 11, 100 "
+        "(logs p12, p1000, c11, c100)"
     )
     lengths = [
         row(k, s, 1.0, simulated_s=30.0 if (k, s) != ("p", 2) else 12.0) for k in ("c", "p") for s in (1, 2)
