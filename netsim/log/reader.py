@@ -121,8 +121,8 @@ def _array_kind(v: Any, kind: str) -> bool:
         a = np.asarray(v)
     except (ValueError, TypeError, OverflowError):
         return False
-    if a.ndim != 1:
-        return a.size == 0
+    if a.ndim != 1:  # nested lists ([[]] too) are not an array of numbers
+        return False
     if a.size == 0:
         return True
     if kind == "f":
@@ -141,6 +141,9 @@ def _message_problem(topic: str, cls: type[Record], msg: Any, counts: dict[str, 
     t = msg.get("time_ns")
     if type(t) is not int or t < 0:
         return "time_ns: not a non-negative integer"
+    extra = sorted(set(msg) - {f.name for f in fields(cls)})
+    if extra:  # netsim writes exactly its schema's fields
+        return f"a field the schema does not have ({printable(extra[0], 40)!r})"
     lengths: set[int] = set()
     for f in fields(cls):
         if f.name == "time_ns":
@@ -161,6 +164,8 @@ def _message_problem(topic: str, cls: type[Record], msg: Any, counts: dict[str, 
             ok = isinstance(v, list) and all(isinstance(x, list) and _array_kind(x, "i") for x in v)
         elif ann in ("tuple[FloatArray, ...]",):
             ok = isinstance(v, list) and all(_pairs(x) for x in v)
+            if ok and f.name == "footprints":  # each a polygon: at least 3 corners
+                ok = all(len(x) >= 3 for x in cast(list[Any], v))
         else:  # a field type this check does not know: a programming error
             raise TypeError(f"no payload check for {cls.__name__}.{f.name}: {ann}")
         if not ok:
@@ -345,7 +350,10 @@ def _read(p: Path, f: Any) -> RunLog:
         raise LogFormatError(f"{p}: the scenario in the metadata is not valid ({first})") from None
     for topic, msgs in messages.items():
         cls = _BY_TOPIC.get(topic)
-        missing = [f.name for f in fields(cls) if f.name not in msgs[0]] if cls and msgs else []
+        head: Any = msgs[0] if msgs else None  # not an object: the payload check below says so
+        missing: list[str] = (
+            [f.name for f in fields(cls) if f.name not in head] if cls and isinstance(head, dict) else []
+        )
         if missing:
             raise LogFormatError(
                 f"{p}: {topic} lacks {', '.join(missing)}: a log of netsim {metadata['version']} "

@@ -283,3 +283,84 @@ def test_a_chunk_declaring_a_gigabyte_is_refused_before_allocation(tmp_path, rea
     truncated, problem, grew_kib = out.stdout.split()
     assert truncated == "True" and problem == "ChunkTooLarge"
     assert int(grew_kib) < 100_000  # reading it grew the peak by far less than the 1 GiB claimed
+
+
+# --- schema-aware mutations of the payloads: valid MCAP, valid CRCs, wrong JSON ------------
+
+TOPICS = ["/ue/state", "/uav/state", "/link/state", "/association", "/plan", "/metrics", "/world/buildings"]
+NASTY = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(2**63), 2**63),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=5),
+    st.lists(st.integers(-3, 3), max_size=3),
+    st.lists(st.lists(st.floats(-1, 1), max_size=3), max_size=2),
+    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+)
+
+
+def _mutate(msg, data):
+    """One schema-aware change of a decoded message: a field of the wrong type or value, a
+    field dropped or added, an array cut, lengthened or with one bad entry, or no object."""
+    if not isinstance(msg, dict) or data.draw(st.integers(0, 19)) == 0:
+        return data.draw(NASTY)
+    key = data.draw(st.sampled_from(sorted(msg)))
+    kind = data.draw(st.sampled_from(["replace", "drop", "add", "cut", "grow", "entry"]))
+    out = dict(msg)
+    value = out[key]
+    if kind == "drop":
+        del out[key]
+    elif kind == "add":
+        out[data.draw(st.text(min_size=1, max_size=4))] = data.draw(NASTY)
+    elif kind in ("cut", "grow", "entry") and isinstance(value, list) and value:
+        if kind == "cut":
+            out[key] = value[: data.draw(st.integers(0, len(value) - 1))]
+        elif kind == "grow":
+            out[key] = value + [value[-1]] * data.draw(st.integers(1, 3))
+        else:
+            i = data.draw(st.integers(0, len(value) - 1))
+            out[key] = [*value[:i], data.draw(NASTY), *value[i + 1 :]]
+    else:
+        out[key] = data.draw(NASTY)
+    return out
+
+
+@pytest.fixture(scope="module")
+def real_log_path(tmp_path_factory, real_log) -> Path:
+    path = tmp_path_factory.mktemp("fuzzpayload") / "clean.mcap"
+    path.write_bytes(real_log)
+    return path
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_mutated_payloads_are_refused_in_one_line_or_read_whole(tmp_path, real_log_path, data):
+    from log_helpers import rewrite_log
+
+    from netsim.analysis.report import figures, summarize_log, user_table
+
+    topic = data.draw(st.sampled_from(TOPICS))
+    index = data.draw(st.integers(0, 3))
+
+    def tamper(meta=None, topic_=None, index_=None, msg=None):
+        return _mutate(msg, data) if msg is not None and (topic_, index_) == (topic, index) else msg
+
+    bad = tmp_path / "bad.mcap"
+    rewrite_log(real_log_path, bad, tamper)
+    try:
+        run = open_log(bad)
+    except LogFormatError as exc:
+        msg = str(exc)
+        assert msg.startswith(str(bad)) and "\n" not in msg and len(msg) < 600
+        return
+    # accepted: then everything downstream works on it (no traceback can come later)
+    summarize_log(run)
+    user_table(run)
+    import matplotlib.pyplot as plt
+
+    try:
+        for _, fig in figures([run]):
+            plt.close(fig)
+    finally:
+        plt.close("all")
