@@ -214,6 +214,7 @@ def _is_multiple(value_s: float, base_s: float) -> bool:
     return abs(ratio - round(ratio)) < 1e-9 * max(1.0, ratio)
 
 
+MIN_SPEED = 1e-3  # m/s: a user slower than 1 mm/s is standing; below ~1e-300 a leg's slot count overflows
 MAX_EFFICIENCY = 100  # bit/s/Hz: 2^100 overflows nothing, and no radio comes near it
 
 
@@ -262,6 +263,12 @@ def check_scenario(sc: Scenario) -> None:
             "nothing would be measured",
         )
     u, v, b = sc.users, sc.uavs, sc.buildings
+    for key, speed in (
+        ("users.speed_mps", u.speed_mps),
+        ("users.random_waypoint.min_speed_mps", u.random_waypoint.min_speed_mps),
+    ):
+        if 0 < speed < MIN_SPEED:  # a leg would take more slots than a float counts
+            raise ConfigError(key, f"below {MIN_SPEED} m/s (got {speed:g}): use 0 for users that stand still")
     if u.speed_mps > v.max_speed_mps:
         raise ConfigError(
             "users.speed_mps",

@@ -19,7 +19,7 @@ MODELS = ["random_waypoint", "random_walk", "gauss_markov", "constant_velocity"]
 @settings(max_examples=40, deadline=None)
 @given(
     seed=st.integers(0, 2**32),
-    speed=st.floats(0.0, 5.0),
+    speed=st.one_of(st.just(0.0), st.floats(1e-3, 5.0)),  # the schema's speeds: 0 or at least 1 mm/s
     placement=st.sampled_from(["uniform", "hotspots"]),
     kind=st.sampled_from(["random", "manhattan", "file"]),
     start=st.sampled_from(["stationary", "uniform"]),

@@ -60,6 +60,14 @@ def test_configs_are_frozen():
         ),
         ({"users": {"count": 10**6}}, "x.toml: users.count:"),
         (
+            {"users": {"speed_mps": 1e-300}},
+            "x.toml: users.speed_mps: below 0.001 m/s (got 1e-300): use 0 for users that stand still",
+        ),
+        (
+            {"users": {"random_waypoint": {"min_speed_mps": 5e-4}}},
+            "x.toml: users.random_waypoint.min_speed_mps: below 0.001 m/s (got 0.0005)",
+        ),
+        (
             {"buildings": {"height_m": [50.0, 10.0]}},
             "x.toml: buildings.height_m: range is [min, max]",
         ),
