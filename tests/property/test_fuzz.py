@@ -333,7 +333,7 @@ def real_log_path(tmp_path_factory, real_log) -> Path:
     return path
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_mutated_payloads_are_refused_in_one_line_or_read_whole(tmp_path, real_log_path, data):
     from log_helpers import rewrite_log

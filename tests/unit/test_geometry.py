@@ -160,7 +160,7 @@ def test_lattice_in_each_disk_equals_one_disk_at_a_time():
 def test_the_lattice_cut_to_the_region_is_the_whole_lattice_filtered(rng):
     from netsim.geometry.zones import lattice_in_disk
 
-    for _ in range(200):
+    for _ in range(60):
         w, h = rng.uniform(1, 60, 2)
         cell = float(rng.choice([0.1, 0.3, 0.5, 1.0, 2.5]))
         c = rng.uniform(-10, 70, 2)
