@@ -131,7 +131,7 @@ def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...], max_memory
         try:
             data, _ = read_toml(path)
             if isinstance(data.get("sweep"), dict):  # a sweep file: every grid point is checked
-                sw = load_sweep(path)
+                sw = load_sweep(path, max_memory)
                 click.echo(f"{path}: ok (sweep {sw.name}: {len(sw.points)} points x {len(sw.seeds)} seeds)")
                 continue
             loaded = load_scenario(path, overrides)
@@ -262,6 +262,7 @@ def replay(
     is_flag=True,
     help="OUT holds another sweep's results: move them aside (OUT/superseded-<id>/) and start afresh.",
 )
+@MAX_MEMORY
 def sweep(
     sweep_file: Path,
     workers: int,
@@ -270,12 +271,13 @@ def sweep(
     keep_logs: bool,
     serial: bool,
     force_new: bool,
+    max_memory: float | None,
 ) -> None:
     """Run a sweep: a grid of overrides x seeds of a base scenario; resumes where it stopped."""
     from netsim.cli_sweep import sweep_command
 
     with _user_errors():
-        sys.exit(sweep_command(sweep_file, workers, scheduler, out, keep_logs, serial, force_new))
+        sys.exit(sweep_command(sweep_file, workers, scheduler, out, keep_logs, serial, force_new, max_memory))
 
 
 @cli.command()

@@ -60,10 +60,11 @@ def sweep_command(
     keep_logs: bool,
     serial: bool,
     force_new: bool = False,
+    max_memory_gib: float | None = None,
 ) -> int:
     if scheduler is not None:
         scheduler_address(scheduler)  # a bad address is refused before anything is written
-    sw = load_sweep(path)
+    sw = load_sweep(path, max_memory_gib)
     out = out or Path("runs") / "sweeps" / sw.name
     claim_folder(sw, out, force_new)  # before anything is printed: a refusal is one line
     read_rows(out / "results.csv")  # likewise a damaged results file

@@ -196,8 +196,10 @@ MAX_POINTS = 10_000  # grid points of one sweep (each is validated before anythi
 MAX_TASKS = 1_000_000  # runs of one sweep (points x seeds)
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read and validate a sweep file; every grid point is checked against the base scenario."""
+def load_sweep(path: str | Path, max_memory_gib: float | None = None) -> Sweep:
+    """Read and validate a sweep file; every grid point is checked against the base scenario,
+    built with the first seed, and its run's memory estimated against ``max_memory_gib``
+    (default: 80 % of this machine's memory)."""
     src = str(path)
     data, _ = read_toml(path)
     if "sweep" not in data and set(data) & set(Scenario.model_fields):
@@ -256,7 +258,7 @@ def load_sweep(path: str | Path) -> Sweep:
             first = apply_overrides(base_data, draft.overrides(point, seeds[0]))
             resolve_paths(first, base)
             sc = validate_mapping(first, src)
-            budget.check(budget.estimate(sc), budget.limit_bytes(None))
+            budget.check(budget.estimate(sc), budget.limit_bytes(max_memory_gib))
             build_world(sc)
         except ConfigError as exc:
             where = ", ".join(f"{k}={v}" for k, v in point)

@@ -271,3 +271,23 @@ def test_a_base_file_edited_while_the_sweep_runs_fails_its_runs(tmp_path):
     got = rows(tmp_path / "out" / "results.csv")
     assert (ran, failed) == (2, 1) and [g["status"] for g in got] == ["ok", "failed"]
     assert "changed while the sweep ran" in got[1]["error"]
+
+
+def test_a_point_over_the_memory_limit_is_refused_before_anything_runs(tmp_path):
+    path = write(tmp_path, TINY)
+    with pytest.raises(ConfigError) as exc:
+        load_sweep(path, max_memory_gib=0.1)
+    msg = str(exc.value)
+    assert "estimated memory: the run would need about" in msg and "over the limit of 102 MiB" in msg
+    assert "(grid point planner.kind=centroid)" in msg and "\n" not in msg
+    assert len(load_sweep(path).points) == 2  # the default limit (80 % of this machine) lets it run
+    r = subprocess.run(
+        [sys.executable, "-m", "netsim", "sweep", str(path), "--serial", "--max-memory", "0.1"],
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        cwd=tmp_path,
+        timeout=300,
+    )
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--max-memory GIB raises it" in r.stderr
+    assert not (tmp_path / "runs").exists()
