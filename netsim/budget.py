@@ -1,8 +1,9 @@
 """What a run will cost before it starts: peak memory and the work it will do.
 
-``netsim validate`` prints the estimate and ``netsim run`` / ``netsim validate`` refuse a
-scenario whose estimated peak memory exceeds the limit (``--max-memory``, default 80 % of
-this machine's memory), in one line, before anything is allocated.
+``netsim validate`` prints the estimate; ``netsim run``, ``netsim validate`` and ``netsim
+sweep`` (for every grid point) refuse a scenario whose estimated peak memory exceeds the limit
+(``--max-memory``, default 80 % of this machine's memory), in one line, before anything is
+allocated.
 
 The estimate is an upper bound on netsim's own working sets, from the scenario alone:
 
