@@ -12,25 +12,25 @@ strict lexicographic order:
 4. the sum over served users of ``(rate + stickiness·rate_max·[same UAV as before])``,
    rates on the mean channel (|g|² = 1, no shadowing).
 
-It is solved in two exact stages, each a maximum-weight assignment of users to
-antenna slots (each UAV's column repeated ``c = min(l, users)`` times) by
-:func:`scipy.optimize.linear_sum_assignment`:
+It is solved in two exact stages, each a maximum-weight assignment of users to UAVs with
+at most ``c = min(l, users)`` users per UAV, in integers (:func:`netsim.kernels.b_matching`:
+successive longest augmenting paths over the K UAVs, memory linear in the N × K link table):
 
 * **Stage A, tiers 1–3**, with integer weights ``(S+1)²·[tier 1] + (S+1)·[tier 2] + 1``
   per link, S the most users that can be served (≤ the slots). At most S links are
-  chosen, so a unit of a higher tier outweighs any change of the lower ones, and every
-  sum the solver forms is an integer below 2⁵³: exact in float64 (:data:`MAX_SERVED`
-  bounds S; a dense problem that size would not fit in memory anyway).
+  chosen, so a unit of a higher tier outweighs any change of the lower ones; every sum
+  stays below 2⁶² up to :data:`MAX_SERVED`.
 * **Optimal duals of stage A**, by longest paths over the UAVs (at most K rounds,
   exact in integers): ``v_j`` is the most that one more user at UAV j is worth, and
   ``u_i = max(0, max_j w_ij − v_j)``. By complementary slackness the assignments optimal
   for tiers 1–3 are *exactly* those that use only tight links (``u_i + v_j = w_ij``),
   serve every user with ``u_i > 0`` and fill every UAV with ``v_j > 0``.
-* **Stage B, tier 4**, over the tight links only: weight ``C·([u_i > 0] + [v_j > 0]) +
-  (1 + t_ij)/2`` with ``t_ij`` the normalised tier-4 value in [0, 1] and C = S + 1, so
-  that meeting every obligation of stage A outweighs all of tier 4, and tier 4 is
-  resolved to float64 rounding of numbers of size ~S (not ~S³ as a single weighted
-  objective would need, which loses tier 4 around 10³ users).
+* **Stage B, tier 4**, over the tight links only: weight ``M·([u_i > 0] + [v_j > 0]) +
+  q_ij + 1`` with ``q_ij = round(Q·t_ij)``, ``t_ij`` the normalised tier-4 value in [0, 1],
+  Q as large as int64 allows for this S (Q ≥ 2⁶¹/(S+1)² − 1: ~10⁻¹³ of the largest rate for
+  S ≈ 10³) and M = S·(Q+1) + 1, so that meeting every obligation of stage A outweighs all of
+  tier 4. Stage B is exact for the rounded tier 4; a single weighted objective would need
+  ~S³·Q and lose tier 4 around 10³ users.
 """
 
 from __future__ import annotations
@@ -39,13 +39,14 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linear_sum_assignment
+
+from netsim.kernels import b_matching, ro
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
 
-MAX_SERVED = 200_000  # S·((S+1)² + S + 2) < 2⁵³ up to here: stage A's sums stay exact in float64
+MAX_SERVED = 1_000_000  # S·((S+1)² + S + 2) < 2⁶² up to here: stage A's sums fit in int64
 
 
 @dataclass(frozen=True)
@@ -76,10 +77,10 @@ def associate(
     served_max = min(len(rows), cap * k)
     if served_max > MAX_SERVED:
         raise ValueError(f"association of {served_max} users exceeds the exact bound {MAX_SERVED}")
-    big = float(served_max + 1)
+    big = served_max + 1
     urllc = is_urllc[rows, None]
-    w_a = big * big * (links.urllc_ok[rows] & urllc) + big * urllc + 1.0
-    w_a = np.where(elig, w_a, 0.0)
+    ok = links.urllc_ok[rows] & urllc
+    w_a = np.where(elig, (big * big) * ok.astype(np.int64) + big * urllc.astype(np.int64) + 1, 0)
     assign_a = _assign(w_a, cap)
     u, v = _duals(w_a, elig, assign_a, cap)
     tight = elig & (u[:, None] + v[None, :] == w_a)
@@ -88,8 +89,13 @@ def associate(
     rate_max = float(rate.max()) or 1.0
     same = (previous[:, None] == np.arange(k)[None, :]) & links.eligible
     t4 = (rate + stickiness * rate_max * same)[rows] / ((1.0 + stickiness) * rate_max)
-    bonus = big * ((u > 0)[:, None].astype(np.float64) + (v > 0)[None, :])
-    w_b = np.where(tight, bonus + 0.5 * (1.0 + t4), 0.0)
+    quantum = (1 << 61) // (big * big) - 1  # Q: stage B's sums stay below 2⁶² (checked)
+    obligation = served_max * (quantum + 1) + 1  # M: above the whole of tier 4
+    if served_max * (2 * obligation + quantum + 1) >= 1 << 62:
+        raise AssertionError("association stage B: weights would overflow")
+    bonus = (u > 0)[:, None].astype(np.int64) + (v > 0)[None, :]
+    q = np.rint(np.clip(t4, 0.0, 1.0) * quantum).astype(np.int64)
+    w_b = np.where(tight, obligation * bonus + q + 1, 0)
     assign_b = _assign(w_b, cap)
     if _value(w_a, assign_b) != _value(w_a, assign_a):
         raise AssertionError("association stage B left the optimum of tiers 1-3")
@@ -97,23 +103,19 @@ def associate(
     return out
 
 
-def _assign(w: FloatArray, cap: int) -> IntArray:
-    """Maximum-weight assignment of rows to ``cap`` slots per column; links of weight 0 are absent."""
-    weights = np.repeat(w, cap, axis=1)  # slot s of UAV j is column j*cap + s
-    r, c = linear_sum_assignment(weights, maximize=True)
-    out = np.full(w.shape[0], -1, dtype=np.int64)
-    keep = weights[r, c] > 0
-    out[r[keep]] = c[keep] // cap
-    return out
+def _assign(w: IntArray, cap: int) -> IntArray:
+    """Maximum-weight assignment of rows to columns, at most ``cap`` rows per column; links of
+    weight 0 are absent."""
+    return np.asarray(b_matching(ro(w, np.int64), cap), dtype=np.int64)
 
 
-def _value(w: FloatArray, assign: IntArray) -> float:
-    """Total weight of an assignment (an exact integer for stage A's weights)."""
+def _value(w: IntArray, assign: IntArray) -> int:
+    """Total weight of an assignment (an exact integer)."""
     idx = np.flatnonzero(assign >= 0)
-    return float(w[idx, assign[idx]].sum())
+    return int(w[idx, assign[idx]].sum())
 
 
-def _duals(w: FloatArray, elig: BoolArray, assign: IntArray, cap: int) -> tuple[FloatArray, FloatArray]:
+def _duals(w: IntArray, elig: BoolArray, assign: IntArray, cap: int) -> tuple[IntArray, IntArray]:
     """Optimal duals (u per user, v per UAV) of the b-matching LP at an optimal ``assign``.
 
     v is the least solution of: v ≥ 0; v_j ≥ w_ij for every unserved user i; and
@@ -124,11 +126,11 @@ def _duals(w: FloatArray, elig: BoolArray, assign: IntArray, cap: int) -> tuple[
     """
     k = w.shape[1]
     served = assign >= 0
-    neg = -np.inf
+    neg = -(1 << 62)  # "no link": adding it to any dual or weight stays within int64
     free = np.where(elig & ~served[:, None], w, neg)
-    v = np.maximum(free.max(axis=0, initial=neg), 0.0)
+    v = np.maximum(free.max(axis=0, initial=neg), 0)
     # move[j', j] = best gain of moving one user of j' to j
-    move = np.full((k, k), neg)
+    move = np.full((k, k), neg, dtype=np.int64)
     idx = np.flatnonzero(served)
     if len(idx):
         own = w[idx, assign[idx]]
@@ -142,7 +144,7 @@ def _duals(w: FloatArray, elig: BoolArray, assign: IntArray, cap: int) -> tuple[
         v = nxt
     else:
         raise AssertionError("association stage A is not optimal: a profitable rotation exists")
-    u = np.maximum(np.where(elig, w - v[None, :], neg).max(axis=1), 0.0)
+    u = np.maximum(np.where(elig, w - v[None, :], neg).max(axis=1), 0)
     load = np.bincount(assign[served], minlength=k)
     ok = (
         np.all(~elig | (u[:, None] + v[None, :] >= w))

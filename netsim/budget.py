@@ -7,9 +7,9 @@ allocated.
 
 The estimate is an upper bound on netsim's own working sets, from the scenario alone:
 
-- **association**, every epoch: stage A and stage B are dense assignments of the users in
-  range to ``K·min(l, N)`` antenna slots, each a float64 matrix and the solver's copy of it
-  (16 bytes per entry), beside the (N, K) link tables;
+- **association**, every epoch: the (N, K) link tables and the two stages' integer weights,
+  duals and masks (about 64 bytes per (user, UAV) link, measured 61), and the solver's
+  members table of ``K·min(l, N)`` antenna slots (8 bytes each): linear in the links;
 - **planning**, one UAV at a time: the candidate cells of its reach disk within the region
   (``P ≤ π(V_max·Δt / cell + 1)²``) against at most ``n = min(l, N)`` users, about 48 bytes
   per (cell, user) pair, and the users' lattice points (``π(v_max·Δt / cell + 1)²`` each);
@@ -32,7 +32,8 @@ from netsim.errors import ConfigError
 
 BASE_BYTES = 300 << 20  # the interpreter with numpy, scipy, numba and simpy loaded (measured ~250 MiB)
 ENTITY_BYTES = 512  # per user, UAV and building: positions, velocities, draws, the world
-ASSIGN_BYTES = 16  # per (user, antenna slot) entry of a dense assignment: the matrix and its copy
+ASSIGN_BYTES = 64  # per (user, UAV) link of the association's weights, duals and masks
+SLOT_BYTES = 8  # per antenna slot of the b-matching's members table
 PAIR_BYTES = 48  # per (candidate cell, user) pair of a plan
 POINT_BYTES = 48  # per lattice point of a user's disk
 LINK_BYTES = 64  # per (user, UAV) link of the tables one epoch keeps
@@ -81,7 +82,7 @@ def estimate(sc: Scenario, buildings: int | None = None) -> Estimate:
     n, k, antennas = sc.users.count, sc.uavs.count, sc.uavs.antennas
     b = sc.buildings.count if buildings is None else buildings
     per_uav = min(antennas, n)
-    association = ASSIGN_BYTES * n * k * per_uav + LINK_BYTES * n * k
+    association = (ASSIGN_BYTES + LINK_BYTES) * n * k + SLOT_BYTES * k * per_uav
     cell = sc.planner.cell_m
     w, h = sc.region.size_m
     region_cells = (w / cell + 2.0) * (h / cell + 2.0)
@@ -115,7 +116,7 @@ def check(est: Estimate, limit_bytes: int | None) -> None:
     limit = default_limit() if limit_bytes is None else limit_bytes
     if est.memory_bytes > limit:
         if est.association_bytes >= est.planning_bytes:
-            part = f"association: {est.users} users x {est.uavs} UAVs x {est.slots} antenna slots each"
+            part = f"association: {est.users} users x {est.uavs} UAVs"
         else:
             part = f"planning: {est.cells:.3g} candidate cells per UAV x {est.slots} users"
         raise ConfigError(

@@ -10,6 +10,7 @@ from netsim import signals
 
 signals.install()  # before the heavy imports: a Ctrl-C from here on exits 130, not a traceback
 
+import logging  # noqa: E402
 import sys  # noqa: E402
 from collections.abc import Iterator  # noqa: E402
 from contextlib import contextmanager  # noqa: E402
@@ -21,6 +22,7 @@ from netsim import __version__  # noqa: E402
 from netsim.errors import NetsimError, OutputError, printable  # noqa: E402
 
 EXIT_USER_ERROR = 2
+EXIT_OUT_OF_MEMORY = 3  # not bad input: the machine or a limit refused memory
 
 
 @contextmanager
@@ -39,17 +41,51 @@ def cli() -> None:
     """Discrete-event simulator of UAV-assisted mmWave networks (URLLC + eMBB)."""
 
 
+class _Warnings(logging.Handler):
+    """netsim's library warnings (an incomplete log, a damaged results row) as the command's
+    own lines: ``netsim: warning: ...``, printable, one line each."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        click.echo(f"netsim: warning: {printable(record.getMessage(), 2000)}", err=True)
+
+
 def main(argv: list[str] | None = None) -> None:
     """The ``netsim`` command. SIGINT / SIGTERM at any point exit 130 / 143 with one line;
     the commands that write files finish them first."""
     signals.install()
+    library, warnings = logging.getLogger("netsim"), _Warnings(logging.WARNING)
+    library.addHandler(warnings)
+    propagate, library.propagate = library.propagate, False
     try:
-        cli.main(args=argv, prog_name="netsim")
+        code = cli.main(args=argv, prog_name="netsim", standalone_mode=False)
+    except click.UsageError as exc:  # a malformed command line: one line, like every bad input
+        where = (
+            f"netsim {exc.ctx.command_path.split(' ', 1)[1]}"
+            if exc.ctx and " " in exc.ctx.command_path
+            else "netsim"
+        )
+        click.echo(f"netsim: {printable(exc.format_message(), 2000)} (see '{where} --help')", err=True)
+        sys.exit(EXIT_USER_ERROR)
+    except click.ClickException as exc:
+        click.echo(f"netsim: {printable(exc.format_message(), 2000)}", err=True)
+        sys.exit(exc.exit_code)
+    except click.Abort:  # end of input at a prompt (netsim asks nothing; kept for click's sake)
+        click.echo("netsim: aborted", err=True)
+        sys.exit(1)
     except signals.Interrupted as stop:
         click.echo("netsim: interrupted", err=True)
         sys.exit(stop.code)
+    except MemoryError:  # a limit below the estimate (ulimit, a container) or a full machine
+        click.echo(
+            "netsim: out of memory: an allocation was refused (`netsim validate` estimates the peak)",
+            err=True,
+        )
+        sys.exit(EXIT_OUT_OF_MEMORY)
     finally:  # the work is done and its files are whole: later signals do not change the exit code
         signals.ignore()
+        library.removeHandler(warnings)
+        library.propagate = propagate
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 MAX_MEMORY = click.option(
@@ -206,11 +242,6 @@ def analyze(logs: tuple[Path, ...], csv_dir: Path | None, plots_dir: Path | None
             click.echo(json.dumps(clean, indent=2, allow_nan=False))
         else:
             Console().print(results_table(summaries))
-        for run in runs:
-            if run.truncated:
-                click.echo(
-                    f"netsim: warning: {run.path}: incomplete log, read up to its last whole chunk", err=True
-                )
         try:
             for run in runs if csv_dir else []:
                 for path in write_csv(run, csv_dir):  # type: ignore[arg-type]

@@ -579,3 +579,487 @@ def lattice_sums(
         extra = _extra(cell_idx=cell_idx, point_idx=point_idx, tables=tables)
         _pairs(LATTICE_SUMS, *q.args(), extra, q.obs, (own, sums, count))
     return sums, count, own
+
+
+_NONE = -(1 << 62)  # "no move": far below any gain, and adding two gains never overflows int64
+
+
+@_jit
+def _refresh(w, j, members, load, move, mover, drop, dropper):
+    """Row j of the move graph: for each other UAV, the best gain of moving one of j's users
+    there (and which user), and the least loss of dropping one of them."""
+    k = w.shape[1]
+    for t in range(k):
+        move[j, t] = _NONE
+        mover[j, t] = -1
+    drop[j] = _NONE
+    dropper[j] = -1
+    for s in range(load[j]):
+        m = members[j, s]
+        own = w[m, j]
+        if -own > drop[j]:
+            drop[j] = -own
+            dropper[j] = m
+        for t in range(k):
+            if t != j and w[m, t] > 0 and w[m, t] - own > move[j, t]:
+                move[j, t] = w[m, t] - own
+                mover[j, t] = m
+
+
+@_jit
+def b_matching(w, cap):
+    """Maximum-weight assignment of users (rows) to UAVs (columns) with at most ``cap`` users
+    per UAV; ``w`` holds integer weights, 0 where there is no link. Returns each user's UAV
+    (-1: unserved). Exact: all arithmetic is in int64 (callers keep sums below 2⁶²).
+
+    Successive longest augmenting paths: users enter one at a time, and each is placed by the
+    best chain of moves on the current (optimal) assignment — straight into a free slot, or
+    into a full UAV whose user moves on to another UAV (and so on), or whose least valuable
+    user is dropped, or not at all. The chain is a longest path over the K UAVs alone
+    (Bellman–Ford; an optimal assignment has no gainful cycle), so memory is the weights plus
+    O(K·cap + K²), never a users × slots matrix.
+    """
+    n, k = w.shape
+    assign = np.full(n, -1, np.int64)
+    load = np.zeros(k, np.int64)
+    members = np.full((k, max(cap, 1)), -1, np.int64)
+    slot = np.full(n, -1, np.int64)  # a served user's index in its UAV's members
+    move = np.full((k, k), _NONE, np.int64)
+    mover = np.full((k, k), -1, np.int64)
+    drop = np.full(k, _NONE, np.int64)
+    dropper = np.full(k, -1, np.int64)
+    value = np.zeros(k, np.int64)
+    nxt = np.full(k, -1, np.int64)
+    path = np.zeros(k + 1, np.int64)
+    for i in range(n):
+        # value[j]: the best that making room for one more user at j is worth (0 if j has room)
+        for j in range(k):
+            nxt[j] = -1
+            value[j] = 0 if load[j] < cap else drop[j]
+        settled = False
+        for _ in range(k + 1):
+            changed = False
+            for j in range(k):
+                if load[j] < cap:
+                    continue
+                for t in range(k):
+                    if move[j, t] != _NONE and value[t] != _NONE and move[j, t] + value[t] > value[j]:
+                        value[j] = move[j, t] + value[t]
+                        nxt[j] = t
+                        changed = True
+            if not changed:
+                settled = True
+                break
+        if not settled:
+            raise AssertionError("b_matching: a gainful cycle (the assignment was not optimal)")
+        best = 0
+        at = -1
+        for j in range(k):
+            if w[i, j] > 0 and value[j] != _NONE and w[i, j] + value[j] > best:
+                best = w[i, j] + value[j]
+                at = j
+        if at < 0:
+            continue
+        # walk the chain: the user in hand takes a slot at j; the one it displaces moves on
+        hand = i
+        j = at
+        steps = 0
+        while True:
+            path[steps] = j
+            steps += 1
+            if load[j] < cap:
+                members[j, load[j]] = hand
+                slot[hand] = load[j]
+                assign[hand] = j
+                load[j] += 1
+                break
+            out = dropper[j] if nxt[j] < 0 else mover[j, nxt[j]]
+            s = slot[out]
+            members[j, s] = hand
+            slot[hand] = s
+            assign[hand] = j
+            assign[out] = -1
+            slot[out] = -1
+            if nxt[j] < 0:
+                break
+            hand = out
+            j = nxt[j]
+            if steps > k:
+                raise AssertionError("b_matching: the chain revisits a UAV")
+        for s in range(steps):
+            if load[path[s]] == cap:  # the rows of a UAV with room are never read
+                _refresh(w, path[s], members, load, move, mover, drop, dropper)
+    return assign
+
+
+# ------------------------------------------- exact coverage: shadows as convex pieces
+
+
+@_inline
+def _convex_distance(cx, cy, vx, vy, nv):
+    """Distance from c to the convex polygon (vx, vy)[:nv], counter-clockwise (0 inside;
+    a degenerate polygon, all on one line, is its segments)."""
+    area = 0.0
+    for i in range(nv):
+        k = (i + 1) % nv
+        area += vx[i] * vy[k] - vx[k] * vy[i]
+    inside = nv >= 3 and area > 0.0
+    d = np.inf
+    for i in range(nv):
+        k = (i + 1) % nv
+        if inside and _cross(vx[i], vy[i], vx[k], vy[k], cx, cy) < 0:
+            inside = False
+        d = min(d, _point_segment_distance(cx, cy, vx[i], vy[i], vx[k], vy[k]))
+    return 0.0 if inside else d
+
+
+ON_LINE_M = 1e-10  # a point this close to a polygon's edge line is on it (rounding, ~100 × the
+# float error of coordinates up to 10 km; far below the length tolerance of 1e-9 m)
+
+
+@_inline
+def _clip(ax, ay, bx, by, vx, vy, nv, grow):
+    """The parameter interval [t0, t1] of segment a + t(b − a), t ∈ [0, 1], inside the closed
+    convex polygon (vx, vy)[:nv] (counter-clockwise) grown by ``grow`` metres; t0 > t1 when
+    it misses. Each edge's half-plane is met where the signed distance, linear between the
+    segment's ends, is ≥ −grow; ends within :data:`ON_LINE_M` of the line count as on it
+    (so a segment along an edge is inside, however nearly parallel the rounding leaves it)."""
+    t0, t1 = 0.0, 1.0
+    for i in range(nv):
+        k = (i + 1) % nv
+        ex, ey = vx[k] - vx[i], vy[k] - vy[i]
+        length = math.hypot(ex, ey)
+        if length == 0.0:
+            continue
+        s0 = (ex * (ay - vy[i]) - ey * (ax - vx[i])) / length + grow
+        s1 = (ex * (by - vy[i]) - ey * (bx - vx[i])) / length + grow
+        if s0 >= -ON_LINE_M and s1 >= -ON_LINE_M:
+            continue
+        if s0 < -ON_LINE_M and s1 < -ON_LINE_M:
+            return 1.0, 0.0
+        if s1 < s0:  # the distance falls along the segment: inside up to where it is −ON_LINE_M
+            t1 = min(t1, (s0 + ON_LINE_M) / (s0 - s1))
+        else:
+            t0 = max(t0, (-ON_LINE_M - s0) / (s1 - s0))
+        if t0 > t1:
+            return t0, t1
+    return t0, t1
+
+
+@_inline
+def _load_piece(pieces_v, pieces_n, p, px, py):
+    n = pieces_n[p]
+    for i in range(n):
+        px[i] = pieces_v[p, i, 0]
+        py[i] = pieces_v[p, i, 1]
+    return n
+
+
+@_inline
+def _piece_blocks(cx, cy, r, tol, qx, qy, nq, foot, wall, work):
+    """Does disk(c, r) meet the closure of (Q \\ F), Q the convex piece (qx, qy)[:nq] and F the
+    footprints ``foot`` = (feet, fa, fb, pieces_v, pieces_n): the convex pieces
+    ``feet[fa:fb]``, whose walls (the boundary of their union) are ``wall`` = (walls, wa, wb,
+    wall_items): ``walls[wall_items[wa:wb]]``? Within ``tol``: a contact counts (closed sets).
+
+    The closure's nearest point to c is c itself (c in Q outside F), or lies on what is left
+    of Q's edges outside F, or on a wall inside Q."""
+    feet, fa, fb, pieces_v, pieces_n = foot
+    walls, wa, wb, wall_items = wall
+    d0 = _convex_distance(cx, cy, qx, qy, nq)
+    if d0 > r + tol:
+        return False
+    lox, hix, loy, hiy = qx[0], qx[0], qy[0], qy[0]
+    for i in range(1, nq):
+        lox, hix = min(lox, qx[i]), max(hix, qx[i])
+        loy, hiy = min(loy, qy[i]), max(hiy, qy[i])
+    px, py, t_lo, t_hi = work[0], work[1], work[2], work[3]
+    # the footprints that reach Q (by bounding box)
+    m = 0
+    sel = work[4]
+    for f in range(fa, fb):
+        p = feet[f]
+        n = pieces_n[p]
+        x0, x1, y0, y1 = np.inf, -np.inf, np.inf, -np.inf
+        for i in range(n):
+            x0, x1 = min(x0, pieces_v[p, i, 0]), max(x1, pieces_v[p, i, 0])
+            y0, y1 = min(y0, pieces_v[p, i, 1]), max(y1, pieces_v[p, i, 1])
+        if x0 <= hix + tol and lox <= x1 + tol and y0 <= hiy + tol and loy <= y1 + tol:
+            sel[m] = p
+            m += 1
+    if m == 0:
+        return True  # no footprint on Q: the distance to Q decides
+    # c itself, in Q and outside every footprint
+    if d0 == 0.0:
+        free = True
+        for s in range(m):
+            n = _load_piece(pieces_v, pieces_n, int(sel[s]), px, py)
+            if _convex_distance(cx, cy, px, py, n) == 0.0:
+                free = False
+                break
+        if free:
+            return True
+    # what is left of each edge of Q outside the footprints
+    for e in range(nq):
+        k = (e + 1) % nq
+        ax, ay, bx, by = qx[e], qy[e], qx[k], qy[k]
+        if _point_segment_distance(cx, cy, ax, ay, bx, by) > r + tol:
+            continue
+        length = math.hypot(bx - ax, by - ay)
+        gap = tol / length if length > 0 else 1.0  # intervals closer than tol are one
+        h = 0
+        for s in range(m):
+            n = _load_piece(pieces_v, pieces_n, int(sel[s]), px, py)
+            t0, t1 = _clip(ax, ay, bx, by, px, py, n, 0.0)
+            if t0 <= t1:
+                j = h  # insertion by start
+                while j > 0 and t_lo[j - 1] > t0:
+                    t_lo[j] = t_lo[j - 1]
+                    t_hi[j] = t_hi[j - 1]
+                    j -= 1
+                t_lo[j] = t0
+                t_hi[j] = t1
+                h += 1
+        at = 0.0  # the start of the part not yet covered
+        for j in range(h + 1):
+            end = t_lo[j] if j < h else 1.0
+            if end - at > gap or (j == h and h == 0):  # an uncovered part [at, end]
+                sx, sy = ax + at * (bx - ax), ay + at * (by - ay)
+                ex, ey = ax + end * (bx - ax), ay + end * (by - ay)
+                if _point_segment_distance(cx, cy, sx, sy, ex, ey) <= r + tol:
+                    return True
+            if j < h:
+                at = max(at, t_hi[j])
+    # the walls (the footprints on their left) in Q: one along an edge of Q counts where Q is
+    # on its free side; any other counts for its part inside Q shrunk by ON_LINE_M (so a
+    # wall through a corner of Q, with Q on its footprint side, never does, however thin the
+    # corner; a wall's last 1e-10 m inside Q is within the tolerance)
+    for w in range(wa, wb):
+        g = wall_items[w]
+        ax, ay, bx, by = walls[g, 0], walls[g, 1], walls[g, 2], walls[g, 3]
+        length = math.hypot(bx - ax, by - ay)
+        if length == 0.0:
+            continue
+        along = False
+        for e in range(nq):
+            k = (e + 1) % nq
+            ex, ey = qx[k] - qx[e], qy[k] - qy[e]
+            le = math.hypot(ex, ey)
+            if le == 0.0:
+                continue
+            da = (ex * (ay - qy[e]) - ey * (ax - qx[e])) / le
+            db = (ex * (by - qy[e]) - ey * (bx - qx[e])) / le
+            if abs(da) > 1e3 * ON_LINE_M or abs(db) > 1e3 * ON_LINE_M:
+                continue
+            along = True
+            # Q is on the edge's left, the wall's free side on its right: they agree when
+            # the two run in opposite directions
+            if ex * (bx - ax) + ey * (by - ay) >= 0.0:
+                continue  # Q lies over the footprint side: no free ground of Q here
+            u0 = ((ax - qx[e]) * ex + (ay - qy[e]) * ey) / (le * le)
+            u1 = ((bx - qx[e]) * ex + (by - qy[e]) * ey) / (le * le)
+            lo, hi = max(min(u0, u1), 0.0), min(max(u0, u1), 1.0)
+            if hi >= lo:
+                sx, sy = qx[e] + lo * ex, qy[e] + lo * ey
+                fx, fy = qx[e] + hi * ex, qy[e] + hi * ey
+                if _point_segment_distance(cx, cy, sx, sy, fx, fy) <= r + tol:
+                    return True
+        if along:
+            continue
+        t0, t1 = _clip(ax, ay, bx, by, qx, qy, nq, -10.0 * ON_LINE_M)
+        if t0 <= t1:
+            sx, sy = ax + t0 * (bx - ax), ay + t0 * (by - ay)
+            ex, ey = ax + t1 * (bx - ax), ay + t1 * (by - ay)
+            if _point_segment_distance(cx, cy, sx, sy, ex, ey) <= r + tol:
+                return True
+    return False
+
+
+@_jit
+def _disks_shadowed(
+    src,
+    src_z,
+    center,
+    radius,
+    pt_z,
+    pair_src,
+    pair_set,
+    obs,
+    ground,
+    foot_start,
+    foot_items,
+    wall_start,
+    wall_items,
+    out,
+):
+    """For every pair (cell, disk): does the disk, minus the footprints, meet a building's
+    shadow cast from the cell at src_z onto the plane pt_z? (See :func:`disks_shadowed`.)"""
+    pieces_v, pieces_n, walls = ground
+    boxes, tri, bounds = obs[0], obs[6], obs[8]
+    near_start, near = _shortlists(src, src_z, center, radius, pt_z, pair_src, pair_set, obs)
+    size = max(len(boxes) + len(tri), 1)
+    buf, shadow, work = np.zeros(size, np.int64), np.empty((size, 4)), np.empty((4, 17))
+    scratch = np.empty((5, max(len(pieces_n), 8)))
+    fx, fy, qx, qy = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
+    for k in range(len(pair_set)):
+        i, z = pair_set[k], pair_src[k]
+        sx, sy = src[z, 0], src[z, 1]
+        cx, cy, r = center[i, 0], center[i, 1], radius[i]
+        tol = 1e-9 * max(r, 1.0)
+        reach = math.hypot(cx - sx, cy - sy) + r + 1.0
+        a, b = near_start[i], near_start[i + 1]
+        n = _gather(sx, sy, src_z, cx, cy, r + 2.0 * tol, pt_z, obs, near, a, b, buf, shadow, work)
+        fa, fb, wa, wb = foot_start[i], foot_start[i + 1], wall_start[i], wall_start[i + 1]
+        for m in range(n):
+            j = buf[m]
+            if j >= 0:
+                geo, g, nf = boxes, j, 4
+                fx[0], fy[0], fx[1], fy[1] = boxes[j, 0], boxes[j, 1], boxes[j, 3], boxes[j, 1]
+                fx[2], fy[2], fx[3], fy[3] = boxes[j, 3], boxes[j, 4], boxes[j, 0], boxes[j, 4]
+            else:
+                geo, g, nf = bounds, -1 - j, 3
+                for v in range(3):
+                    fx[v], fy[v] = tri[g, v, 0], tri[g, v, 1]
+            z_lo, z_hi = max(geo[g, 2], pt_z), min(geo[g, 5], src_z)
+            if not z_hi > z_lo:
+                continue  # nothing between the users' plane and the source
+            f_lo = (src_z - pt_z) / (src_z - z_lo)
+            bounded = src_z - z_hi > 1e-6 * (1.0 + abs(src_z))
+            f_top = (src_z - pt_z) / (src_z - z_hi) if bounded else 0.0
+            hit = False
+            for e in range(nf + 1):  # the side faces that face away from the source, then
+                if e < nf:  # (e = nf) a raised bottom's own shadow, off the footprint
+                    e2 = (e + 1) % nf
+                    ax, ay, bx, by = fx[e], fy[e], fx[e2], fy[e2]
+                    if (sx - ax) * (by - ay) - (sy - ay) * (bx - ax) > 0.0:
+                        continue  # the source sees this face: its shadow is the footprint's side
+                    f_hi = f_top
+                    if not bounded:  # cut the unbounded strip beyond the disk
+                        near_d = _point_segment_distance(sx, sy, ax, ay, bx, by)
+                        f_hi = min(reach / max(near_d, 1e-9), 1e12)
+                    qx[0], qy[0] = sx + f_lo * (ax - sx), sy + f_lo * (ay - sy)
+                    qx[1], qy[1] = sx + f_hi * (ax - sx), sy + f_hi * (ay - sy)
+                    qx[2], qy[2] = sx + f_hi * (bx - sx), sy + f_hi * (by - sy)
+                    qx[3], qy[3] = sx + f_lo * (bx - sx), sy + f_lo * (by - sy)
+                    nq = 4
+                else:
+                    if not f_lo > 1.0:
+                        break
+                    for v in range(nf):
+                        qx[v], qy[v] = sx + f_lo * (fx[v] - sx), sy + f_lo * (fy[v] - sy)
+                    nq = nf
+                foot = (foot_items, fa, fb, pieces_v, pieces_n)
+                if _piece_blocks(cx, cy, r, tol, qx, qy, nq, foot, (walls, wa, wb, wall_items), scratch):
+                    hit = True
+                    break
+            if hit:
+                out[k] = True
+                break
+
+
+@dataclass(frozen=True)
+class Ground:
+    """Where users cannot be, for the exact coverage kernel: every footprint as a convex piece
+    (boxes: 4 corners, polygon buildings: their triangles, counter-clockwise), and the walls,
+    the segments of the boundary of the footprints' union (a wall shared by two touching
+    buildings is not a wall), each directed with the footprints on its left."""
+
+    pieces_v: FloatArray  # (P, 4, 2)
+    pieces_n: IntArray  # (P,) 3 or 4
+    pieces_box: FloatArray  # (P, 4) x0, y0, x1, y1
+    walls: FloatArray  # (W, 4) ax, ay, bx, by
+    walls_box: FloatArray  # (W, 4)
+
+
+def ground_of(buildings: Any) -> Ground:
+    """The :class:`Ground` of a city (boxes first, then the prisms' triangles)."""
+    import shapely
+
+    b = np.asarray(buildings.boxes, np.float64).reshape(-1, 6)
+    tri = np.zeros((0, 3, 2)) if buildings.prisms is None else np.asarray(buildings.prisms.tri)
+    n_box, n_tri = len(b), len(tri)
+    v = np.zeros((n_box + n_tri, 4, 2))
+    v[:n_box] = np.stack([b[:, [0, 1]], b[:, [3, 1]], b[:, [3, 4]], b[:, [0, 4]]], axis=1) if n_box else v[:0]
+    v[n_box:, :3] = tri
+    v[n_box:, 3] = tri[:, 0] if n_tri else v[n_box:, 3]
+    n = np.concatenate([np.full(n_box, 4), np.full(n_tri, 3)]).astype(np.int64)
+    box = np.column_stack(
+        [v[:, :, 0].min(axis=1), v[:, :, 1].min(axis=1), v[:, :, 0].max(axis=1), v[:, :, 1].max(axis=1)]
+    )
+    segs: list[FloatArray] = []
+    shapes = [shapely.Polygon(f) for f in buildings.all_footprints()]
+    if shapes:
+        union = shapely.orient_polygons(shapely.union_all(shapes), exterior_cw=False)
+        for ring in shapely.get_rings(shapely.get_parts(union)):  # the footprints on the left
+            xy = np.asarray(shapely.get_coordinates(ring))
+            segs.append(np.column_stack([xy[:-1], xy[1:]]))
+    walls = np.concatenate(segs) if segs else np.zeros((0, 4))
+    walls_box = (
+        np.column_stack(
+            [
+                np.minimum(walls[:, 0], walls[:, 2]),
+                np.minimum(walls[:, 1], walls[:, 3]),
+                np.maximum(walls[:, 0], walls[:, 2]),
+                np.maximum(walls[:, 1], walls[:, 3]),
+            ]
+        )
+        if len(walls)
+        else np.zeros((0, 4))
+    )
+    return Ground(ro(v), ro(n, np.int64), ro(box), ro(walls), ro(walls_box))
+
+
+def _per_disk(box: FloatArray, center: FloatArray, radius: FloatArray, grow: FloatArray) -> tuple[Any, Any]:
+    """CSR lists: for each disk, the items whose bounding box meets the disk's (grown)."""
+    if len(box) == 0 or len(center) == 0:
+        return ro(np.zeros(len(center) + 1), np.int64), _EMPTY_I
+    reach = (radius + grow)[:, None]
+    hit = (
+        (box[None, :, 0] <= center[:, None, 0] + reach)
+        & (box[None, :, 2] >= center[:, None, 0] - reach)
+        & (box[None, :, 1] <= center[:, None, 1] + reach)
+        & (box[None, :, 3] >= center[:, None, 1] - reach)
+    )
+    disk, item = np.nonzero(hit)
+    start = np.concatenate([[0], np.cumsum(np.bincount(disk, minlength=len(center)))])
+    return ro(start, np.int64), ro(item, np.int64)
+
+
+def disks_shadowed(q: SetQuery, ground: Ground) -> BoolArray:
+    """Per pair k (source, disk i): does disk(center[i], radius[i]) minus the footprints meet
+    the shadow of a building cast from the source (at ``src_z``) onto the users' plane
+    (``pt_z``), contacts within the length tolerance included?
+
+    Exact, no sampling: a building's shadow is its footprint and the central projections of
+    its side faces that face away from the source (each a convex quadrilateral, closed form;
+    unbounded for a building as tall as the source, then cut beyond the disk), and a raised
+    bottom's projection. For each piece Q that comes within r of c, the distance from c to
+    the closure of Q minus the footprints is found exactly (c itself, what is left of Q's
+    edges outside the footprints, the walls inside Q) and compared with r. The same
+    shortlists and shadow boxes as the lattice kernels cull the buildings first."""
+    out = np.zeros(len(q.pair_set), dtype=np.bool_)
+    if len(q.pair_set) == 0:
+        return out
+    center = np.asarray(q.center, np.float64).reshape(-1, 2)
+    radius = np.asarray(q.radius, np.float64).reshape(-1)
+    grow = 1e-9 * np.maximum(radius, 1.0) + 1e-9
+    foot = _per_disk(ground.pieces_box, center, radius, grow)
+    wall = _per_disk(ground.walls_box, center, radius, grow)
+    args = q.args()
+    _disks_shadowed(
+        args[0],
+        args[1],
+        args[4],
+        args[5],
+        args[6],
+        args[7],
+        args[8],
+        q.obs,
+        (ground.pieces_v, ground.pieces_n, ground.walls),
+        foot[0],
+        foot[1],
+        wall[0],
+        wall[1],
+        out,
+    )
+    return out

@@ -78,11 +78,7 @@ def replay_command(
 ) -> int:
     """Convert ``log`` and act on it; returns the exit code. The recording never replaces
     the log, nor an existing file unless ``force``; it appears under its name only when whole."""
-    run = open_log(log)
-    if run.truncated:
-        print(
-            f"netsim: warning: {log}: incomplete log, replaying up to its last whole chunk", file=sys.stderr
-        )
+    run = open_log(log)  # an incomplete log is replayed up to its last whole chunk (a warning says so)
     t0 = time.perf_counter()
     scratch: Path | None = None  # a folder of ours, removed when the server stops
     if save is not None:

@@ -265,6 +265,22 @@ def bench_plan() -> None:
     slopes = [float(np.polyfit(np.log(sizes), np.log(times[k]), 1)[0]) for k in kinds]
     print(f"  {'exponent':>8s} " + " ".join(f"{e:12.2f}" for e in slopes))
     print("  (fitted slope of log(time) on log(l); the paper's triple loop alone is l^3)")
+    from netsim.planning.common import coverage
+
+    print("covered(z, i) over A for the URLLC users, lattice points against exact shadow polygons")
+    print("(planner.coverage; the same snapshots; median of 5)")
+    print(f"  {'served l':>8s} {'lattice':>12s} {'exact':>12s} {'ratio':>8s}")
+    for served in sizes:
+        snap = plan_snapshot(served)
+        t = {}
+        for how in ("lattice", "exact"):
+            cfg = PlannerSection(coverage=how)  # type: ignore[arg-type]
+            t[how] = median_time(
+                lambda c=cfg, s=snap: coverage(s, c, s.urllc_pos, s.urllc_radius), repeat=5, number=1
+            )
+        print(
+            f"  {served:8d} {fmt(t['lattice']):>12s} {fmt(t['exact']):>12s} {t['lattice'] / t['exact']:7.2f}x"
+        )
     print("ratio to the per-cell Python reference loop (tools/reference_planner.py) on the same")
     print("snapshot with A shrunk to 6 m (113 cells) so that the loop finishes; median of 3")
     print(f"  {'served l':>8s} " + " ".join(f"{k:>12s}" for k in kinds))

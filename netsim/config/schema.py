@@ -190,6 +190,9 @@ class PlannerSection(_Section):
     cell_m: Annotated[float, Field(ge=0.1, le=100, allow_inf_nan=False)] = 1.0
     zone: Literal["apollonius", "meb"] = "apollonius"
     embb_average: Literal["overlap", "area"] = "overlap"
+    # covered(z, i): over the whole disk minus the footprints, from shadow polygons ("exact"),
+    # or over the disk's lattice points (the reading netsim had before, for comparison)
+    coverage: Literal["exact", "lattice"] = "exact"
     reliability_epsilon: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 1.0
     # what r_i = |v|·Δt is made of: the slot's own velocity (an oracle), v_max, or the last slot's
     radius_source: Literal["slot", "max", "last"] = "slot"

@@ -326,7 +326,7 @@ def _read(p: Path, f: Any) -> RunLog:
         # struct.error, zstandard.ZstdError, JSON and UTF-8 errors); all mean the same thing
         # here: what was read before it is whole, the rest is lost. Any other exception is a
         # bug of netsim's and propagates.
-        truncated, problem = True, f"{type(exc).__name__}: {exc}"[:200]
+        truncated, problem = True, (f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)[:200]
     if header is None:
         raise LogFormatError(f"{p}: not an MCAP file")
     if header.profile != "netsim" or metadata is None:
@@ -364,7 +364,5 @@ def _read(p: Path, f: Any) -> RunLog:
         raise LogFormatError(f"{p}: {bad}: not a log netsim wrote (tampered or damaged inside a valid chunk)")
     if truncated:
         n = sum(len(v) for v in messages.values())
-        log.warning(
-            "%s: the log is incomplete (%s); read %d messages up to the last whole chunk", p, problem, n
-        )
+        log.warning("%s: incomplete log (%s), read %d messages up to its last whole chunk", p, problem, n)
     return RunLog(p, metadata, scenario, attachments, messages, order, truncated, problem)

@@ -13,6 +13,7 @@ from netsim.planning.coverage import (
     candidate_cells,
     choose,
     coverage_matrix,
+    coverage_matrix_exact,
     embb_throughput,
     los_distance_limit,
     point_sets,
@@ -28,8 +29,10 @@ def coverage(
 ) -> tuple[FloatArray, BoolArray]:
     """The candidate cells of A and covered(z, i) for the users (pos, rad): (N, 2), (N, n)."""
     cells = candidate_cells(snap, cfg.cell_m)
-    sets = point_sets(pos, rad, cfg.cell_m, snap.buildings)
     limit = los_distance_limit(snap.channel, snap.urllc_rate_bps, cfg.reliability_epsilon)
+    if cfg.coverage == "exact":
+        return cells, coverage_matrix_exact(snap, cells, pos, rad, limit)
+    sets = point_sets(pos, rad, cfg.cell_m, snap.buildings)
     return cells, coverage_matrix(snap, cells, sets, limit)
 
 

@@ -130,25 +130,64 @@ def los_distance_limit(channel: Channel, rate_req_bps: float, epsilon: float) ->
     return float(10.0 ** ((pl_max - channel.los_alpha_db) / (10.0 * channel.los_beta)))
 
 
-def coverage_matrix(snap: Snapshot, cells: FloatArray, sets: PointSets, d3_limit: float) -> BoolArray:
-    """covered(z, i) for every cell z and user i of ``sets``: (N, n)."""
-    n_cells, n = len(cells), len(sets)
-    cov = np.zeros((n_cells, n), dtype=bool)
-    if n_cells == 0 or n == 0:
-        return cov
+def _coverable(
+    snap: Snapshot, cells: FloatArray, center: FloatArray, radius: FloatArray, d3_limit: float
+) -> tuple[BoolArray, FloatArray, float]:
+    """An empty coverage matrix (N, n), the horizontal distance from each cell to each disk's
+    centre where the disk is within R − r_i of the cell (−1 elsewhere, and everywhere when no
+    LoS link can meet the rate at the altitude), and the squared horizontal rate limit."""
+    cov = np.zeros((len(cells), len(center)), dtype=bool)
     dh = snap.altitude_m - snap.user_height_m
     h_limit2 = d3_limit**2 - dh * dh
-    if h_limit2 < 0:
-        return cov
-    d = np.hypot(cells[:, None, 0] - sets.center[None, :, 0], cells[:, None, 1] - sets.center[None, :, 1])
-    ok = within(d, snap.coverage_radius_m - sets.radius[None, :])
-    zi, ui = np.nonzero(ok)
+    if len(cells) == 0 or len(center) == 0 or h_limit2 < 0:
+        return cov, np.full(cov.shape, -1.0), h_limit2
+    d = np.hypot(cells[:, None, 0] - center[None, :, 0], cells[:, None, 1] - center[None, :, 1])
+    return cov, np.where(within(d, snap.coverage_radius_m - radius[None, :]), d, -1.0), h_limit2
+
+
+def coverage_matrix(snap: Snapshot, cells: FloatArray, sets: PointSets, d3_limit: float) -> BoolArray:
+    """covered(z, i) for every cell z and user i of ``sets``: (N, n)."""
+    cov, d, h_limit2 = _coverable(snap, cells, sets.center, sets.radius, d3_limit)
+    zi, ui = np.nonzero(d >= 0)
     if len(zi) == 0:
         return cov
     # rate: every point of Q_i within the horizontal limit (sure when its farthest point is)
     sure = d[zi, ui] + sets.radius[ui] <= np.sqrt(h_limit2)
     limit2 = np.where(sure, -1.0, h_limit2)
     bad = kernels.sets_blocked(_query(snap, cells, sets, zi, ui), limit2)
+    cov[zi[~bad], ui[~bad]] = True
+    return cov
+
+
+def coverage_matrix_exact(
+    snap: Snapshot, cells: FloatArray, center: FloatArray, radius: FloatArray, d3_limit: float
+) -> BoolArray:
+    """covered(z, i) for every cell z and disk i, exactly (``planner.coverage = "exact"``): the
+    disk within R − r_i of z, its farthest point within the rate's LoS distance, and the disk
+    minus the footprints clear of every building's shadow cast from z
+    (:func:`netsim.kernels.disks_shadowed`). No lattice of the disk, so no sliver of shadow
+    between lattice points is missed."""
+    center = np.asarray(center, np.float64).reshape(-1, 2)
+    radius = np.asarray(radius, np.float64).reshape(-1)
+    n = len(center)
+    cov, d, h_limit2 = _coverable(snap, cells, center, radius, d3_limit)
+    # and the farthest point of the disk (at d + r) within the rate's distance
+    zi, ui = np.nonzero((d >= 0) & within(d + radius[None, :], np.sqrt(max(h_limit2, 0.0))))
+    if len(zi) == 0:
+        return cov
+    query = kernels.SetQuery(
+        cells,
+        snap.altitude_m,
+        center,
+        np.arange(n + 1, dtype=np.int64),
+        center,
+        radius,
+        snap.user_height_m,
+        zi,
+        ui,
+        kernels.obstacles(snap.buildings),
+    )
+    bad = kernels.disks_shadowed(query, snap.buildings.ground)
     cov[zi[~bad], ui[~bad]] = True
     return cov
 

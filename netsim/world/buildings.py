@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import TypeVar, assert_never
+from functools import cached_property
+from typing import Any, TypeVar, assert_never
 
 import numpy as np
 from numpy.typing import NDArray
@@ -204,6 +205,14 @@ class Buildings:
 
     def __len__(self) -> int:
         return len(self.boxes) + len(self.footprints)
+
+    @cached_property
+    def ground(self) -> Any:
+        """The footprints as convex pieces and the walls of their union, for exact coverage
+        (:class:`netsim.kernels.Ground`; built once per city)."""
+        from netsim.kernels import ground_of
+
+        return ground_of(self)
 
     @property
     def max_height(self) -> float:

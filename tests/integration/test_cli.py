@@ -82,35 +82,6 @@ def test_log_is_a_real_mcap_with_every_topic(tmp_path):
         assert attachments[0].data == URBAN.read_bytes()
 
 
-@pytest.mark.parametrize(
-    ("content", "args", "expected"),
-    [
-        ("[users]\ncout = 3\n", [], "users.cout: unknown key (did you mean 'count'?)"),
-        ("[uavs]\nantennas = 0\n", [], "uavs.antennas: must be greater than or equal to 1"),
-        ("[uavs]\nantennas = 'two'\n", [], "uavs.antennas: must be a valid integer"),
-        ("[users\n", [], "TOML syntax error"),
-        ("[users]\nspeed_mps = 50.0\n", [], "users.speed_mps:"),
-        ("[uavs]\naltitude_m = 20.0\n", [], "uavs.altitude_m: UAVs fly above every building"),
-        ("[users]\ncount = 100000\nmin_separation_m = 2.0\n", [], "users.count:"),
-        ("[buildings]\ncount = 5000\n", [], "buildings.count: 5000 buildings cannot fit in 400.0 x 400.0 m"),
-        ("[buildings]\ncount = 400\n", [], "buildings.count: could place only"),
-        ("", ["--set", "uavs.antennas=-1"], "uavs.antennas: must be greater than or equal to 1"),
-        ("", ["--set", "nope.key=1"], "nope: unknown key"),
-        ("", ["--set", "planner.kind=magic"], "planner.kind:"),
-        ("", ["--set", "justtext"], "expected key.path=value"),
-    ],
-)
-def test_bad_input_is_one_line_and_exit_2(tmp_path, content, args, expected):
-    f = tmp_path / "bad.toml"
-    f.write_text(content)
-    r = netsim("run", str(f), "--no-log", *args)
-    assert r.returncode == 2, (r.stdout, r.stderr)
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1, r.stderr
-    assert str(f) in lines[0] and expected in lines[0], lines[0]
-    assert "Traceback" not in r.stderr
-
-
 def test_missing_file_and_unwritable_log(tmp_path):
     r = netsim("run", str(tmp_path / "nope.toml"))
     assert r.returncode == 2 and "nope.toml: no such file" in r.stderr

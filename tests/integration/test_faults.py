@@ -185,3 +185,31 @@ def test_devices_are_not_outputs(tmp_path):
     assert r.stderr.strip().splitlines() == [
         "netsim: /dev/full: is not a regular file; refusing to write the log there"
     ]
+
+
+def test_out_of_memory_is_one_line_exit_3_and_keeps_the_partial_log(tmp_path, monkeypatch, capsys):
+    # the run dies of MemoryError part-way (a limit below the estimate, a full machine): one
+    # line, exit 3, and the log written so far is left under its temporary name, readable
+    import netsim.engine.simulation as simulation
+    from netsim.cli import main
+
+    calls = {"n": 0}
+    measure = simulation.Simulation.measurement_process
+
+    def starving(self, *a, **kw):
+        for event in measure(self, *a, **kw):
+            calls["n"] += 1
+            if calls["n"] == 40:
+                raise MemoryError
+            yield event
+
+    monkeypatch.setattr(simulation.Simulation, "measurement_process", starving)
+    log = tmp_path / "run.mcap"
+    with pytest.raises(SystemExit) as stop:
+        main(["run", str(URBAN), "--duration", "60", "--out", str(log), "-q"])
+    assert stop.value.code == 3
+    err = capsys.readouterr().err
+    assert err == "netsim: out of memory: an allocation was refused (`netsim validate` estimates the peak)\n"
+    assert not log.exists()
+    run = open_log(tmp_path / "run.mcap.partial")
+    assert len(run.messages["/ue/state"]) > 0

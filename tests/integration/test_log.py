@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -126,35 +125,6 @@ def test_sigkill_leaves_a_log_analysable_up_to_its_last_chunk(tmp_path):
     assert summary["truncated"] and summary["ticks"] > 0 and summary["ticks"] % 6 == 0  # whole epochs
 
 
-def _foreign_mcap(path: Path) -> None:
-    with open(path, "wb") as f:
-        w = Writer(f)
-        w.start(profile="ros1", library="test")
-        sid = w.register_schema("x", "jsonschema", b"{}")
-        cid = w.register_channel("/x", "json", sid)
-        w.add_message(cid, log_time=0, publish_time=0, data=b"{}")
-        w.finish()
-
-
-@pytest.mark.parametrize("kind", ["empty", "garbage", "foreign", "dir", "missing", "half-header"])
-def test_corrupt_and_foreign_files_are_one_line_exit_2(tmp_path, urban_log, kind):
-    p = tmp_path / "x.mcap"
-    if kind == "empty":
-        p.write_bytes(b"")
-    elif kind == "garbage":
-        p.write_bytes(os.urandom(5000))
-    elif kind == "foreign":
-        _foreign_mcap(p)
-    elif kind == "dir":
-        p.mkdir()
-    elif kind == "half-header":
-        p.write_bytes(urban_log[0].read_bytes()[:20])
-    r = netsim("analyze", str(p))
-    assert r.returncode == 2, (r.stdout, r.stderr)
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and str(p) in lines[0] and "Traceback" not in r.stderr
-
-
 def test_bit_flip_reads_a_partial_log_with_a_warning(tmp_path, urban_log):
     data = bytearray(urban_log[0].read_bytes())
     data[len(data) * 3 // 4] ^= 0xFF  # past the 15 s warm-up: some measured ticks survive
@@ -176,7 +146,6 @@ def test_bit_flip_reads_a_partial_log_with_a_warning(tmp_path, urban_log):
 )
 def test_a_log_of_an_older_format_is_one_line_exit_2(tmp_path, urban_log, declared, expected):
     """A log whose /link/state lacks today's fields (netsim before common random numbers)."""
-    from mcap.writer import Writer
 
     old = tmp_path / "old.mcap"
     with open(urban_log[0], "rb") as src, open(old, "wb") as dst:

@@ -7,6 +7,7 @@ from planning_helpers import cfg, random_snapshot
 from reference_planner import reference_plan
 
 from netsim.planning import make_planner
+from netsim.world.los import inside_footprint
 
 
 @settings(max_examples=300, deadline=None)
@@ -30,6 +31,24 @@ def test_exact_covers_at_least_as_many_as_paper(seed, n_urllc, n_buildings, zone
 def test_exact_equals_brute_force_on_small_snapshots(seed, n_urllc, n_buildings):
     rng = np.random.default_rng(seed)
     snap = random_snapshot(rng, n_urllc, 1, n_buildings, reach=4.0)
-    exact = make_planner(cfg("exact")).plan(snap)
-    _, _, _, brute = reference_plan(snap, cfg("exact"))
+    exact = make_planner(cfg("exact", coverage="lattice")).plan(snap)
+    _, _, _, brute = reference_plan(snap, cfg("exact", coverage="lattice"))
     assert len(exact.urllc_covered) == len(brute)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n_urllc=st.integers(1, 6), n_buildings=st.integers(0, 12))
+def test_exact_coverage_implies_lattice_coverage(seed, n_urllc, n_buildings):
+    """The lattice points of a disk are points of the disk outside the footprints, and none is
+    farther from the UAV than the disk's farthest point: covered over the whole disk implies
+    covered on its lattice (the converse is what the lattice gets wrong)."""
+    from netsim.planning.common import coverage
+
+    rng = np.random.default_rng(seed)
+    snap = random_snapshot(rng, n_urllc, 0, n_buildings, reach=12.0)
+    _, exact = coverage(snap, cfg("exact"), snap.urllc_pos, snap.urllc_radius)
+    _, lattice = coverage(snap, cfg("exact", coverage="lattice"), snap.urllc_pos, snap.urllc_radius)
+    # a user standing inside a footprint (these snapshots allow it) is blocked on the lattice,
+    # which tests e_i itself; the exact reading takes the footprints out of the disk first
+    outside = ~inside_footprint(snap.buildings, snap.urllc_pos)
+    assert not np.any(exact[:, outside] & ~lattice[:, outside])

@@ -203,7 +203,50 @@ def test_matches_the_exact_optimum_on_medium_instances(seed):
 
 
 def test_the_exact_bound_is_stated():
-    n = 200_001  # one more user than stage A can weigh exactly; refused before any allocation
+    n = 1_000_001  # one more user than stage A can weigh exactly; refused before any allocation
     links = LinkTable(np.ones((n, 1), bool), np.zeros((n, 1), bool), np.ones((n, 1)))
-    with pytest.raises(ValueError, match=r"association of 200001 users exceeds the exact bound 200000"):
-        associate(links, np.zeros(n, bool), 300_000, np.full(n, -1), 0.0)
+    with pytest.raises(ValueError, match=r"association of 1000001 users exceeds the exact bound 1000000"):
+        associate(links, np.zeros(n, bool), 2_000_000, np.full(n, -1), 0.0)
+
+
+def dense_optimum(w, cap):
+    """The optimum by a dense assignment: each UAV's column repeated ``cap`` times (the
+    old users x slots method, an independent solver)."""
+    from scipy.optimize import linear_sum_assignment
+
+    wide = np.repeat(w.astype(float), cap, axis=1)
+    r, c = linear_sum_assignment(wide, maximize=True)
+    return int(wide[r, c].sum())
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_the_b_matching_equals_a_dense_assignment(seed):
+    # integer weights with many ties (2, 3 distinct values) and wide ranges; links absent at 0
+    from netsim.kernels import b_matching, ro
+
+    rng = np.random.default_rng(seed)
+    for _ in range(25):
+        n, k, cap = int(rng.integers(1, 30)), int(rng.integers(1, 7)), int(rng.integers(1, 6))
+        hi = int(rng.choice([2, 3, 10, 1000, 10**12]))
+        w = np.where(rng.random((n, k)) < rng.uniform(0.1, 1.0), rng.integers(1, hi, (n, k)), 0)
+        got = b_matching(ro(w, np.int64), cap)
+        assert np.bincount(got[got >= 0], minlength=k).max(initial=0) <= cap
+        assert np.all(w[got >= 0, got[got >= 0]] > 0)  # only links that exist
+        assert int(w[got >= 0, got[got >= 0]].sum()) == dense_optimum(w, cap)
+
+
+def test_association_memory_is_linear_in_the_links():
+    # 4,000 users, 40 UAVs, 4,096 antennas: the dense users x slots matrix would be
+    # 4,000 x 163,840 x 8 B = 4.9 GiB; the association keeps the 1.6·10⁵ links (and a slot table)
+    import tracemalloc
+
+    n, k = 4000, 40
+    rng = np.random.default_rng(3)
+    eligible = rng.random((n, k)) < 0.5
+    links = LinkTable(eligible, eligible & (rng.random((n, k)) < 0.3), rng.uniform(1e6, 3e8, (n, k)))
+    tracemalloc.start()
+    got = associate(links, rng.random(n) < 0.3, 4096, np.full(n, -1), 0.1)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert (got >= 0).sum() == n  # room for everyone
+    assert peak < 100 * n * k  # measured ~61 B per link

@@ -103,11 +103,12 @@ def test_nobody_served_hovers():
 @pytest.mark.parametrize("kind", ["paper", "benchmark", "exact"])
 @pytest.mark.parametrize("seed", range(12))
 def test_vectorised_equals_reference_loop(kind, seed):
+    # the reference loop (tools/reference_planner.py) spells out the lattice reading of coverage
     rng = np.random.default_rng(seed)
     snap = random_snapshot(rng, int(rng.integers(0, 5)), int(rng.integers(0, 3)), int(rng.integers(0, 8)))
     zone = "meb" if seed % 3 == 0 else "apollonius"
-    p = plan(kind, snap, zone=zone)
-    target, stage, zu, covered = reference_plan(snap, cfg(kind, zone=zone))
+    p = plan(kind, snap, zone=zone, coverage="lattice")
+    target, stage, zu, covered = reference_plan(snap, cfg(kind, zone=zone, coverage="lattice"))
     assert p.target.tolist() == target.tolist()
     assert p.stage == stage
     assert {tuple(c) for c in p.candidates.tolist()} == zu

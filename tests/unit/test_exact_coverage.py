@@ -1,0 +1,210 @@
+"""Exact coverage from shadow polygons (``planner.coverage = "exact"``): hand-built cases and a
+Monte Carlo oracle over random cities, each checked with an independent LoS test."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+
+from netsim import kernels
+from netsim.world.buildings import Buildings
+
+H, HU = 40.0, 1.5  # UAV altitude and the users' plane
+
+
+def shadowed(buildings, src, centers, radii):
+    """disks_shadowed for one source and several disks."""
+    centers = np.asarray(centers, float).reshape(-1, 2)
+    radii = np.asarray(radii, float).reshape(-1)
+    n = len(centers)
+    q = kernels.SetQuery(
+        np.asarray(src, float).reshape(1, 2),
+        H,
+        centers,
+        np.arange(n + 1),
+        centers,
+        radii,
+        HU,
+        np.zeros(n, np.int64),
+        np.arange(n),
+        kernels.obstacles(buildings),
+    )
+    return kernels.disks_shadowed(q, buildings.ground)
+
+
+def blocked_by_prisms(points, src, shapes, heights):
+    """Independent LoS oracle: the segment from (p, HU) up to (src, H) is at or below a roof of
+    height h over the first (h − HU)/(H − HU) of its horizontal run (all of it if h ≥ H); it is
+    blocked where that part meets the (closed) footprint. Shapely's predicates, not netsim's."""
+    hit = np.zeros(len(points), bool)
+    for shape, h in zip(shapes, heights, strict=True):
+        if h <= HU:
+            continue
+        frac = 1.0 if h >= H else (h - HU) / (H - HU)
+        tip = points + frac * (np.asarray(src) - points)
+        hit |= shapely.intersects(shapely.linestrings(np.stack([points, tip], axis=1)), shape)
+    return hit
+
+
+def disk_samples(rng, c, r, m, union):
+    """m uniform points of disk(c, r) and 2,000 of its circle, outside every footprint."""
+    ang = rng.uniform(0, 2 * np.pi, m)
+    rr = r * np.sqrt(rng.uniform(0, 1, m))
+    th = np.linspace(0, 2 * np.pi, 2000, endpoint=False)
+    pts = np.vstack(
+        [
+            c + np.column_stack([rr * np.cos(ang), rr * np.sin(ang)]),
+            c + r * np.column_stack([np.cos(th), np.sin(th)]),
+        ]
+    )
+    return pts[~shapely.intersects_xy(union, pts[:, 0], pts[:, 1])] if union is not None else pts
+
+
+def test_a_sliver_between_lattice_points_is_found():
+    # a pole 0.3 m wide casts a strip 0.3-0.6 m wide along +x; the disk (r = 1.2 m) crosses it
+    # between the 1 m lattice rows y = ±0.5, so the lattice reading calls the user covered
+    pole = Buildings.from_boxes(np.array([[10.0, -0.15, 0.0, 10.3, 0.15, 20.0]]), (100.0, 100.0))
+    assert shadowed(pole, [0.0, 0.0], [[15.0, 0.5]], [1.2]).tolist() == [True]
+    lattice = np.array([[x + 0.5, y + 0.5] for x in range(13, 17) for y in range(-2, 2)])
+    lattice = lattice[np.hypot(lattice[:, 0] - 15.0, lattice[:, 1] - 0.5) <= 1.2]
+    assert len(lattice) > 0
+    assert not blocked_by_prisms(lattice, [0.0, 0.0], [shapely.box(10.0, -0.15, 10.3, 0.15)], [20.0]).any()
+    # and the disk moved clear of the strip is covered
+    assert shadowed(pole, [0.0, 0.0], [[15.0, 2.0]], [1.2]).tolist() == [False]
+
+
+def test_grazing_contacts_count_as_blocked():
+    # the shadow of a 20 m box [10, 20] x [-5, 5] seen from the origin ends at y = ±5·f(x)/…:
+    # its upper edge is the ray from the corner (10, 5) scaled by f = (H - HU)/(H - 20) = 1.925
+    box = Buildings.from_boxes(np.array([[10.0, -5.0, 0.0, 20.0, 5.0, 20.0]]), (200.0, 200.0))
+    f = (H - HU) / (H - 20.0)
+    top = np.array([10.0, 5.0]) * f  # the image of the corner (10, 5): the shadow's upper vertex
+    n = np.array([-5.0, 10.0]) / np.hypot(5.0, 10.0)  # normal of the ray from the origin through it
+    c = top + 3.0 * n
+    assert shadowed(box, [0.0, 0.0], [c], [3.0]).tolist() == [True]  # touching: blocked
+    assert shadowed(box, [0.0, 0.0], [c], [3.0 - 1e-6]).tolist() == [False]  # a micron clear
+    # the same contact on the shadow's far edge (y = 9.625), with a low block poking out of the
+    # shadow near it, so that the footprints are part of the question: still exact
+    low = np.array([[32.0, 8.5, 0.0, 33.0, 9.7, 2.0]])
+    both = Buildings.from_boxes(np.vstack([box.boxes, low]), (200.0, 200.0))
+    edge = [30.0, 5.0 * f + 3.0]
+    assert shadowed(both, [0.0, 0.0], [edge], [3.0]).tolist() == [True]
+    assert shadowed(both, [0.0, 0.0], [edge], [3.0 - 1e-6]).tolist() == [False]
+    # a disk touching the back wall from behind is blocked; one in front of a lit wall is not
+    assert shadowed(box, [0.0, 0.0], [[23.0, 0.0]], [3.0]).tolist() == [True]
+    assert shadowed(box, [0.0, 0.0], [[7.0, 0.0]], [3.0]).tolist() == [False]
+
+
+def test_towers_taller_than_the_uav_cast_unbounded_shadows():
+    tower = Buildings.from_boxes(np.array([[10.0, -2.0, 0.0, 12.0, 2.0, 80.0]]), (2000.0, 2000.0))
+    # the shadow is the wedge between the rays from the UAV through (10, ±2), |y| ≤ x/5, to any
+    # distance; a disk outside it (y = 80 at x = 300, beyond 60) is clear
+    assert shadowed(
+        tower, [0.0, 0.0], [[900.0, 0.0], [300.0, 50.0], [300.0, 80.0]], [1.0, 1.0, 1.0]
+    ).tolist() == [True, True, False]
+    planar = tower.with_height(np.inf)
+    assert shadowed(planar, [0.0, 0.0], [[1500.0, 10.0]], [2.0]).tolist() == [True]
+
+
+def test_a_disk_over_its_own_building_is_judged_on_the_free_ground():
+    # the disk overlaps the footprint; only the ground outside it matters
+    box = Buildings.from_boxes(np.array([[10.0, -5.0, 0.0, 20.0, 5.0, 20.0]]), (200.0, 200.0))
+    assert shadowed(box, [0.0, 0.0], [[9.0, 0.0]], [1.5]).tolist() == [False]  # lit face, inside the box
+    assert shadowed(box, [0.0, 0.0], [[19.0, 0.0]], [1.5]).tolist() == [True]  # reaches behind it
+
+
+def test_touching_buildings_have_no_wall_between_them():
+    # two touching blocks: the lower one's shadow over the taller one's roof is not ground
+    low = np.array([[10.0, 0.0], [14.0, 0.0], [14.0, 6.0], [10.0, 6.0]])
+    high = np.array([[6.0, 0.0], [10.0, 0.0], [10.0, 6.0], [6.0, 6.0]])
+    city = Buildings.from_polygons([low, high], np.array([10.0, 30.0]), (100.0, 100.0))
+    # seen from the right, the low block's shadow falls on the high block's footprint only
+    # near the shared wall; a disk inside the pair's footprints, up to the shared wall, is free
+    src = [60.0, 3.0]
+    assert shadowed(city, src, [[10.5, 3.0]], [1.0]).tolist() == [False]
+
+
+def _random_city(rng, polygons: bool):
+    if polygons:
+        x0, y0 = rng.uniform(10, 30, 2)
+        w = rng.uniform(3, 8)
+        shapes = [
+            np.array(
+                [[x0 + k * w, y0], [x0 + (k + 1) * w, y0], [x0 + (k + 1) * w, y0 + 6], [x0 + k * w, y0 + 6]]
+            )
+            for k in range(3)
+        ]
+        lx, ly = rng.uniform(50, 70, 2)
+        shapes.append(
+            np.array(
+                [
+                    [lx, ly],
+                    [lx + 12, ly],
+                    [lx + 12, ly + 4],
+                    [lx + 4, ly + 4],
+                    [lx + 4, ly + 12],
+                    [lx, ly + 12],
+                ]
+            )
+        )
+        tx, ty = rng.uniform(20, 60), rng.uniform(60, 80)
+        shapes.append(np.array([[tx, ty], [tx + 9, ty + 1], [tx + 3, ty + 8]]))
+        heights = rng.uniform(2, 50, len(shapes))
+        return Buildings.from_polygons(shapes, heights, (100.0, 100.0)), shapes, heights
+    nb = int(rng.integers(1, 12))
+    lo = rng.uniform(0, 80, (nb, 2))
+    size = np.where(rng.random((nb, 2)) < 0.3, rng.uniform(0.1, 0.6, (nb, 2)), rng.uniform(1, 15, (nb, 2)))
+    heights = np.where(rng.random(nb) < 0.15, rng.uniform(40, 60, nb), rng.uniform(1.0, 38, nb))
+    boxes = np.column_stack([lo, np.zeros(nb), lo + size, heights])
+    keep: list[int] = []
+    for i in range(nb):
+        if all(
+            boxes[i, 0] > boxes[j, 3]
+            or boxes[j, 0] > boxes[i, 3]
+            or boxes[i, 1] > boxes[j, 4]
+            or boxes[j, 1] > boxes[i, 4]
+            for j in keep
+        ):
+            keep.append(i)
+    boxes = boxes[keep]
+    shapes = [np.array([[b[0], b[1]], [b[3], b[1]], [b[3], b[4]], [b[0], b[4]]]) for b in boxes]
+    return Buildings.from_boxes(boxes, (100.0, 100.0)), shapes, boxes[:, 5]
+
+
+@pytest.mark.parametrize("polygons", [False, True], ids=["boxes", "polygons"])
+def test_no_false_coverage_against_a_monte_carlo_oracle(polygons):
+    """Random cities (thin poles, towers above the UAV, touching blocks, an L and a triangle),
+    users beside the walls: a disk called covered has no sampled point in NLoS; a disk called
+    shadowed has one, or (rarely: slivers) a dense resampling finds it."""
+    rng = np.random.default_rng(11 if polygons else 12)
+    covered = shadowed_count = 0
+    for _ in range(40):
+        city, rings, heights = _random_city(rng, polygons)
+        shapes = [shapely.Polygon(r) for r in rings]
+        union = shapely.union_all(shapes) if shapes else None
+        src = rng.uniform(0, 100, 2)
+        centers = rng.uniform(0, 100, (8, 2))
+        radii = np.where(rng.random(8) < 0.1, 0.0, rng.uniform(0, 7, 8))
+        for u in range(8):  # most users next to a wall, 0-3 m out
+            if rng.random() < 0.6 and rings:
+                p = rings[rng.integers(len(rings))]
+                e = rng.integers(len(p))
+                a, b = p[e], p[(e + 1) % len(p)]
+                out = np.array([b[1] - a[1], a[0] - b[0]]) / np.hypot(*(b - a))
+                centers[u] = a + rng.uniform() * (b - a) + out * rng.uniform(0, 3)
+        got = shadowed(city, src, centers, radii)
+        for i in range(8):
+            pts = disk_samples(rng, centers[i], radii[i], 2000, union)
+            if len(pts) == 0:
+                continue
+            seen = blocked_by_prisms(pts, src, shapes, heights).any()
+            if not got[i]:
+                covered += 1
+                assert not seen, f"covered, but a sampled point is in NLoS: c={centers[i]}, r={radii[i]}"
+            else:
+                shadowed_count += 1
+                if not seen:
+                    dense = disk_samples(rng, centers[i], radii[i], 200_000, union)
+                    assert blocked_by_prisms(dense, src, shapes, heights).any(), "shadowed, but no point is"
+    assert covered > 80 and shadowed_count > 80  # both answers are exercised
