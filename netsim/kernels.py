@@ -239,6 +239,19 @@ def _cross(ox, oy, ax, ay, bx, by):
 
 
 @_inline
+def _insert_sorted(a, b, n, x, y):
+    """Insert the pair (x, y) into pairs (a, b)[:n], kept in lexicographic order; returns n + 1."""
+    k = n
+    while k > 0 and (a[k - 1] > x or (a[k - 1] == x and b[k - 1] > y)):
+        a[k] = a[k - 1]
+        b[k] = b[k - 1]
+        k -= 1
+    a[k] = x
+    b[k] = y
+    return n + 1
+
+
+@_inline
 def shadow_misses(sx, sy, src_z, cx, cy, r, pt_z, bounds, j, work, box_out, m):
     """Does the shadow of box ``bounds[j]``, cast from (s, src_z) onto the plane z = pt_z,
     miss disk(c, r) by more than any rounding of the exact segment tests?
@@ -274,16 +287,8 @@ def shadow_misses(sx, sy, src_z, cx, cy, r, pt_z, bounds, j, work, box_out, m):
     for f in (f_lo, f_hi):
         for x in (bounds[j, 0], bounds[j, 3]):
             for y in (bounds[j, 1], bounds[j, 4]):
-                # insertion by (x, y) for the monotone chain
-                vx, vy = sx + f * (x - sx), sy + f * (y - sy)
-                k = n
-                while k > 0 and (px[k - 1] > vx or (px[k - 1] == vx and py[k - 1] > vy)):
-                    px[k] = px[k - 1]
-                    py[k] = py[k - 1]
-                    k -= 1
-                px[k] = vx
-                py[k] = vy
-                n += 1
+                # sorted by (x, y) for the monotone chain
+                n = _insert_sorted(px, py, n, sx + f * (x - sx), sy + f * (y - sy))
     h = 0
     for i in range(8):  # lower hull
         while h >= 2 and _cross(hx[h - 2], hy[h - 2], hx[h - 1], hy[h - 1], px[i], py[i]) <= 0:
@@ -718,6 +723,19 @@ ON_LINE_M = 1e-10  # a point this close to a polygon's edge line is on it (round
 
 
 @_inline
+def _line_offsets(vx, vy, i, k, ax, ay, bx, by):
+    """Signed distances of a and b from the line through v_i → v_k (positive on its left), and
+    the edge's length (0: no line, distances 0)."""
+    ex, ey = vx[k] - vx[i], vy[k] - vy[i]
+    length = math.hypot(ex, ey)
+    if length == 0.0:
+        return 0.0, 0.0, 0.0
+    s0 = (ex * (ay - vy[i]) - ey * (ax - vx[i])) / length
+    s1 = (ex * (by - vy[i]) - ey * (bx - vx[i])) / length
+    return s0, s1, length
+
+
+@_inline
 def _clip(ax, ay, bx, by, vx, vy, nv, grow):
     """The parameter interval [t0, t1] of segment a + t(b − a), t ∈ [0, 1], inside the closed
     convex polygon (vx, vy)[:nv] (counter-clockwise) grown by ``grow`` metres; t0 > t1 when
@@ -726,13 +744,10 @@ def _clip(ax, ay, bx, by, vx, vy, nv, grow):
     (so a segment along an edge is inside, however nearly parallel the rounding leaves it)."""
     t0, t1 = 0.0, 1.0
     for i in range(nv):
-        k = (i + 1) % nv
-        ex, ey = vx[k] - vx[i], vy[k] - vy[i]
-        length = math.hypot(ex, ey)
+        s0, s1, length = _line_offsets(vx, vy, i, (i + 1) % nv, ax, ay, bx, by)
         if length == 0.0:
             continue
-        s0 = (ex * (ay - vy[i]) - ey * (ax - vx[i])) / length + grow
-        s1 = (ex * (by - vy[i]) - ey * (bx - vx[i])) / length + grow
+        s0, s1 = s0 + grow, s1 + grow
         if s0 >= -ON_LINE_M and s1 >= -ON_LINE_M:
             continue
         if s0 < -ON_LINE_M and s1 < -ON_LINE_M:
@@ -812,14 +827,7 @@ def _piece_blocks(cx, cy, r, tol, qx, qy, nq, foot, wall, work):
             n = _load_piece(pieces_v, pieces_n, int(sel[s]), px, py)
             t0, t1 = _clip(ax, ay, bx, by, px, py, n, 0.0)
             if t0 <= t1:
-                j = h  # insertion by start
-                while j > 0 and t_lo[j - 1] > t0:
-                    t_lo[j] = t_lo[j - 1]
-                    t_hi[j] = t_hi[j - 1]
-                    j -= 1
-                t_lo[j] = t0
-                t_hi[j] = t1
-                h += 1
+                h = _insert_sorted(t_lo, t_hi, h, t0, t1)  # sorted by start
         at = 0.0  # the start of the part not yet covered
         for j in range(h + 1):
             end = t_lo[j] if j < h else 1.0
@@ -843,12 +851,10 @@ def _piece_blocks(cx, cy, r, tol, qx, qy, nq, foot, wall, work):
         along = False
         for e in range(nq):
             k = (e + 1) % nq
-            ex, ey = qx[k] - qx[e], qy[k] - qy[e]
-            le = math.hypot(ex, ey)
+            da, db, le = _line_offsets(qx, qy, e, k, ax, ay, bx, by)
             if le == 0.0:
                 continue
-            da = (ex * (ay - qy[e]) - ey * (ax - qx[e])) / le
-            db = (ex * (by - qy[e]) - ey * (bx - qx[e])) / le
+            ex, ey = qx[k] - qx[e], qy[k] - qy[e]
             if abs(da) > 1e3 * ON_LINE_M or abs(db) > 1e3 * ON_LINE_M:
                 continue
             along = True

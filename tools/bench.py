@@ -2,7 +2,9 @@
 
     python tools/bench.py los          # LoS segment queries per second, 500-building city; ratio to the loop
     python tools/bench.py geometry     # time per call of each primitive; MEB for n = 10, 100, 1000
-    python tools/bench.py plan         # planning time per epoch at l = 8, 16, 32, 64; ratio to the loop
+    python tools/bench.py plan         # planning time per epoch at l = 8, 16, 32, 64; ratio to the loop;
+                                       # lattice against exact coverage
+    python tools/bench.py association  # one epoch's association: wall time and peak memory
     python tools/bench.py log          # share of the urban run's wall time spent writing the log
     python tools/bench.py replay       # time to turn the urban run's log into a Rerun recording
     python tools/bench.py sweep        # sweep runs per minute on 1 and 2 Dask workers
@@ -497,7 +499,44 @@ def bench_scale(repeat: int = 3, growth_s: float = 30.0) -> None:
     print(f"  plot: {out.relative_to(ROOT)}")
 
 
+_ASSOC_PEAK = """
+import resource, sys, time
+import numpy as np
+from netsim.association import LinkTable, associate
+n, k, ant = map(int, sys.argv[1:4])
+rng = np.random.default_rng(1)
+links = LinkTable(np.ones((n, k), bool), rng.random((n, k)) < 0.3, rng.uniform(1e6, 3e8, (n, k)))
+urllc, previous = rng.random(n) < 0.3, rng.integers(-1, k, n)
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+t0 = time.perf_counter()
+associate(links, urllc, ant, previous, 0.1)
+wall = time.perf_counter() - t0
+print(wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - base)
+"""
+
+
+def bench_association() -> None:
+    """One epoch's association, every user eligible to every UAV: wall time and the growth of
+    the process's peak memory over the link table itself (each case in a fresh process)."""
+    print("association of one epoch, every user within R of every UAV (each in a fresh process;")
+    print("the first call includes loading the compiled b-matching)")
+    head = f"  {'users':>7s} {'UAVs':>5s} {'antennas':>8s} {'wall':>9s} {'peak growth':>12s}"
+    print(head + f" {'dense users x slots':>20s}")
+    for n, k, ant in ((1000, 20, 8), (10_000, 100, 100), (10_000, 100, 4096)):
+        out = subprocess.run(
+            [sys.executable, "-c", _ASSOC_PEAK, str(n), str(k), str(ant)],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        wall, grew_kib = out.stdout.split()
+        dense = n * k * min(ant, n) * 8 / 2**30
+        grew = int(grew_kib) / 1024
+        print(f"  {n:7d} {k:5d} {ant:8d} {fmt(float(wall)):>9s} {grew:9.0f} MiB {dense:15.1f} GiB")
+
+
 BENCHES: dict[str, Callable[[], None]] = {
+    "association": bench_association,
     "los": bench_los,
     "log": bench_log,
     "sweep": bench_sweep,

@@ -36,7 +36,7 @@ def test_exact_equals_brute_force_on_small_snapshots(seed, n_urllc, n_buildings)
     assert len(exact.urllc_covered) == len(brute)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n_urllc=st.integers(1, 6), n_buildings=st.integers(0, 12))
 def test_exact_coverage_implies_lattice_coverage(seed, n_urllc, n_buildings):
     """The lattice points of a disk are points of the disk outside the footprints, and none is

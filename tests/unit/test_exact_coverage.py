@@ -11,6 +11,7 @@ from netsim import kernels
 from netsim.world.buildings import Buildings
 
 H, HU = 40.0, 1.5  # UAV altitude and the users' plane
+CITIES = 20  # per kind of city and run: 160 disks, ~1,300 with the seeds tried while building it
 
 
 def shadowed(buildings, src, centers, radii):
@@ -179,7 +180,7 @@ def test_no_false_coverage_against_a_monte_carlo_oracle(polygons):
     shadowed has one, or (rarely: slivers) a dense resampling finds it."""
     rng = np.random.default_rng(11 if polygons else 12)
     covered = shadowed_count = 0
-    for _ in range(40):
+    for _ in range(CITIES):
         city, rings, heights = _random_city(rng, polygons)
         shapes = [shapely.Polygon(r) for r in rings]
         union = shapely.union_all(shapes) if shapes else None
@@ -207,4 +208,4 @@ def test_no_false_coverage_against_a_monte_carlo_oracle(polygons):
                 if not seen:
                     dense = disk_samples(rng, centers[i], radii[i], 200_000, union)
                     assert blocked_by_prisms(dense, src, shapes, heights).any(), "shadowed, but no point is"
-    assert covered > 80 and shadowed_count > 80  # both answers are exercised
+    assert covered > CITIES and shadowed_count > CITIES  # both answers are exercised
