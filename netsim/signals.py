@@ -7,7 +7,10 @@ ends) or :func:`shielded` (held, and only reported afterwards), so a file is alw
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import FrameType
@@ -37,6 +40,26 @@ def _raise(signum: int, frame: FrameType | None) -> None:
     raise Interrupted(128 + signum)
 
 
+def _unraisable(info: sys.UnraisableHookArgs) -> None:
+    """Python drops an exception raised in a ``__del__`` or a weakref callback (printing
+    "Exception ignored"): a signal that lands in one (llvmlite's ``__del__`` runs during numba's
+    compilation) would be lost with the command half-stopped. Deliver it again instead, a
+    moment later, so it is raised where it can be."""
+    global _stopping
+    if isinstance(info.exc_value, Interrupted):
+        _stopping = False
+        # from another thread, a moment later: a signal sent from here would be handled here,
+        # inside this hook, and dropped again
+        again = threading.Timer(0.02, os.kill, (os.getpid(), info.exc_value.code - 128))
+        again.daemon = True
+        again.start()
+        return
+    _default_unraisable(info)
+
+
+_default_unraisable = sys.unraisablehook
+
+
 def _reset() -> None:
     global _pending, _stopping
     _pending, _stopping = None, False
@@ -45,6 +68,7 @@ def _reset() -> None:
 def install() -> None:
     """From now on SIGINT and SIGTERM raise :class:`Interrupted` (the CLI's first act)."""
     _reset()
+    sys.unraisablehook = _unraisable
     for s in SIGNALS:
         signal.signal(s, _raise)
 

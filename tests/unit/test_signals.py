@@ -56,3 +56,32 @@ def test_after_the_first_signal_the_clean_up_is_not_cut():
         os.kill(os.getpid(), signal.SIGINT)  # a second Ctrl-C while the command finishes up
         for _ in range(10**5):
             pass  # not interrupted: held
+
+
+def test_a_signal_inside_a_finaliser_is_raised_after_it():
+    """A signal that lands in a ``__del__`` (llvmlite's run while numba compiles) is dropped by
+    Python with an "Exception ignored" traceback; netsim delivers it again, so the command stops
+    with 143 and prints no traceback. (Found by a SIGTERM at a random moment of a fresh run.)"""
+    import subprocess
+    import sys
+
+    code = (
+        "import os, signal, time\n"
+        "from netsim import signals\n"
+        "signals.install()\n"
+        "class Slow:\n"
+        "    def __del__(self):\n"
+        "        os.kill(os.getpid(), signal.SIGTERM)\n"
+        "        time.sleep(0.2)\n"
+        "try:\n"
+        "    x = Slow()\n"
+        "    del x\n"
+        "    for _ in range(100):\n"
+        "        time.sleep(0.01)\n"
+        "    print('not interrupted')\n"
+        "except signals.Interrupted as stop:\n"
+        "    print('interrupted', stop.code)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.stdout.split() == ["interrupted", "143"], (r.stdout, r.stderr)
+    assert "Traceback" not in r.stderr and "Exception ignored" not in r.stderr, r.stderr
