@@ -18,7 +18,7 @@ each with a margin far above rounding, so culling never changes an answer
 Obstacles are passed as one tuple (see :func:`obstacles`): the box buildings
 with their grid index, and the triangular prisms of polygon buildings with
 theirs. Compiled code is cached next to this file (``cache=True``), so only
-the first run after an install pays the compilation (~10 s on the reference
+the first run after an install pays the compilation (~30 s on the reference
 machine; docs/performance.md).
 """
 
