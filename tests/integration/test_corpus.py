@@ -104,6 +104,7 @@ def _in_process(args: list[str], cwd: Path) -> tuple[int, str]:
     err, out = io.StringIO(), io.StringIO()
     here = os.getcwd()
     handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    unraisable = sys.unraisablehook
     os.chdir(cwd)
     try:
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
@@ -112,10 +113,11 @@ def _in_process(args: list[str], cwd: Path) -> tuple[int, str]:
                 code = 0
             except SystemExit as stop:
                 code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
-    finally:  # main() takes over SIGINT and SIGTERM: give them back to pytest
+    finally:  # main() takes over SIGINT, SIGTERM and the unraisable hook: give them back
         os.chdir(here)
         for sig, handler in handlers.items():
             signal.signal(sig, handler)
+        sys.unraisablehook = unraisable
     return code, err.getvalue()
 
 
