@@ -120,7 +120,7 @@ def run_command(
         sink = mcap
     show_bar = not quiet and sys.stderr.isatty()
     if show_bar and not kernels.cached():  # a terminal only: scripted runs keep a clean stderr
-        err.print("netsim: compiling the LoS kernels (first run after an install, ~10 s; cached after)")
+        err.print("netsim: compiling the LoS kernels (first run after an install, ~30 s; cached after)")
     try:
         with interruptible():
             try:

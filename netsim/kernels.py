@@ -1069,3 +1069,398 @@ def disks_shadowed(q: SetQuery, ground: Ground) -> BoolArray:
         out,
     )
     return out
+
+
+# ------------------------------------------- exact LoS areas for Algorithm 2 (polar quadrature)
+
+
+@_inline
+def _table(g, dg, step, rho):
+    """G(ρ) from its samples ``g`` and derivatives ``dg`` at ρ_k = k·step: cubic Hermite."""
+    x = rho / step
+    k = min(int(x), len(g) - 2)
+    t = x - k
+    t2, t3 = t * t, t * t * t
+    return (
+        (2 * t3 - 3 * t2 + 1) * g[k]
+        + (t3 - 2 * t2 + t) * step * dg[k]
+        + (-2 * t3 + 3 * t2) * g[k + 1]
+        + (t3 - t2) * step * dg[k + 1]
+    )
+
+
+@_jit
+def _table_many(g, dg, step, rho, out):
+    for i in range(len(rho)):
+        out[i] = _table(g, dg, step, rho[i])
+
+
+def primitive_at(tables: tuple[Any, ...], rho: FloatArray) -> FloatArray:
+    """G_LoS(ρ) at every ρ (any shape) from the samples ``tables`` = (G, G', …, step) of
+    :func:`netsim.planning.coverage.rate_primitives`: the kernels' own cubic Hermite."""
+    rho = np.asarray(rho, np.float64)
+    out = np.empty(rho.size)
+    _table_many(ro(tables[0]), ro(tables[1]), float(tables[4]), ro(rho.reshape(-1)), out)
+    return out.reshape(rho.shape)
+
+
+@_inline
+def _ray_chord(sx, sy, ux, uy, vx, vy, nv):
+    """[t0, t1] of the ray s + t·u (t ≥ 0, |u| = 1) inside the closed convex polygon
+    (vx, vy)[:nv], counter-clockwise; t0 > t1 when it misses."""
+    t0, t1 = 0.0, np.inf
+    for i in range(nv):
+        k = (i + 1) % nv
+        ex, ey = vx[k] - vx[i], vy[k] - vy[i]
+        s0 = ex * (sy - vy[i]) - ey * (sx - vx[i])  # ≥ 0: s on the inner side of edge i
+        ds = ex * uy - ey * ux
+        if ds == 0.0:
+            if s0 < 0.0:
+                return 1.0, 0.0
+            continue
+        t = -s0 / ds
+        if ds > 0.0:
+            t0 = max(t0, t)
+        else:
+            t1 = min(t1, t)
+        if t0 > t1:
+            return t0, t1
+    return t0, t1
+
+
+@_inline
+def _circle_angles(sx, sy, ax, ay, bx, by, cx, cy, r, out, n):
+    """Append to ``out`` the angles, seen from s, of the points where segment ab meets the
+    circle (c, r); returns the new count."""
+    dx, dy = bx - ax, by - ay
+    fx, fy = ax - cx, ay - cy
+    qa = dx * dx + dy * dy
+    if qa == 0.0:
+        return n
+    qb = fx * dx + fy * dy
+    qc = fx * fx + fy * fy - r * r
+    disc = qb * qb - qa * qc
+    if disc < 0.0:
+        return n
+    sq = math.sqrt(disc)
+    for s in ((-qb - sq) / qa, (-qb + sq) / qa):
+        if 0.0 <= s <= 1.0 and n < len(out):
+            out[n] = math.atan2(ay + s * dy - sy, ax + s * dx - sx)
+            n += 1
+    return n
+
+
+@_inline
+def _ray_integrals(sx, sy, ux, uy, cx, cy, r, reach, f_lo, f_top, cand, nc, pv, pn, gt, ends, kinds):
+    """Along the ray s + ρu: ∫ rate·ρ dρ over the LoS and the NLoS parts of disk(c, r) ∩
+    {ρ ≤ reach} minus the footprints, and ∫ ρ dρ over that set (its area density)."""
+    g_los, dg_los, g_nlos, dg_nlos, step = gt
+    bx, by = cx - sx, cy - sy
+    b = bx * ux + by * uy
+    disc = b * b - (bx * bx + by * by - r * r)
+    if disc <= 0.0:
+        return 0.0, 0.0, 0.0
+    sq = math.sqrt(disc)
+    lo, hi = max(b - sq, 0.0), min(b + sq, reach)
+    if not hi > lo:
+        return 0.0, 0.0, 0.0
+    # intervals on the ray: footprints (kind 0) and shadows (kind 1), as (start, end) pairs
+    m = 0
+    for q in range(nc):
+        p = cand[q]
+        t0, t1 = _ray_chord(sx, sy, ux, uy, pv[p, :, 0], pv[p, :, 1], pn[p])
+        if not t1 > t0:
+            continue
+        if t0 < hi:
+            ends[m, 0], ends[m, 1], kinds[m] = t0, t1, 0
+            m += 1
+        if f_lo[q] > 0.0:
+            b0, b1 = t0 * f_lo[q], t1 * f_top[q]
+            if b0 < hi and b1 > lo:
+                ends[m, 0], ends[m, 1], kinds[m] = b0, b1, 1
+                m += 1
+    # the elementary pieces between every interval end in (lo, hi)
+    pts = ends[:, 2]
+    npt = 0
+    pts[npt] = lo
+    npt += 1
+    for k in range(m):
+        for e in range(2):
+            x = ends[k, e]
+            if lo < x < hi:
+                j = npt
+                while j > 0 and pts[j - 1] > x:
+                    pts[j] = pts[j - 1]
+                    j -= 1
+                pts[j] = x
+                npt += 1
+    pts[npt] = hi
+    npt += 1
+    los = nlos = area = 0.0
+    for k in range(npt - 1):
+        a, e = pts[k], pts[k + 1]
+        if not e > a:
+            continue
+        mid = 0.5 * (a + e)
+        foot = shade = False
+        for q in range(m):
+            if ends[q, 0] <= mid <= ends[q, 1]:
+                if kinds[q] == 0:
+                    foot = True
+                    break
+                shade = True
+        if foot:
+            continue
+        area += 0.5 * (e * e - a * a)
+        if shade:
+            nlos += _table(g_nlos, dg_nlos, step, e) - _table(g_nlos, dg_nlos, step, a)
+        else:
+            los += _table(g_los, dg_los, step, e) - _table(g_los, dg_los, step, a)
+    return los, nlos, area
+
+
+@_jit
+def _area_integrals(
+    src,
+    src_z,
+    center,
+    radius,
+    pt_z,
+    reach,
+    pair_src,
+    pair_set,
+    obs,
+    pieces,
+    cand_start,
+    cand_items,
+    gt,
+    quad,
+    free_marks,
+    out,
+):
+    """Per pair (source z, disk i): ∫ rate dA over the LoS part and over the NLoS part of
+    D_o = disk(c_i, r_i) ∩ disk(z, reach) minus the footprints, and |D_o| (``out[k]``).
+
+    In polar coordinates about z the inner integral along each ray is exact (interval ends
+    in closed form, ∫ rate·ρ dρ from a cubic-Hermite table of its primitive); the angle is
+    integrated by Gauss–Legendre on panels split at every angle where the integrand has a
+    kink (the disk's tangents, the pieces' corners, where footprint and shadow edges cross
+    the disk's and the reach circle), no panel wider than ``quad[2]``. A disk of radius 0 (a
+    standing user) has no area: its pair gets (1, 0, 0) if its centre is in LoS, else (0, 1, 0).
+    With ``free_marks``, a pair of a disk with r > 0 that no footprint and no shadow reaches
+    gets NaN in ``out[k, 0]``: its integrals depend only on the distance (a caller's table)."""
+    pv, pn, p_lo, p_hi, p_box = pieces
+    nodes, weights, max_w = quad
+    size = max(cand_items.shape[0], 1)
+    fl, ft = np.empty(size), np.empty(size)
+    ends = np.empty((2 * size + 2, 3))
+    kinds = np.empty(2 * size + 2, np.int64)
+    ang = np.empty(64 + 64 * size)
+    tmp = np.empty(64 + 64 * size)
+    cand = np.empty(size, np.int64)
+    for k in range(len(pair_set)):
+        i, z = pair_set[k], pair_src[k]
+        sx, sy = src[z, 0], src[z, 1]
+        cx, cy, r = center[i, 0], center[i, 1], radius[i]
+        d = math.hypot(cx - sx, cy - sy)
+        nc = 0
+        lox, hix, loy, hiy = cx - r - 1e-6, cx + r + 1e-6, cy - r - 1e-6, cy + r + 1e-6
+        for q in range(cand_start[i], cand_start[i + 1]):
+            p = cand_items[q]
+            z_lo, z_hi = max(p_lo[p], pt_z), min(p_hi[p], src_z)
+            f0 = f1 = 0.0
+            if z_hi > z_lo:
+                f0 = (src_z - pt_z) / (src_z - z_lo)
+                f1 = (src_z - pt_z) / (src_z - z_hi) if src_z - z_hi > 1e-6 * (1.0 + abs(src_z)) else np.inf
+            # this pair's cull: the footprint's box, or the shadow's (corners scaled by f0, f1)
+            keep = not (p_box[p, 0] > hix or p_box[p, 2] < lox or p_box[p, 1] > hiy or p_box[p, 3] < loy)
+            if not keep and f0 > 0.0:
+                if f1 == np.inf:
+                    keep = True
+                else:
+                    x0 = min(sx + f0 * (p_box[p, 0] - sx), sx + f1 * (p_box[p, 0] - sx))
+                    x1 = max(sx + f0 * (p_box[p, 2] - sx), sx + f1 * (p_box[p, 2] - sx))
+                    y0 = min(sy + f0 * (p_box[p, 1] - sy), sy + f1 * (p_box[p, 1] - sy))
+                    y1 = max(sy + f0 * (p_box[p, 3] - sy), sy + f1 * (p_box[p, 3] - sy))
+                    keep = not (x0 > hix or x1 < lox or y0 > hiy or y1 < loy)
+            if keep:
+                cand[nc], fl[nc], ft[nc] = p, f0, f1
+                nc += 1
+        if nc == 0 and free_marks and r > 0.0:
+            out[k, 0] = np.nan  # nothing in play: the caller's building-free table answers
+            continue
+        if r == 0.0:  # a standing user: is its own position in a shadow? (flags, no area)
+            if d > reach:
+                continue
+            ux, uy = (1.0, 0.0) if d == 0.0 else ((cx - sx) / d, (cy - sy) / d)
+            shade = False
+            for q in range(nc):
+                p = cand[q]
+                t0, t1 = _ray_chord(sx, sy, ux, uy, pv[p, :, 0], pv[p, :, 1], pn[p])
+                if t1 > t0 and fl[q] > 0.0 and t0 * fl[q] <= d <= t1 * ft[q]:
+                    shade = True
+            out[k, 1 if shade else 0] = 1.0
+            continue
+        if d < r:
+            th0, width = -math.pi, 2.0 * math.pi
+        else:
+            half = math.asin(min(r / d, 1.0))
+            th0, width = math.atan2(cy - sy, cx - sx) - half, 2.0 * half
+        # the kinks of the angular integrand
+        na = 0
+        ang[na] = 0.0
+        na += 1
+        ang[na] = width
+        na += 1
+        nt = 0
+        # where the reach circle crosses the disk's
+        if d > 0.0 and abs(reach - r) < d < reach + r:
+            x = (d * d + reach * reach - r * r) / (2 * d)
+            y = math.sqrt(max(reach * reach - x * x, 0.0))
+            phi = math.atan2(cy - sy, cx - sx)
+            tmp[nt] = phi + math.atan2(y, x)
+            tmp[nt + 1] = phi - math.atan2(y, x)
+            nt += 2
+        if 0.0 < d < r and r - d < 0.25 * r:
+            # z inside, near the boundary: the chord's far end turns sharply, within an angle
+            # ~ √((r − d)/r), about the two tangents of the nearest boundary point; grade there
+            phi = math.atan2(cy - sy, cx - sx)
+            delta = math.sqrt((r - d) / r)
+            for side in (-0.5 * math.pi, 0.5 * math.pi):
+                tmp[nt] = phi + side
+                nt += 1
+                x = delta
+                while x < 1.0 and nt + 2 <= len(tmp):
+                    tmp[nt], tmp[nt + 1] = phi + side - x, phi + side + x
+                    nt += 2
+                    x *= 4.0
+        for q in range(nc):
+            p = cand[q]
+            nv = pn[p]
+            for v in range(nv):
+                ax, ay = pv[p, v, 0], pv[p, v, 1]
+                if ax != sx or ay != sy:
+                    if nt < len(tmp):
+                        tmp[nt] = math.atan2(ay - sy, ax - sx)
+                        nt += 1
+                w = (v + 1) % nv
+                for f in (1.0, fl[q], ft[q]):
+                    if f > 0.0 and f < np.inf:
+                        ax2, ay2 = sx + f * (ax - sx), sy + f * (ay - sy)
+                        bx2, by2 = sx + f * (pv[p, w, 0] - sx), sy + f * (pv[p, w, 1] - sy)
+                        nt = _circle_angles(sx, sy, ax2, ay2, bx2, by2, cx, cy, r, tmp, nt)
+                        nt = _circle_angles(sx, sy, ax2, ay2, bx2, by2, sx, sy, reach, tmp, nt)
+        # outside the disk, the chord vanishes like a square root at the tangents: integrate
+        # over u ∈ [0, π] with θ = th0 + (width/2)(1 − cos u), which makes it smooth
+        tangents = d >= r
+        span = math.pi if tangents else width
+        ang[1] = span
+        for t in range(nt):  # into [0, width) from th0, then to u
+            a = (tmp[t] - th0) % (2.0 * math.pi)
+            if 0.0 < a < width:
+                ang[na] = math.acos(min(max(1.0 - 2.0 * a / width, -1.0), 1.0)) if tangents else a
+                na += 1
+        ang[:na].sort()
+        max_u = max_w  # in u for a disk seen from outside, else in θ
+        los = nlos = area = 0.0
+        for t in range(na - 1):
+            a, b = ang[t], ang[t + 1]
+            if not b > a:
+                continue
+            panels = math.ceil((b - a) / max_u)
+            h = (b - a) / panels
+            for s in range(panels):
+                mid = a + (s + 0.5) * h
+                for g in range(len(nodes)):
+                    u = mid + 0.5 * h * nodes[g]
+                    if tangents:
+                        th, jac = th0 + 0.5 * width * (1.0 - math.cos(u)), 0.5 * width * math.sin(u)
+                    else:
+                        th, jac = th0 + u, 1.0
+                    wl, wn, wa = _ray_integrals(
+                        sx,
+                        sy,
+                        math.cos(th),
+                        math.sin(th),
+                        cx,
+                        cy,
+                        r,
+                        reach,
+                        fl,
+                        ft,
+                        cand,
+                        nc,
+                        pv,
+                        pn,
+                        gt,
+                        ends,
+                        kinds,
+                    )
+                    c = 0.5 * h * weights[g] * jac
+                    los += c * wl
+                    nlos += c * wn
+                    area += c * wa
+        out[k, 0], out[k, 1], out[k, 2] = los, nlos, area
+
+
+def area_integrals(
+    q: SetQuery,
+    ground: Ground,
+    reach: float,
+    tables: tuple[FloatArray, FloatArray, FloatArray, FloatArray, float],
+    quad: tuple[FloatArray, FloatArray, float],
+    free_marks: bool = False,
+) -> FloatArray:
+    """Per pair k (source, disk i): (∫ LoS rate dA, ∫ NLoS rate dA, |D_o|) over D_o = the disk
+    minus the footprints within ``reach`` of the source, LoS or NLoS by the building's shadow
+    cast from the source (:func:`_area_integrals`); ``tables`` = (G_LoS, G'_LoS, G_NLoS,
+    G'_NLoS, step), the primitive of rate(ρ)·ρ sampled every ``step`` metres of horizontal
+    distance from the source; ``quad`` = (Gauss–Legendre nodes, weights, widest panel [rad]);
+    ``free_marks``: see :func:`_area_integrals`."""
+    out = np.zeros((len(q.pair_set), 3))
+    if len(q.pair_set) == 0:
+        return out
+    args = q.args()
+    center, radius = args[4], args[5]
+    near_start, near = _shortlists(args[0], args[1], center, radius, args[6], args[7], args[8], q.obs)
+    near = near[: near_start[-1]]
+    n_box = len(q.obs[0])
+    shadow_piece = np.where(near >= 0, near, n_box - 1 - near)
+    shadow_disk = np.repeat(np.arange(len(center)), np.diff(near_start))
+    grow = 1e-9 * np.maximum(radius, 1.0) + 1e-9
+    f_start, f_items = _per_disk(ground.pieces_box, center, radius, grow)
+    foot_disk = np.repeat(np.arange(len(center)), np.diff(f_start))
+    both = np.unique(
+        np.concatenate(
+            [
+                shadow_disk * (len(ground.pieces_n) + 1) + shadow_piece,
+                foot_disk * (len(ground.pieces_n) + 1) + f_items,
+            ]
+        )
+    )
+    disk, piece = np.divmod(both, len(ground.pieces_n) + 1)
+    cand_start = np.concatenate([[0], np.cumsum(np.bincount(disk, minlength=len(center)))])
+    boxes, bounds = np.asarray(q.obs[0]).reshape(-1, 6), np.asarray(q.obs[8]).reshape(-1, 6)
+    z_lo = np.concatenate([boxes[:, 2], bounds[:, 2]])
+    z_hi = np.concatenate([boxes[:, 5], bounds[:, 5]])
+    pieces = (ro(ground.pieces_v), ro(ground.pieces_n, np.int64), ro(z_lo), ro(z_hi), ro(ground.pieces_box))
+    g = (ro(tables[0]), ro(tables[1]), ro(tables[2]), ro(tables[3]), float(tables[4]))
+    _area_integrals(
+        args[0],
+        args[1],
+        center,
+        radius,
+        args[6],
+        float(reach),
+        args[7],
+        args[8],
+        q.obs,
+        pieces,
+        ro(cand_start, np.int64),
+        ro(piece, np.int64),
+        g,
+        (ro(quad[0]), ro(quad[1]), float(quad[2])),
+        bool(free_marks),
+        out,
+    )
+    return out

@@ -3,7 +3,8 @@
     python tools/bench.py los          # LoS segment queries per second, 500-building city; ratio to the loop
     python tools/bench.py geometry     # time per call of each primitive; MEB for n = 10, 100, 1000
     python tools/bench.py plan         # planning time per epoch at l = 8, 16, 32, 64; ratio to the loop;
-                                       # lattice against exact coverage
+                                       # lattice against exact coverage, lattice against
+                                       # polar eMBB areas
     python tools/bench.py association  # one epoch's association: wall time and peak memory
     python tools/bench.py log          # share of the urban run's wall time spent writing the log
     python tools/bench.py replay       # time to turn the urban run's log into a Rerun recording
@@ -197,9 +198,9 @@ def bench_run() -> None:
     for kind in ("paper", "exact"):
         walls = []
         with tempfile.TemporaryDirectory() as d:
-            for _ in range(3):
+            for k in range(3):
                 t0 = time.perf_counter()
-                netsim_run(Path(d) / "u.mcap", f"planner.kind={kind}")
+                netsim_run(Path(d) / f"u{k}.mcap", f"planner.kind={kind}")
                 walls.append(time.perf_counter() - t0)
         wall = statistics.median(walls)
         print(f"  {kind:10s} {wall:7.2f}s {sim_s / wall:6.0f}x")
@@ -283,14 +284,38 @@ def bench_plan() -> None:
         print(
             f"  {served:8d} {fmt(t['lattice']):>12s} {fmt(t['exact']):>12s} {t['lattice'] / t['exact']:7.2f}x"
         )
+    print("Algorithm 2's T(z) over all of A for the eMBB users, lattice mean against exact LoS")
+    print("areas (planner.embb_quadrature; the same snapshots; median of 5)")
+    print(f"  {'served l':>8s} {'lattice':>12s} {'polar':>12s} {'ratio':>8s}")
+    from netsim.planning.coverage import candidate_cells, embb_throughput, embb_throughput_polar, point_sets
+
+    for served in sizes:
+        snap = plan_snapshot(served)
+        cells = candidate_cells(snap, 1.0)
+
+        def lattice(s=snap, c=cells):
+            return embb_throughput(
+                s, c, point_sets(s.embb_pos, s.embb_radius, 1.0, s.buildings), "overlap", 1.0
+            )
+
+        t_l = median_time(lattice, repeat=5, number=1)
+        t_p = median_time(
+            lambda s=snap, c=cells: embb_throughput_polar(s, c, s.embb_pos, s.embb_radius, "overlap"),
+            repeat=5,
+            number=1,
+        )
+        print(f"  {served:8d} {fmt(t_l):>12s} {fmt(t_p):>12s} {t_l / t_p:7.2f}x")
     print("ratio to the per-cell Python reference loop (tools/reference_planner.py) on the same")
-    print("snapshot with A shrunk to 6 m (113 cells) so that the loop finishes; median of 3")
+    print("snapshot with A shrunk to 6 m (113 cells) so that the loop finishes; lattice readings;")
+    print("median of 3")
     print(f"  {'served l':>8s} " + " ".join(f"{k:>12s}" for k in kinds))
     for served in (8, 16):
         snap = plan_snapshot(served, reach=6.0)
         row = []
         for kind in kinds:
-            cfg = PlannerSection(kind=kind)  # type: ignore[arg-type]
+            cfg = PlannerSection(
+                kind=kind, coverage="lattice", embb_quadrature="lattice", candidates="lattice"
+            )  # type: ignore[arg-type]
             planner = make_planner(cfg)
             fast = median_time(lambda p=planner, s=snap: p.plan(s), repeat=3, number=1)
             slow = median_time(lambda c=cfg, s=snap: reference_plan(s, c), repeat=3, number=1)

@@ -75,7 +75,14 @@ def _throughput(snap: Snapshot, z: np.ndarray, sets, average: str) -> float:
 
 
 def reference_plan(snap: Snapshot, cfg: PlannerSection):
-    """(target, stage, Z_u as a set of (x, y), ids of URLLC users covered from the target)."""
+    """(target, stage, Z_u as a set of (x, y), ids of URLLC users covered from the target).
+
+    The lattice readings only (``coverage``, ``embb_quadrature``, ``candidates = "lattice"``): the
+    exact ones have their own oracles (tests/unit/test_exact_coverage.py, test_embb_areas.py)."""
+    if cfg.candidates != "lattice" or cfg.coverage != "lattice" or cfg.embb_quadrature != "lattice":
+        raise ValueError(
+            "reference_plan implements the lattice readings only (coverage, quadrature, candidates)"
+        )
     cells = candidate_cells(snap, cfg.cell_m)
     if cfg.kind == "benchmark":
         pos = np.vstack([snap.urllc_pos, snap.embb_pos])

@@ -1,9 +1,13 @@
 """Reproduce the paper's Figure 3 with netsim sweeps on Dask, and check its trends.
 
     python tools/reproduce_paper.py [--workers 2] [--out runs/paper] [--docs docs/results]
+    python tools/reproduce_paper.py --reading lattice --out runs/paper-lattice
 
 With ``--out`` and no ``--docs``, the figures and tables go to ``OUT/docs``: only the
-default run writes the checkout's ``docs/results``.
+default run writes the checkout's ``docs/results``. ``--reading lattice`` runs the same
+sweeps under the lattice readings netsim had before (``planner.coverage``,
+``planner.embb_quadrature`` and ``planner.candidates`` all ``"lattice"``); it needs ``--out``,
+and ``tools/compare_readings.py`` compares its results with the default run's, paired by seed.
 
 Runs ``scenarios/paper/fig3a.toml``, ``fig3b.toml`` and ``fig3c.toml`` (resuming any
 finished runs), then writes ``fig3a.png``, ``fig3b.png``, ``fig3c.png`` (means with 95 %
@@ -328,6 +332,32 @@ def trends(a_rows, b_rows, c_rows) -> list[str]:
     return out
 
 
+LATTICE = (
+    '"planner.coverage" = "lattice"\n"planner.embb_quadrature" = "lattice"\n'
+    '"planner.candidates" = "lattice"\n'
+)
+
+
+def sweep_file(fig: str, reading: str, out: Path) -> Path:
+    """The sweep file of ``fig``: the checkout's, or for the lattice reading a copy in OUT with
+    the three lattice keys in its [set] and its base read from the checkout."""
+    path = ROOT / "scenarios" / "paper" / f"{fig}.toml"
+    if reading == "exact":
+        return path
+    text = path.read_text()
+    base = (ROOT / "scenarios" / "paper" / "base.toml").as_posix()
+    text = text.replace('base = "base.toml"', f'base = "{base}"')
+    text = (
+        text.replace("[set]\n", "[set]\n" + LATTICE)
+        if "[set]\n" in text
+        else text.replace("[grid]\n", "[set]\n" + LATTICE + "\n[grid]\n")
+    )
+    copy = out / "sweeps" / f"{fig}.toml"
+    copy.parent.mkdir(parents=True, exist_ok=True)
+    copy.write_text(text)
+    return copy
+
+
 def main() -> int:
     sys.path.insert(0, str(ROOT))
     from netsim.errors import NetsimError
@@ -339,7 +369,15 @@ def main() -> int:
     ap.add_argument(
         "--docs", type=Path, default=None, help="figures and tables [default: docs/results, or OUT/docs]"
     )
+    ap.add_argument(
+        "--reading",
+        choices=("exact", "lattice"),
+        default="exact",
+        help="the planners' readings: netsim's defaults, or the lattice ones [default: exact]",
+    )
     args = ap.parse_args()
+    if args.reading == "lattice" and args.out is None:
+        ap.error("--reading lattice needs --out (its results must not mix with runs/paper)")
     # the checkout's docs/results are written only by the default run, never by a run elsewhere
     args.docs = args.docs or (args.out / "docs" if args.out else ROOT / "docs" / "results")
     args.out = args.out or ROOT / "runs" / "paper"
@@ -347,7 +385,7 @@ def main() -> int:
     for fig in ("fig3a", "fig3b", "fig3c"):
         t1 = time.monotonic()
         try:
-            sw = load_sweep(ROOT / "scenarios" / "paper" / f"{fig}.toml")
+            sw = load_sweep(sweep_file(fig, args.reading, args.out))
             ran, skipped, failed = run_sweep(sw, args.out / fig, workers=args.workers)
         except NetsimError as exc:
             print(f"reproduce_paper: {exc}", file=sys.stderr)

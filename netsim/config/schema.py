@@ -193,6 +193,12 @@ class PlannerSection(_Section):
     # covered(z, i): over the whole disk minus the footprints, from shadow polygons ("exact"),
     # or over the disk's lattice points (the reading netsim had before, for comparison)
     coverage: Literal["exact", "lattice"] = "exact"
+    # Algorithm 2's T(z): exact LoS / NLoS areas of each eMBB disk with a polar quadrature
+    # ("polar"), or the mean over the disk's lattice points (the paper's reading, for comparison)
+    embb_quadrature: Literal["polar", "lattice"] = "polar"
+    # the candidate targets: e_0 and the lattice of A, plus the vertices of the users' coverable
+    # disks' arrangement ("vertices": the optimum no longer hangs on the lattice's offset)
+    candidates: Literal["vertices", "lattice"] = "vertices"
     reliability_epsilon: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 1.0
     # what r_i = |v|·Δt is made of: the slot's own velocity (an oracle), v_max, or the last slot's
     radius_source: Literal["slot", "max", "last"] = "slot"

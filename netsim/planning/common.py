@@ -10,11 +10,13 @@ from numpy.typing import NDArray
 from netsim.config.schema import PlannerSection
 from netsim.planning.base import Plan, Snapshot
 from netsim.planning.coverage import (
+    arrangement_vertices,
     candidate_cells,
     choose,
     coverage_matrix,
     coverage_matrix_exact,
     embb_throughput,
+    embb_throughput_polar,
     los_distance_limit,
     point_sets,
 )
@@ -27,9 +29,12 @@ IntArray = NDArray[np.int64]
 def coverage(
     snap: Snapshot, cfg: PlannerSection, pos: FloatArray, rad: FloatArray
 ) -> tuple[FloatArray, BoolArray]:
-    """The candidate cells of A and covered(z, i) for the users (pos, rad): (N, 2), (N, n)."""
+    """The candidates of A (e_0, the lattice cells, and with ``candidates = "vertices"`` the
+    arrangement's vertices) and covered(z, i) for the users (pos, rad): (N, 2), (N, n)."""
     cells = candidate_cells(snap, cfg.cell_m)
     limit = los_distance_limit(snap.channel, snap.urllc_rate_bps, cfg.reliability_epsilon)
+    if cfg.candidates == "vertices" and len(pos):
+        cells = np.vstack([cells, arrangement_vertices(snap, pos, rad, limit)])
     if cfg.coverage == "exact":
         return cells, coverage_matrix_exact(snap, cells, pos, rad, limit)
     sets = point_sets(pos, rad, cfg.cell_m, snap.buildings)
@@ -51,7 +56,9 @@ def finish(
 
     The first ``len(snap.urllc_pos)`` columns of ``cov`` are the URLLC users.
     """
-    if embb_stage:
+    if embb_stage and cfg.embb_quadrature == "polar":
+        t = embb_throughput_polar(snap, cells[zu], snap.embb_pos, snap.embb_radius, cfg.embb_average)
+    elif embb_stage:
         embb = point_sets(snap.embb_pos, snap.embb_radius, cfg.cell_m, snap.buildings)
         t = embb_throughput(snap, cells[zu], embb, cfg.embb_average, cfg.cell_m)
     else:

@@ -1,29 +1,34 @@
-"""The vectorised work shared by the paper's planners: cells, coverage, eMBB throughput.
+"""The vectorised work shared by the paper's planners: candidates, coverage, eMBB throughput.
 
-Definitions (``docs/planners.md``, docs/model.md §8):
+Definitions (``docs/planners.md``, docs/model.md §8), each with its lattice reading kept
+for comparison:
 
-- Candidate cells: the UAV's current position e_0 (hovering is always possible),
-  then every lattice centre of A = disk(e_0, V_max·Δt) inside the region.
-- Q_i: the lattice centres of D_i = disk(e_i, r_i) outside every footprint, plus
-  e_i itself (a disk smaller than a cell may hold no centre).
-- covered(z, i) ⇔ |z − e_i| ≤ R − r_i (horizontal), and for every q ∈ Q_i the 3-D
-  segment from (z, h_UAV) to (q, h_UE) touches no building and the LoS link
-  meets R_req on the mean channel (and, if ``reliability_epsilon < 1``, its exact
-  Rician outage probability is ≤ ε).
-- Algorithm 2: T(z) = Σ_i T_iz with T_iz the mean mean-channel rate over
-  D_o(iz) = {w ∈ Q'_i : |w − z| ≤ R} (``overlap``), or that sum over |Q'_i|
-  (``area``); T_iz = 0 when D_o is empty. LoS or NLoS by the LoS query.
+- Candidates: the UAV's current position e_0 (hovering is always possible), every
+  lattice centre of A = disk(e_0, V_max·Δt) inside the region, and (``candidates =
+  "vertices"``) the vertices of the arrangement of the users' coverable disks and A.
+- covered(z, i) (``coverage = "exact"``): |z − e_i| ≤ R − r_i (horizontal), the disk's
+  farthest point within the rate's LoS distance, and the disk minus the footprints clear
+  of every building's shadow cast from z. The lattice reading tests the 3-D segment from
+  (z, h_UAV) to each q ∈ Q_i (the lattice centres of D_i outside the footprints, plus
+  e_i) instead. With ``reliability_epsilon < 1`` the LoS distance is the one at which the
+  exact Rician outage probability is ε.
+- Algorithm 2 (``embb_quadrature = "polar"``): T(z) = Σ_i T_iz with T_iz the integral of
+  the mean-channel rate over D_o(iz) = (D_i minus the footprints) ∩ disk(z, R), LoS
+  outside the shadows and NLoS inside, over |D_o| (``overlap``) or |D_i minus the
+  footprints| (``area``); 0 when D_o is empty. The lattice reading averages over the
+  points of Q'_i within R of z instead.
 
-Every LoS question of a call is one compiled pass (:mod:`netsim.kernels`): for
-each (cell, user) pair, only the buildings that can shadow the user's disk from
-the cell (exact culls: roof height, bounding box, the building's shadow) are
-tested, against each point of the user's set; coverage stops at the first
-blocked point.
+Every LoS question of a call is one compiled pass (:mod:`netsim.kernels`): for each
+(cell, user) pair, only the buildings that can shadow the user's disk from the cell
+(exact culls: roof height, bounding box, the building's shadow) are looked at.
 """
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -64,6 +69,47 @@ def candidate_cells(snap: Snapshot, cell: float) -> FloatArray:
     pts = lattice_in_disk(snap.position, snap.reach_m, cell, (w, h))  # enumerated within the region
     pts = pts[(pts[:, 0] >= 0) & (pts[:, 0] <= w) & (pts[:, 1] >= 0) & (pts[:, 1] <= h)]
     return np.vstack([snap.position[None, :], pts])
+
+
+def arrangement_vertices(
+    snap: Snapshot, center: FloatArray, radius: FloatArray, d3_limit: float
+) -> FloatArray:
+    """The points of A that make the optimum over A independent of the lattice's offset, as far
+    as the distance conditions of covered(z, i) go (``planner.candidates = "vertices"``).
+
+    z can cover user i only inside the disk F_i = disk(e_i, ρ_i), ρ_i = min(R, h_max) − r_i
+    (R horizontal; h_max the horizontal reach of the rate at the altitude). Every non-empty
+    intersection of some F_i with A = disk(e_0, V_max·Δt) is convex, and its leftmost point is
+    the leftmost point of one of those disks or a point where two of their circles cross; so
+    these points (inside A and the region) meet every set of users that some point of A is
+    within reach of, however small the set's lens. LoS is then tested at them like at cells."""
+    center = np.asarray(center, np.float64).reshape(-1, 2)
+    radius = np.asarray(radius, np.float64).reshape(-1)
+    dh = snap.altitude_m - snap.user_height_m
+    h_max = np.sqrt(max(d3_limit**2 - dh * dh, 0.0))
+    rho = np.minimum(snap.coverage_radius_m, h_max) - radius
+    keep = rho >= 0
+    c = np.vstack([snap.position[None, :], center[keep]])
+    rr = np.concatenate([[snap.reach_m], rho[keep]])
+    pts = [c - np.column_stack([rr, np.zeros(len(rr))])]  # each disk's leftmost point
+    i, j = np.triu_indices(len(c), k=1)
+    delta = c[j] - c[i]
+    d = np.hypot(delta[:, 0], delta[:, 1])
+    meet = (d > 0) & (d <= rr[i] + rr[j]) & (d >= np.abs(rr[i] - rr[j]))
+    i, j, delta, d = i[meet], j[meet], delta[meet], d[meet]
+    a = (d * d + rr[i] ** 2 - rr[j] ** 2) / (2 * d)
+    h = np.sqrt(np.maximum(rr[i] ** 2 - a * a, 0.0))
+    u = delta / d[:, None]
+    base = c[i] + a[:, None] * u
+    perp = np.column_stack([-u[:, 1], u[:, 0]]) * h[:, None]
+    pts += [base + perp, base - perp]
+    out = np.vstack(pts)
+    w, hgt = snap.region_m
+    in_a = within(np.hypot(out[:, 0] - snap.position[0], out[:, 1] - snap.position[1]), snap.reach_m)
+    inside = in_a & (out[:, 0] >= 0) & (out[:, 0] <= w) & (out[:, 1] >= 0) & (out[:, 1] <= hgt)
+    keep_pts = out[inside]
+    z = np.unique(keep_pts[:, 0] + 1j * keep_pts[:, 1])  # sorted by (x, y), exact duplicates gone
+    return np.column_stack([z.real, z.imag])
 
 
 def point_sets(pos: FloatArray, radius: FloatArray, cell: float, buildings: Buildings) -> PointSets:
@@ -285,6 +331,203 @@ def _embb_direct(snap: Snapshot, cells: FloatArray, sets: PointSets, average: st
     t_iz = np.where(hits > 0, sums / denom, 0.0)
     np.add.at(total, zi, t_iz)
     return total
+
+
+# The polar quadrature of ``planner.embb_quadrature = "polar"``: 4 Gauss–Legendre nodes per
+# angular panel, panels split at the integrand's known kinks and no wider than π/4.
+POLAR_NODES, POLAR_WEIGHTS = np.polynomial.legendre.leggauss(4)
+POLAR_MAX_PANEL_RAD = np.pi / 4
+TABLE_STEPS = 1024  # samples of the rate primitive over [0, reach] (cubic Hermite between)
+
+
+@lru_cache(maxsize=32)
+def rate_primitives(
+    channel: Channel, dh: float, reach: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
+    """G(ρ) = ∫₀^ρ rate(√(s² + dh²))·s ds for LoS and NLoS (mean channel) at ``TABLE_STEPS + 1``
+    points of [0, reach], each step integrated by 8-point Gauss–Legendre, and G' = rate·ρ
+    (cached: one table per channel, altitude and reach; the arrays are read-only)."""
+    step = max(reach, 1e-9) / TABLE_STEPS
+    rho = np.arange(TABLE_STEPS + 1) * step
+    x, w = np.polynomial.legendre.leggauss(8)
+    s = rho[:-1, None] + 0.5 * (x[None, :] + 1.0) * step
+    out: list[FloatArray] = []
+    for los in (True, False):
+        f = channel.rate_bps(channel.mean_snr_db(np.sqrt(s * s + dh * dh), los)) * s
+        g = np.concatenate([[0.0], np.cumsum(0.5 * step * (f * w).sum(axis=1))])
+        dg = channel.rate_bps(channel.mean_snr_db(np.sqrt(rho * rho + dh * dh), los)) * rho
+        out += [kernels.ro(g), kernels.ro(dg)]
+    return out[0], out[1], out[2], out[3], step
+
+
+FREE_NODES = 48  # per segment of a user's building-free table over the distance
+
+
+def _lagrange4(values: FloatArray, row: IntArray, x: FloatArray) -> FloatArray:
+    """Cubic (4-point Lagrange) interpolation in rows ``values[row]`` of (rows, M + 1), sampled
+    at the integers 0..M, at the real positions ``x`` in [0, M]."""
+    m = values.shape[1] - 1
+    j = np.clip(np.floor(x).astype(np.int64) - 1, 0, m - 3)
+    t = x - j
+    flat = values.reshape(-1)
+    at = row * (m + 1) + j
+    y0, y1, y2, y3 = flat[at], flat[at + 1], flat[at + 2], flat[at + 3]
+    t1, t2, t3 = t - 1, t - 2, t - 3
+    return (-y0 * t1 * t2 * t3 + 3 * y1 * t * t2 * t3 - 3 * y2 * t * t1 * t3 + y3 * t * t1 * t2) / 6
+
+
+ARC_NODES, ARC_WEIGHTS = np.polynomial.legendre.leggauss(16)
+
+
+def _free_tables(
+    snap: Snapshot, radius: FloatArray, tables: tuple[Any, ...]
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Per user, its disk's mean LoS rate and area within R of a point z at distance d from the
+    centre with no building near: on [0, d_a] (d_a = |R − r|: the disk inside the circle, or
+    the circle inside the disk), uniform in d, and on [d_a, R + r], uniform in s with
+    d = d_a + (R + r − d_a)(1 − cos πs)/2 (the lens's area goes as a 3/2 power at both ends,
+    a cube in s). Returns (d_a, d_b, mean (n, 2, M + 1), area (n, 2, M + 1)).
+
+    Each node in closed form about z: the circle of radius ρ about z lies inside the disk over
+    an angle Θ(ρ) = 2π for ρ ≤ r − d and 2·arccos((ρ² + d² − r²)/(2ρd)) for |d − r| ≤ ρ ≤ d + r,
+    so ∫ rate dA = 2π·G(min(r − d, R)) + ∫ rate(ρ)·ρ·Θ(ρ) dρ over the arcs up to R (16-point
+    Gauss–Legendre in u, ρ = lo + (hi − lo)(1 − cos u)/2, which absorbs Θ's square roots at
+    both ends), and the area the same with rate ≡ 1."""
+    m, R = FREE_NODES, snap.coverage_radius_m
+    ch, dh = snap.channel, snap.altitude_m - snap.user_height_m
+    d_a, d_b = np.abs(R - radius), R + radius
+    k = np.arange(m + 1) / m
+    d = np.stack(
+        [d_a[:, None] * k, d_a[:, None] + (d_b - d_a)[:, None] * (1 - np.cos(np.pi * k)) / 2], axis=1
+    )
+    r = np.broadcast_to(radius[:, None, None], d.shape)
+    full = np.clip(r - d, 0.0, R)  # the circles about z wholly inside the disk
+    rate_full = 2 * np.pi * kernels.primitive_at(tables, full)
+    area_full = np.pi * full * full
+    lo, hi = np.maximum(np.abs(d - r), full), np.minimum(d + r, R)
+    u = (ARC_NODES + 1.0) * (np.pi / 2)  # u in [0, π]
+    span = np.maximum(hi - lo, 0.0)[..., None]
+    rho = lo[..., None] + span * (1 - np.cos(u)) / 2
+    jac = span * np.sin(u) / 2 * (np.pi / 2) * ARC_WEIGHTS
+    with np.errstate(invalid="ignore", divide="ignore"):
+        x = (rho * rho + (d * d - r * r)[..., None]) / (2 * rho * d[..., None])
+    theta = 2 * np.arccos(np.clip(np.nan_to_num(x, nan=1.0, posinf=1.0, neginf=-1.0), -1.0, 1.0))
+    rate = ch.rate_bps(ch.mean_snr_db(np.sqrt(rho * rho + dh * dh), True))
+    area = area_full + (rho * theta * jac).sum(axis=-1)
+    total = rate_full + (rate * rho * theta * jac).sum(axis=-1)
+    edge = ch.rate_bps(ch.mean_snr_db(np.hypot(R, dh), True))  # the lens shrinks to a point at R
+    mean = np.where(area > 0, total / np.where(area > 0, area, 1.0), edge)
+    return d_a, d_b, mean, area
+
+
+_FREE_CACHE: OrderedDict[tuple[Any, ...], tuple[FloatArray, FloatArray]] = OrderedDict()
+FREE_CACHE_SIZE = 4096  # users' tables kept (each 2 × 2 × 49 floats): a user keeps r over a leg
+
+
+def _free_tables_cached(
+    snap: Snapshot, radius: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`_free_tables`, each user's table kept by (channel, altitude, R, r): a pure function
+    of its key (the rate primitive over exactly [0, R]), so what a run gets never depends on
+    what ran before it in the process."""
+    R = snap.coverage_radius_m
+    dh = snap.altitude_m - snap.user_height_m
+    keys = [(snap.channel, dh, R, float(r)) for r in radius]
+    miss = [i for i, k in enumerate(keys) if k not in _FREE_CACHE]
+    if miss:
+        tables = rate_primitives(snap.channel, dh, R)
+        _, _, mean, area = _free_tables(snap, radius[miss], tables)
+        for j, i in enumerate(miss):
+            _FREE_CACHE[keys[i]] = (mean[j], area[j])
+    for k in keys:
+        _FREE_CACHE.move_to_end(k)
+    while len(_FREE_CACHE) > FREE_CACHE_SIZE:
+        _FREE_CACHE.popitem(last=False)
+    mean = np.stack([_FREE_CACHE[k][0] for k in keys])
+    area = np.stack([_FREE_CACHE[k][1] for k in keys])
+    return np.abs(R - radius), R + radius, mean, area
+
+
+def _from_free_tables(
+    free: tuple[FloatArray, FloatArray, FloatArray, FloatArray], user: IntArray, d: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Mean LoS rate and area for pairs (user, distance d) from :func:`_free_tables`."""
+    d_a, d_b, mean, area = free
+    a, b = d_a[user], d_b[user]
+    first = d <= a
+    x = np.where(
+        first, d / np.where(a > 0, a, 1.0), np.arccos(np.clip(1 - 2 * (d - a) / (b - a), -1, 1)) / np.pi
+    )
+    x = np.clip(x, 0.0, 1.0) * FREE_NODES
+    row = 2 * user + np.where(first, 0, 1)
+    m_out = _lagrange4(mean.reshape(-1, FREE_NODES + 1), row, x)
+    a_out = np.maximum(_lagrange4(area.reshape(-1, FREE_NODES + 1), row, x), 0.0)
+    return m_out, a_out
+
+
+def embb_throughput_polar(
+    snap: Snapshot, cells: FloatArray, center: FloatArray, radius: FloatArray, average: str
+) -> FloatArray:
+    """T(z) of Algorithm 2 for each cell (bit/s) from exact LoS and NLoS areas
+    (``planner.embb_quadrature = "polar"``): T_iz = ∫ rate dA over D_o(iz) = D_i ∩ disk(z, R)
+    minus the footprints, LoS where the point is outside every building's shadow cast from
+    z, divided by |D_o| (``overlap``) or by |D_i minus the footprints| (``area``); 0 when
+    D_o is empty. A standing user (r_i = 0) counts the rate at its position.
+
+    The angle about z is integrated by Gauss–Legendre panels split at the integrand's kinks
+    and the radius exactly (:func:`netsim.kernels.area_integrals`); a pair that no footprint
+    and no shadow reaches is read from its user's building-free table over the distance
+    (cubic interpolation). docs/planners.md states the measured error."""
+    center = np.asarray(center, np.float64).reshape(-1, 2)
+    radius = np.asarray(radius, np.float64).reshape(-1)
+    total = np.zeros(len(cells))
+    n = len(center)
+    if len(cells) == 0 or n == 0:
+        return total
+    R = snap.coverage_radius_m
+    dh = snap.altitude_m - snap.user_height_m
+    d = np.hypot(cells[:, None, 0] - center[None, :, 0], cells[:, None, 1] - center[None, :, 1])
+    zi, ui = np.nonzero(within(d, R + radius[None, :]))
+    if len(zi) == 0:
+        return total
+    # one table serves every plan of a run: its reach, R or the next multiple of R above r_max
+    tables = rate_primitives(snap.channel, dh, R * max(1.0, float(np.ceil(radius.max() / R))))
+    quad = (POLAR_NODES, POLAR_WEIGHTS, POLAR_MAX_PANEL_RAD)
+    obs = kernels.obstacles(snap.buildings)
+    ground = snap.buildings.ground
+    sets = np.arange(n + 1, dtype=np.int64)
+
+    def integrals(
+        src: FloatArray, reach: float, pair_src: IntArray, pair_set: IntArray, marks: bool
+    ) -> FloatArray:
+        q = kernels.SetQuery(
+            src, snap.altitude_m, center, sets, center, radius, snap.user_height_m, pair_src, pair_set, obs
+        )
+        return kernels.area_integrals(q, ground, reach, tables, quad, marks)
+
+    out = integrals(cells, R, zi, ui, True)
+    dz = d[zi, ui]
+    rate = out[:, 0] + out[:, 1]
+    area = out[:, 2]
+    free = np.isnan(out[:, 0])
+    if free.any():
+        mean, lens = _from_free_tables(_free_tables_cached(snap, radius), ui[free], dz[free])
+        rate[free], area[free] = mean * lens, lens
+    standing = radius[ui] == 0.0
+    if standing.any():
+        ch = snap.channel
+        los = out[standing, 0] > 0
+        dist = np.sqrt(dz[standing] ** 2 + dh * dh)
+        rate[standing] = np.where(within(dz[standing], R), ch.rate_bps(ch.mean_snr_db(dist, los)), 0.0)
+        area[standing] = 1.0
+    if average == "area":
+        own = np.arange(n, dtype=np.int64)
+        whole = integrals(center, float(radius.max()) + 1.0, own, own, False)[:, 2]
+        denom = np.where(radius > 0, whole, 1.0)[ui]
+    else:
+        denom = area
+    t = np.where(denom > 0, rate / np.where(denom > 0, denom, 1.0), 0.0)
+    return np.bincount(zi, weights=t, minlength=len(cells)).astype(np.float64)
 
 
 def choose(cells: FloatArray, score: FloatArray, origin: FloatArray) -> int:

@@ -121,6 +121,10 @@ def _in_process(args: list[str], cwd: Path) -> tuple[int, str]:
     return code, err.getvalue()
 
 
+# one worker runs the whole corpus (its fixture runs every case once, two processes at a time)
+pytestmark = pytest.mark.xdist_group("corpus")
+
+
 @pytest.fixture(scope="module")
 def outcomes(request, tmp_path_factory) -> dict[str, Outcome]:
     wanted = [

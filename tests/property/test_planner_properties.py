@@ -31,8 +31,12 @@ def test_exact_covers_at_least_as_many_as_paper(seed, n_urllc, n_buildings, zone
 def test_exact_equals_brute_force_on_small_snapshots(seed, n_urllc, n_buildings):
     rng = np.random.default_rng(seed)
     snap = random_snapshot(rng, n_urllc, 1, n_buildings, reach=4.0)
-    exact = make_planner(cfg("exact", coverage="lattice")).plan(snap)
-    _, _, _, brute = reference_plan(snap, cfg("exact", coverage="lattice"))
+    exact = make_planner(
+        cfg("exact", coverage="lattice", embb_quadrature="lattice", candidates="lattice")
+    ).plan(snap)
+    _, _, _, brute = reference_plan(
+        snap, cfg("exact", coverage="lattice", embb_quadrature="lattice", candidates="lattice")
+    )
     assert len(exact.urllc_covered) == len(brute)
 
 
@@ -46,6 +50,7 @@ def test_exact_coverage_implies_lattice_coverage(seed, n_urllc, n_buildings):
 
     rng = np.random.default_rng(seed)
     snap = random_snapshot(rng, n_urllc, 0, n_buildings, reach=12.0)
+    # the same candidates for both readings (the lattice of A and the arrangement's vertices)
     _, exact = coverage(snap, cfg("exact"), snap.urllc_pos, snap.urllc_radius)
     _, lattice = coverage(snap, cfg("exact", coverage="lattice"), snap.urllc_pos, snap.urllc_radius)
     # a user standing inside a footprint (these snapshots allow it) is blocked on the lattice,

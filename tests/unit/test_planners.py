@@ -51,7 +51,11 @@ def test_three_users_coverable_only_from_a_small_lens():
     p = plan("exact", snap)
     assert p.urllc_covered == (0, 1, 2)
     assert all(np.hypot(*(p.target - [x, y])) <= 46 - r for x, y, r in users)
-    assert 40.5 <= p.target[0] <= 44.5 and 112.5 <= p.target[1] <= 113.6  # top of the lens: least move
+    # the top of the lens, where the circles |z − e_0| = |z − e_1| = 44 m cross: least move (a
+    # vertex of the arrangement; the lattice alone stops at the cell below it, y = 113.5)
+    np.testing.assert_allclose(p.target, [42.5, 100.5 + np.sqrt(44**2 - 42**2)], rtol=1e-12)
+    grid = plan("exact", snap, candidates="lattice")
+    assert grid.urllc_covered == (0, 1, 2) and grid.target.tolist() == [42.5, 113.5]
     # the paper's zone for the triple is D_u = disk((42.5, 100.5), 2), out of reach: it settles for a pair
     paper = plan("paper", snap, zone="meb")
     assert paper.stage == "pair" and len(paper.urllc_covered) == 2
@@ -107,8 +111,9 @@ def test_vectorised_equals_reference_loop(kind, seed):
     rng = np.random.default_rng(seed)
     snap = random_snapshot(rng, int(rng.integers(0, 5)), int(rng.integers(0, 3)), int(rng.integers(0, 8)))
     zone = "meb" if seed % 3 == 0 else "apollonius"
-    p = plan(kind, snap, zone=zone, coverage="lattice")
-    target, stage, zu, covered = reference_plan(snap, cfg(kind, zone=zone, coverage="lattice"))
+    lattice = {"coverage": "lattice", "embb_quadrature": "lattice", "candidates": "lattice"}
+    p = plan(kind, snap, zone=zone, **lattice)
+    target, stage, zu, covered = reference_plan(snap, cfg(kind, zone=zone, **lattice))
     assert p.target.tolist() == target.tolist()
     assert p.stage == stage
     assert {tuple(c) for c in p.candidates.tolist()} == zu
@@ -139,7 +144,13 @@ def test_reach_and_zone_sizes_mean_the_same_for_every_planner(kind):
     lattice = [(i + 0.5, j + 0.5) for i in range(80, 120) for j in range(80, 120)]
     a = [(100.0, 100.0)] + [p for p in lattice if (p[0] - 100) ** 2 + (p[1] - 100) ** 2 <= 100]
     z = [p for p in a if (p[0] - 140) ** 2 + (p[1] - 100) ** 2 <= 46**2]
-    plan = make_planner(cfg(kind)).plan(snap)
+    plan = make_planner(cfg(kind, candidates="lattice")).plan(snap)
     assert plan.reach_cells == len(a) == 317
     assert plan.zone_size == len(z) and 0 < len(z) < len(a)
     assert plan.best_size == len(z)  # every cell of Z covers the one user
+    # the arrangement adds A's leftmost point (90, 100), the user's disk's (94, 100) and the two
+    # points where the circles cross: a = (40² + 10² − 46²)/80 = −5.2 from e_0, at ±√(10² − a²);
+    # all but (90, 100) are within 46 m of the user
+    plan = make_planner(cfg(kind)).plan(snap)
+    assert plan.reach_cells == 317 + 4
+    assert plan.zone_size == plan.best_size == len(z) + 3

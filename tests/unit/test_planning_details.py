@@ -193,7 +193,7 @@ def test_diagnostics_without_urllc_users_and_with_one():
         assert (plan.stage, plan.zone_size, plan.best_size, plan.urllc_covered) == ("none", 0, cells, ())
         assert plan.reach_cells == cells == 33 and 0 <= plan.wall_time_s < 60
     one = snapshot(position=(100.0, 100.0), reach=3.0, urllc=[(104.0, 100.0, 1.0)])
-    ex = make_planner(cfg("exact")).plan(one)
+    ex = make_planner(cfg("exact", candidates="lattice")).plan(one)
     assert ex.stage == "exhaustive" and ex.urllc_covered == (0,)
     assert ex.best_size == ex.zone_size == len(candidate_cells(one, 1.0))  # every cell covers it
     pa = make_planner(cfg("paper")).plan(one)
