@@ -205,7 +205,9 @@ def dask_results(
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",
-            dashboard_address=None,
+            # dashboard_address=None still serves the dashboard, on the fixed port 8787 (two
+            # sweeps at once collide): a free port on the loopback instead
+            dashboard_address="127.0.0.1:0",
             worker_dashboard_address=None,
             protocol="tcp",
             env=single,

@@ -155,7 +155,9 @@ def test_an_existing_scheduler_gives_the_same_rows(tmp_path):
 
     sw = load_sweep(write(tmp_path, TINY.replace("seeds = 2", "seeds = 1")))
     run_sweep(sw, tmp_path / "serial", serial=True)
-    with LocalCluster(n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None) as cluster:
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address="127.0.0.1:0"
+    ) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         assert run_sweep(sw, tmp_path / "remote", scheduler=cluster.scheduler_address) == (2, 0, 0)
     assert rows(tmp_path / "remote" / "results.csv") == rows(tmp_path / "serial" / "results.csv")

@@ -103,9 +103,19 @@ def test_no_false_coverage_against_a_monte_carlo_oracle(polygons):
     """Random cities (thin poles, towers above the UAV, touching blocks, an L and a triangle),
     users beside the walls: a disk called covered has no sampled point in NLoS; a disk called
     shadowed has one, or (rarely: slivers) a dense resampling finds it."""
-    rng = np.random.default_rng(11 if polygons else 12)
+    check_against_oracle(np.random.default_rng(11 if polygons else 12), polygons, CITIES)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("polygons", [False, True], ids=["boxes", "polygons"])
+def test_no_false_coverage_on_thousands_of_disks(polygons):
+    """The same oracle on 250 cities of each kind (2,000 disks each), other seeds."""
+    check_against_oracle(np.random.default_rng(110 if polygons else 120), polygons, 250)
+
+
+def check_against_oracle(rng, polygons, cities):
     covered = shadowed_count = 0
-    for _ in range(CITIES):
+    for _ in range(cities):
         city, rings, heights = random_city(rng, polygons)
         shapes = [shapely.Polygon(r) for r in rings]
         union = shapely.union_all(shapes) if shapes else None
@@ -133,4 +143,4 @@ def test_no_false_coverage_against_a_monte_carlo_oracle(polygons):
                 if not seen:
                     dense = disk_samples(rng, centers[i], radii[i], 200_000, union)
                     assert blocked_by_prisms(dense, src, shapes, heights).any(), "shadowed, but no point is"
-    assert covered > CITIES and shadowed_count > CITIES  # both answers are exercised
+    assert covered > cities and shadowed_count > cities  # both answers are exercised
