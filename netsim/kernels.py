@@ -1219,6 +1219,9 @@ def _ray_integrals(sx, sy, ux, uy, cx, cy, r, reach, f_lo, f_top, cand, nc, pv, 
     return los, nlos, area
 
 
+CROSSINGS = 4096  # per pair, at most this many crossings of interval-end curves split panels
+
+
 @_jit
 def _area_integrals(
     src,
@@ -1245,8 +1248,10 @@ def _area_integrals(
     in closed form, ∫ rate·ρ dρ from a cubic-Hermite table of its primitive); the angle is
     integrated by Gauss–Legendre on panels split at every angle where the integrand has a
     kink (the disk's tangents, the pieces' corners, where footprint and shadow edges cross
-    the disk's and the reach circle), no panel wider than ``quad[2]``. A disk of radius 0 (a
-    standing user) has no area: its pair gets (1, 0, 0) if its centre is in LoS, else (0, 1, 0).
+    the disk's and the reach circle and, over the disk, each other), no panel wider than
+    ``quad[2]``. A disk of radius 0 (a
+    standing user) has no area: its pair gets (1, 0, 0) if its centre is in LoS, (0, 1, 0) if not,
+    (0, 0, 0) if it is inside a footprint (whatever its distance: the caller applies reach).
     With ``free_marks``, a pair of a disk with r > 0 that no footprint and no shadow reaches
     gets NaN in ``out[k, 0]``: its integrals depend only on the distance (a caller's table)."""
     pv, pn, p_lo, p_hi, p_box = pieces
@@ -1255,8 +1260,10 @@ def _area_integrals(
     fl, ft = np.empty(size), np.empty(size)
     ends = np.empty((2 * size + 2, 3))
     kinds = np.empty(2 * size + 2, np.int64)
-    ang = np.empty(64 + 64 * size)
-    tmp = np.empty(64 + 64 * size)
+    ang = np.empty(64 + 64 * size + CROSSINGS)
+    tmp = np.empty(64 + 64 * size + CROSSINGS)
+    segs = np.empty((12 * size, 4))
+    seg_id = np.empty(12 * size, np.int64)
     cand = np.empty(size, np.int64)
     for k in range(len(pair_set)):
         i, z = pair_set[k], pair_src[k]
@@ -1290,16 +1297,17 @@ def _area_integrals(
             out[k, 0] = np.nan  # nothing in play: the caller's building-free table answers
             continue
         if r == 0.0:  # a standing user: is its own position in a shadow? (flags, no area)
-            if d > reach:
-                continue
             ux, uy = (1.0, 0.0) if d == 0.0 else ((cx - sx) / d, (cy - sy) / d)
-            shade = False
+            shade = foot = False
             for q in range(nc):
                 p = cand[q]
                 t0, t1 = _ray_chord(sx, sy, ux, uy, pv[p, :, 0], pv[p, :, 1], pn[p])
+                if t1 > t0 and t0 < d < t1:
+                    foot = True  # inside a footprint: no ground to stand on, (0, 0, 0)
                 if t1 > t0 and fl[q] > 0.0 and t0 * fl[q] <= d <= t1 * ft[q]:
                     shade = True
-            out[k, 1 if shade else 0] = 1.0
+            if not foot:
+                out[k, 1 if shade else 0] = 1.0
             continue
         if d < r:
             th0, width = -math.pi, 2.0 * math.pi
@@ -1334,6 +1342,7 @@ def _area_integrals(
                     tmp[nt], tmp[nt + 1] = phi + side - x, phi + side + x
                     nt += 2
                     x *= 4.0
+        ns = 0
         for q in range(nc):
             p = cand[q]
             nv = pn[p]
@@ -1350,6 +1359,32 @@ def _area_integrals(
                         bx2, by2 = sx + f * (pv[p, w, 0] - sx), sy + f * (pv[p, w, 1] - sy)
                         nt = _circle_angles(sx, sy, ax2, ay2, bx2, by2, cx, cy, r, tmp, nt)
                         nt = _circle_angles(sx, sy, ax2, ay2, bx2, by2, sx, sy, reach, tmp, nt)
+                        if not (
+                            max(ax2, bx2) < lox
+                            or min(ax2, bx2) > hix
+                            or max(ay2, by2) < loy
+                            or min(ay2, by2) > hiy
+                        ):  # an interval end's curve over the disk: its crossings are kinks too
+                            segs[ns, 0], segs[ns, 1], segs[ns, 2], segs[ns, 3] = ax2, ay2, bx2, by2
+                            seg_id[ns] = 3 * q + (0 if f == 1.0 else (1 if f == fl[q] else 2))
+                            ns += 1
+        # where the interval ends of two pieces (or a piece's footprint end and its own shadow's
+        # start) cross over the disk: the order of the ends along the ray changes there
+        for a in range(ns):
+            ex, ey = segs[a, 2] - segs[a, 0], segs[a, 3] - segs[a, 1]
+            for b in range(a + 1, ns):
+                if seg_id[a] == seg_id[b] or nt >= len(tmp):
+                    continue
+                gx, gy = segs[b, 2] - segs[b, 0], segs[b, 3] - segs[b, 1]
+                den = ex * gy - ey * gx
+                if den == 0.0:
+                    continue
+                hx, hy = segs[b, 0] - segs[a, 0], segs[b, 1] - segs[a, 1]
+                ta = (hx * gy - hy * gx) / den
+                tb = (hx * ey - hy * ex) / den
+                if 0.0 < ta < 1.0 and 0.0 < tb < 1.0:
+                    tmp[nt] = math.atan2(segs[a, 1] + ta * ey - sy, segs[a, 0] + ta * ex - sx)
+                    nt += 1
         # outside the disk, the chord vanishes like a square root at the tangents: integrate
         # over u ∈ [0, π] with θ = th0 + (width/2)(1 − cos u), which makes it smooth
         tangents = d >= r

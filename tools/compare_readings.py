@@ -57,6 +57,15 @@ def main() -> int:
             if not (root / fig / "results.csv").is_file():
                 print(f"compare_readings: {root / fig / 'results.csv'}: no such results", file=sys.stderr)
                 return 2
+    for root, lattice in ((args.lattice, True), (args.exact, False)):
+        with open(root / "fig3a" / "results.csv", newline="") as f:
+            first = next(csv.DictReader(f), {})
+        if (first.get("planner.coverage") == "lattice") != lattice:
+            what = "the lattice readings (--reading lattice)" if lattice else "the default readings"
+            print(
+                f"compare_readings: {root}: not a run of {what}; the order is LATTICE EXACT", file=sys.stderr
+            )
+            return 2
     with tempfile.TemporaryDirectory() as tmp:
         out = args.out or Path(tmp)
         if args.out:

@@ -84,7 +84,7 @@ class Plan:
 
     target: FloatArray
     stage: str
-    reach_cells: int = 0  # |A|: the candidate cells within reach (0 for the baselines)
+    reach_cells: int = 0  # |A|: the candidates within reach, vertices included (0 for the baselines)
     zone_size: int = 0  # |Z|: the cells the URLLC stage kept (0 when it kept none)
     best_size: int = 0  # |Z_u|: the cells of Z covering the most URLLC users
     urllc_covered: tuple[int, ...] = ()

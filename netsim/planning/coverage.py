@@ -79,10 +79,11 @@ def arrangement_vertices(
 
     z can cover user i only inside the disk F_i = disk(e_i, ρ_i), ρ_i = min(R, h_max) − r_i
     (R horizontal; h_max the horizontal reach of the rate at the altitude). Every non-empty
-    intersection of some F_i with A = disk(e_0, V_max·Δt) is convex, and its leftmost point is
-    the leftmost point of one of those disks or a point where two of their circles cross; so
-    these points (inside A and the region) meet every set of users that some point of A is
-    within reach of, however small the set's lens. LoS is then tested at them like at cells."""
+    intersection of some F_i with A = disk(e_0, V_max·Δt) and the region is convex, and its
+    leftmost point (the lowest, if several) is the leftmost point of one of those disks, a
+    point where two of their circles cross, where a circle crosses an edge of the region, or a
+    corner; so these points (inside A and the region) meet every set of users that some point
+    of A is within reach of, however small the set's lens. LoS is tested at them like at cells."""
     center = np.asarray(center, np.float64).reshape(-1, 2)
     radius = np.asarray(radius, np.float64).reshape(-1)
     dh = snap.altitude_m - snap.user_height_m
@@ -103,8 +104,20 @@ def arrangement_vertices(
     base = c[i] + a[:, None] * u
     perp = np.column_stack([-u[:, 1], u[:, 0]]) * h[:, None]
     pts += [base + perp, base - perp]
-    out = np.vstack(pts)
+    # and the region's edges: where each circle crosses the lines x = 0, x = w, y = 0, y = h,
+    # and the corners (an intersection clipped by the region has its leftmost point there)
     w, hgt = snap.region_m
+    for axis, value in ((0, 0.0), (0, w), (1, 0.0), (1, hgt)):
+        off = value - c[:, axis]
+        half = np.sqrt(np.maximum(rr * rr - off * off, 0.0))
+        hit = np.abs(off) <= rr
+        for sign in (-1.0, 1.0):
+            p = np.empty((int(hit.sum()), 2))
+            p[:, axis] = value
+            p[:, 1 - axis] = c[hit, 1 - axis] + sign * half[hit]
+            pts.append(p)
+    pts.append(np.array([[0.0, 0.0], [w, 0.0], [0.0, hgt], [w, hgt]]))
+    out = np.vstack(pts)
     in_a = within(np.hypot(out[:, 0] - snap.position[0], out[:, 1] - snap.position[1]), snap.reach_m)
     inside = in_a & (out[:, 0] >= 0) & (out[:, 0] <= w) & (out[:, 1] >= 0) & (out[:, 1] <= hgt)
     keep_pts = out[inside]
@@ -472,7 +485,8 @@ def embb_throughput_polar(
     (``planner.embb_quadrature = "polar"``): T_iz = ∫ rate dA over D_o(iz) = D_i ∩ disk(z, R)
     minus the footprints, LoS where the point is outside every building's shadow cast from
     z, divided by |D_o| (``overlap``) or by |D_i minus the footprints| (``area``); 0 when
-    D_o is empty. A standing user (r_i = 0) counts the rate at its position.
+    D_o is empty. A standing user (r_i = 0) counts the rate at its position (0 inside a
+    footprint, where D_o is empty too).
 
     The angle about z is integrated by Gauss–Legendre panels split at the integrand's kinks
     and the radius exactly (:func:`netsim.kernels.area_integrals`); a pair that no footprint
@@ -490,8 +504,8 @@ def embb_throughput_polar(
     zi, ui = np.nonzero(within(d, R + radius[None, :]))
     if len(zi) == 0:
         return total
-    # one table serves every plan of a run: its reach, R or the next multiple of R above r_max
-    tables = rate_primitives(snap.channel, dh, R * max(1.0, float(np.ceil(radius.max() / R))))
+    # one table serves every plan of a run: every point integrated is within R of z
+    tables = rate_primitives(snap.channel, dh, R)
     quad = (POLAR_NODES, POLAR_WEIGHTS, POLAR_MAX_PANEL_RAD)
     obs = kernels.obstacles(snap.buildings)
     ground = snap.buildings.ground
@@ -510,6 +524,7 @@ def embb_throughput_polar(
     rate = out[:, 0] + out[:, 1]
     area = out[:, 2]
     free = np.isnan(out[:, 0])
+    mean = np.zeros(0)
     if free.any():
         mean, lens = _from_free_tables(_free_tables_cached(snap, radius), ui[free], dz[free])
         rate[free], area[free] = mean * lens, lens
@@ -517,8 +532,11 @@ def embb_throughput_polar(
     if standing.any():
         ch = snap.channel
         los = out[standing, 0] > 0
+        ground = out[standing, 0] + out[standing, 1] > 0  # not inside a footprint
         dist = np.sqrt(dz[standing] ** 2 + dh * dh)
-        rate[standing] = np.where(within(dz[standing], R), ch.rate_bps(ch.mean_snr_db(dist, los)), 0.0)
+        rate[standing] = np.where(
+            within(dz[standing], R) & ground, ch.rate_bps(ch.mean_snr_db(dist, los)), 0.0
+        )
         area[standing] = 1.0
     if average == "area":
         own = np.arange(n, dtype=np.int64)
@@ -527,6 +545,9 @@ def embb_throughput_polar(
     else:
         denom = area
     t = np.where(denom > 0, rate / np.where(denom > 0, denom, 1.0), 0.0)
+    if average != "area" and free.any():
+        # the mean over the lens, however thin (its interpolated area may round to 0 near R + r)
+        t[free] = np.where(dz[free] < R + radius[ui[free]], mean, 0.0)
     return np.bincount(zi, weights=t, minlength=len(cells)).astype(np.float64)
 
 

@@ -48,6 +48,16 @@ def test_a_disk_smaller_than_a_cell_is_found():
     assert covered("exact", snap) == (0,)
 
 
+@pytest.mark.parametrize("corner", [False, True], ids=["left edge", "corner"])
+def test_a_lens_cut_by_the_region_edge_is_found(corner):
+    # coverable only within 0.2 m of a user 0.1 m from the region's left edge (and bottom): the
+    # disk's leftmost point is outside the region; where its circle meets x = 0 is inside
+    y = 0.1 if corner else 100.0
+    snap = snapshot(position=(5.0, y + 3.0), reach=10.0, urllc=[(0.1, y, 45.8)])
+    assert covered("exact", snap, candidates="lattice") == ()
+    assert covered("exact", snap) == (0,)
+
+
 @settings(max_examples=60, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),

@@ -22,6 +22,7 @@ from netsim.planning.coverage import (
     point_sets,
     rate_primitives,
 )
+from netsim.world.buildings import Buildings
 
 R = 46.0
 QUAD = (POLAR_NODES, POLAR_WEIGHTS, POLAR_MAX_PANEL_RAD)
@@ -104,6 +105,52 @@ def test_los_and_nlos_areas_equal_exact_polygon_areas(polygons):
     assert checked == 270 and partial > 10  # disks split between LoS and NLoS are exercised
 
 
+def test_areas_in_dense_clusters_where_shadows_cross_other_footprints():
+    """Clusters of 2–8 boxes (thin poles among them) in 40 m × 40 m, the UAV among them: one
+    building's shadow edge crosses another's footprint inside the disk, a kink the panels must
+    be split at. Areas within 1e-4 of the disk (the worst seen is 1.5e-5; without those splits
+    it was 1.1e-3)."""
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for _ in range(40):
+        nb = int(rng.integers(2, 9))
+        lo = rng.uniform(80, 120, (nb, 2))
+        size = np.where(
+            rng.random((nb, 2)) < 0.3, rng.uniform(0.1, 0.6, (nb, 2)), rng.uniform(1, 12, (nb, 2))
+        )
+        boxes = np.column_stack([lo, np.zeros(nb), lo + size, rng.uniform(1, 38, nb)])
+        keep: list[int] = []
+        for i in range(nb):  # footprints apart
+            if all(
+                (boxes[i, 0] > boxes[j, 3])
+                | (boxes[j, 0] > boxes[i, 3])
+                | (boxes[i, 1] > boxes[j, 4])
+                | (boxes[j, 1] > boxes[i, 4])
+                for j in keep
+            ):
+                keep.append(i)
+        boxes = boxes[keep]
+        city = Buildings.from_boxes(boxes, (200.0, 200.0))
+        rings = [np.array([[b[0], b[1]], [b[3], b[1]], [b[3], b[4]], [b[0], b[4]]]) for b in boxes]
+        feet = shapely.union_all([shapely.Polygon(r) for r in rings])
+        src = rng.uniform(85, 115, 2)
+        centers, radii = rng.uniform(85, 125, (3, 2)), rng.uniform(1, 12, 3)
+        got = integrals(city, src, centers, radii, UNIT)[0]
+        shade = shadow_union(src, rings, boxes[:, 5])
+        reach = shapely.Point(src).buffer(R, quad_segs=2048)
+        for i in range(3):
+            d_o = (
+                shapely.Point(centers[i])
+                .buffer(radii[i], quad_segs=2048)
+                .intersection(reach)
+                .difference(feet)
+            )
+            nlos = d_o.intersection(shade).area
+            err = np.abs(got[i] - [d_o.area - nlos, nlos, d_o.area]).max() / (np.pi * radii[i] ** 2)
+            worst = max(worst, err)
+    assert worst < 1e-4
+
+
 def test_rate_integrals_agree_with_monte_carlo():
     """∫ rate dA over the LoS and the NLoS part against 40,000 uniform points of the disk
     (footprints and LoS by shapely): within 5 standard errors."""
@@ -175,6 +222,18 @@ def test_a_standing_user_counts_its_own_rate():
     assert t[0] == pytest.approx(nlos + los, rel=1e-12)
 
 
+def test_a_standing_user_inside_a_footprint_or_on_the_edge_of_reach():
+    """Inside a footprint there is no ground: 0, as for a disk wholly inside it. At d = R·(1 +
+    5e-10), within the length tolerance of R, the user counts, on LoS in open ground."""
+    box = [[125.0, 95.0, 0.0, 135.0, 105.0, 20.0]]
+    snap = snapshot(position=(100.0, 100.0), embb=[(130.0, 100.0, 0.0), (130.0, 100.0, 0.5)], boxes=box)
+    t = embb_throughput_polar(snap, snap.position[None, :], snap.embb_pos, snap.embb_radius, "overlap")
+    assert t[0] == 0.0
+    edge = snapshot(position=(100.0, 100.0), embb=[(100.0 + 46.0 * (1 + 5e-10), 100.0, 0.0)])
+    t = embb_throughput_polar(edge, edge.position[None, :], edge.embb_pos, edge.embb_radius, "overlap")
+    assert t[0] == pytest.approx(CHANNEL.rate_bps(CHANNEL.mean_snr_db(np.hypot(46.0, 58.5), True)), rel=1e-6)
+
+
 def test_polar_and_a_fine_lattice_agree():
     """The lattice mean converges to the exact one as cells shrink: with 0.1 m cells, T(z)
     agrees to 1 % on a city with shadows across the disks."""
@@ -210,3 +269,13 @@ def test_the_table_cache_never_changes_an_answer():
     embb_throughput_polar(other, candidate_cells(other, 1.0), other.embb_pos, other.embb_radius, "overlap")
     warm = embb_throughput_polar(snap, cells, snap.embb_pos, snap.embb_radius, "overlap")
     assert len(coverage._FREE_CACHE) >= 3 and cold.tobytes() == warm.tobytes()
+
+
+def test_a_thin_lens_counts_its_mean_rate_whether_or_not_a_building_is_near():
+    """1 mm inside d = R + r the lens is a sliver whose mean rate is the rate at R: the same
+    from the building-free table and from the direct quadrature (a box beside the disk)."""
+    rate_at_r = CHANNEL.rate_bps(CHANNEL.mean_snr_db(np.hypot(46.0, 58.5), True))
+    for boxes in ([], [[250.0, 150.0, 0.0, 251.0, 151.0, 5.0]]):
+        snap = snapshot(position=(100.0, 100.0), embb=[(100.0 + 106.0 - 1e-3, 100.0, 60.0)], boxes=boxes)
+        t = embb_throughput_polar(snap, snap.position[None, :], snap.embb_pos, snap.embb_radius, "overlap")
+        assert t[0] == pytest.approx(rate_at_r, rel=1e-4)
