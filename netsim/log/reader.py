@@ -250,6 +250,12 @@ def _check_chunk(chunk: Chunk) -> None:
             f"a chunk declares {declared} bytes from {packed} compressed, over netsim's bound of "
             f"{bound} ({RATIO_LIMIT}x + 1 MiB)"
         )
+    if chunk.compression == "zstd":
+        # zstandard allocates what the frame itself declares, whatever the chunk says: a flipped
+        # bit in the frame's header can ask for exabytes (a MemoryError, not a damaged log)
+        framed = zstandard.frame_content_size(chunk.data)  # −1: not declared; ZstdError: no frame
+        if framed != -1 and framed != declared:
+            raise ChunkTooLarge(f"a chunk's zstd frame declares {framed} bytes, the chunk {declared}")
 
 
 def open_log(path: str | Path) -> RunLog:

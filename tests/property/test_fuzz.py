@@ -364,3 +364,17 @@ def test_mutated_payloads_are_refused_in_one_line_or_read_whole(tmp_path, real_l
             plt.close(fig)
     finally:
         plt.close("all")
+
+
+def test_a_chunk_whose_zstd_frame_asks_for_a_terabyte_is_damage(tmp_path, real_log):
+    """Found by the fuzzer above: one flipped bit in a zstd frame's header (the content-size
+    flag) made zstandard allocate what the frame declared and raise MemoryError. The frame's
+    declared size must match the chunk's, or the chunk is damaged."""
+    blob = bytearray(real_log)
+    i = blob.find(b"(\xb5/\xfd")  # the first chunk's zstd frame
+    blob[i + 4] = 0xE0  # single segment, 8-byte content size
+    blob[i + 5 : i + 13] = (1 << 40).to_bytes(8, "little")
+    path = tmp_path / "damaged.mcap"
+    path.write_bytes(bytes(blob))
+    run = open_log(path)
+    assert run.truncated and "zstd frame declares 1099511627776 bytes" in run.problem
