@@ -532,10 +532,10 @@ def embb_throughput_polar(
     if standing.any():
         ch = snap.channel
         los = out[standing, 0] > 0
-        ground = out[standing, 0] + out[standing, 1] > 0  # not inside a footprint
+        on_ground = out[standing, 0] + out[standing, 1] > 0  # not inside a footprint
         dist = np.sqrt(dz[standing] ** 2 + dh * dh)
         rate[standing] = np.where(
-            within(dz[standing], R) & ground, ch.rate_bps(ch.mean_snr_db(dist, los)), 0.0
+            within(dz[standing], R) & on_ground, ch.rate_bps(ch.mean_snr_db(dist, los)), 0.0
         )
         area[standing] = 1.0
     if average == "area":

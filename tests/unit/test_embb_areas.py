@@ -279,3 +279,14 @@ def test_a_thin_lens_counts_its_mean_rate_whether_or_not_a_building_is_near():
         snap = snapshot(position=(100.0, 100.0), embb=[(100.0 + 106.0 - 1e-3, 100.0, 60.0)], boxes=boxes)
         t = embb_throughput_polar(snap, snap.position[None, :], snap.embb_pos, snap.embb_radius, "overlap")
         assert t[0] == pytest.approx(rate_at_r, rel=1e-4)
+
+
+def test_the_area_average_with_a_standing_user_among_moving_ones():
+    """``area``: each moving user's integral over its whole free disk, a standing user its rate
+    (a unit point mass); with no building both equal the ``overlap`` values where the disk is
+    wholly within R."""
+    snap = snapshot(position=(100.0, 100.0), embb=[(110.0, 100.0, 0.0), (90.0, 105.0, 3.0)])
+    z = snap.position[None, :]
+    area = embb_throughput_polar(snap, z, snap.embb_pos, snap.embb_radius, "area")
+    overlap = embb_throughput_polar(snap, z, snap.embb_pos, snap.embb_radius, "overlap")
+    assert area[0] == pytest.approx(overlap[0], rel=1e-9) and area[0] > 0
