@@ -1256,12 +1256,14 @@ def _area_integrals(
     gets NaN in ``out[k, 0]``: its integrals depend only on the distance (a caller's table)."""
     pv, pn, p_lo, p_hi, p_box = pieces
     nodes, weights, max_w = quad
-    size = max(cand_items.shape[0], 1)
+    size = 1  # the most pieces any one disk has in play: every per-pair buffer's bound
+    for i in range(len(cand_start) - 1):
+        size = max(size, cand_start[i + 1] - cand_start[i])
     fl, ft = np.empty(size), np.empty(size)
     ends = np.empty((2 * size + 2, 3))
     kinds = np.empty(2 * size + 2, np.int64)
-    ang = np.empty(64 + 64 * size + CROSSINGS)
     tmp = np.empty(64 + 64 * size + CROSSINGS)
+    ang = np.empty(len(tmp) + 2)  # the panel ends 0 and the width, then every angle of tmp
     segs = np.empty((12 * size, 4))
     seg_id = np.empty(12 * size, np.int64)
     cand = np.empty(size, np.int64)
