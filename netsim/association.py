@@ -81,14 +81,25 @@ def associate(
     urllc = is_urllc[rows, None]
     ok = links.urllc_ok[rows] & urllc
     w_a = np.where(elig, (big * big) * ok.astype(np.int64) + big * urllc.astype(np.int64) + 1, 0)
-    assign_a = _assign(w_a, cap)
-    u, v = _duals(w_a, elig, assign_a, cap)
-    tight = elig & (u[:, None] + v[None, :] == w_a)
-
     rate = np.where(links.eligible, links.rate_bps, 0.0)
     rate_max = float(rate.max()) or 1.0
     same = (previous[:, None] == np.arange(k)[None, :]) & links.eligible
     t4 = (rate + stickiness * rate_max * same)[rows] / ((1.0 + stickiness) * rate_max)
+    out[rows] = assign_lexicographic(elig, w_a, t4, cap, served_max)
+    return out
+
+
+def assign_lexicographic(
+    elig: BoolArray, w_a: IntArray, t4: FloatArray, cap: int, served_max: int
+) -> IntArray:
+    """The two exact stages above, for any integer tiers ``w_a`` (> 0 on every eligible link,
+    every sum over ``served_max`` links below 2⁶²) and a last tier ``t4`` in [0, 1]: the
+    assignment (column per row, −1 for none) optimal for ``w_a``, and among those for the
+    rounded ``t4``. Each column takes at most ``cap`` rows."""
+    big = served_max + 1
+    assign_a = _assign(w_a, cap)
+    u, v = _duals(w_a, elig, assign_a, cap)
+    tight = elig & (u[:, None] + v[None, :] == w_a)
     quantum = (1 << 61) // (big * big) - 1  # Q: stage B's sums stay below 2⁶² (checked)
     obligation = served_max * (quantum + 1) + 1  # M: above the whole of tier 4
     if served_max * (2 * obligation + quantum + 1) >= 1 << 62:
@@ -99,8 +110,7 @@ def associate(
     assign_b = _assign(w_b, cap)
     if _value(w_a, assign_b) != _value(w_a, assign_a):
         raise AssertionError("association stage B left the optimum of tiers 1-3")
-    out[rows] = assign_b
-    return out
+    return assign_b
 
 
 def _assign(w: IntArray, cap: int) -> IntArray:

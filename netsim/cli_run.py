@@ -10,7 +10,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from rich.table import Table
 
 from netsim import budget, kernels
-from netsim.analysis.summary import ROWS, RunSummary
+from netsim.analysis.summary import NOT_MEASURED, ROWS, RunSummary
 from netsim.config import LoadedScenario, load_scenario
 from netsim.config.schema import Scenario
 from netsim.engine import RunResult, Simulation, World, build_world
@@ -27,7 +27,9 @@ def default_log_path(loaded: LoadedScenario) -> Path:
     return free_name(Path("runs") / f"{sc.scenario.name}-{sc.scenario.seed}-{sc.planner.kind}.mcap")
 
 
-def format_value(v: float | int) -> str:
+def format_value(v: float | int, key: str = "") -> str:
+    if key in NOT_MEASURED and v < 0:
+        return "—"
     if isinstance(v, int):
         return f"{v:d}"
     v = v + 0.0  # -0.0 prints as 0
@@ -42,7 +44,7 @@ def results_table(columns: dict[str, RunSummary]) -> Table:
     for name in columns:
         table.add_column(name, justify="right")
     for key, label, unit in ROWS:
-        table.add_row(label, unit, *(format_value(getattr(s, key)) for s in columns.values()))
+        table.add_row(label, unit, *(format_value(getattr(s, key), key) for s in columns.values()))
     return table
 
 

@@ -25,6 +25,7 @@ GREY = (150, 150, 150)
 ORANGE = (255, 140, 0)
 LOS_GREEN = (60, 200, 120)
 NLOS_ORANGE = (255, 160, 60)
+INTENT = (255, 220, 0)  # the plan's association: the targets' yellow
 CIRCLE = np.linspace(0, 2 * np.pi, 49)
 TRAIL_EPOCHS = 40  # a UAV's trail: its positions at the last 40 planning epochs, then now
 
@@ -53,8 +54,10 @@ def blueprint() -> rrb.Blueprint:
                 rrb.TimeSeriesView(name="throughput [Mbit/s]", origin="/metrics/throughput"),
                 rrb.TimeSeriesView(name="URLLC satisfied (fraction)", origin="/metrics/urllc_satisfaction"),
                 rrb.TimeSeriesView(name="users served per UAV", origin="/metrics/served"),
+                rrb.TimeSeriesView(name="served against the upper bound", origin="/metrics/bound"),
+                rrb.TimeSeriesView(name="least UAV separation [m]", origin="/metrics/separation"),
                 rrb.TextLogView(name="events", origin="/events"),
-                row_shares=[3, 2, 2, 2],
+                row_shares=[3, 2, 2, 2, 2, 2],
             ),
             column_shares=[3, 2],
         ),
@@ -202,10 +205,18 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
                 for p in plans
             ]
         )
+        # the objective's tiers as the target's label: URLLC covered, users planned for, eMBB T
         tlab = [
-            f"UAV {u}: {s}, covers {len(c)} URLLC"
+            f"→{u} {s}: {len(c)} URLLC covered, {len(n)} users, T {t / 1e6:.0f} Mbit/s"
             for p in plans
-            for u, s, c in zip(p["uav"], p["stage"], p["urllc_covered"], strict=True)
+            for u, s, c, n, t in zip(
+                p["uav"],
+                p["stage"],
+                p["urllc_covered"],
+                p["planned_users"],
+                p["embb_throughput_bps"],
+                strict=True,
+            )
         ]
         rec.send_columns(
             "world/plan/targets",
@@ -217,6 +228,17 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
                 radii=np.full(len(tpos), 2.0),
             ).partition([len(p["uav"]) for p in plans]),
         )
+        # the association each plan is for (joint: the one it intends), target to user
+        intent = [
+            [
+                np.array([[tx, ty, sc.uavs.altitude_m], [ux[k, i], uy[k, i], 0.3]])
+                for tx, ty, users in zip(p["target_x"], p["target_y"], p["planned_users"], strict=True)
+                for i in users
+            ]
+            for k, p in zip(rows, plans, strict=True)
+        ]
+        rec.send_columns("world/plan/intent", indexes=tl.indexes(rows), columns=_strip_columns(intent))
+        rec.log("world/plan/intent", rr.LineStrips3D.from_fields(colors=[INTENT]), static=True)
         zone_pts = [
             np.concatenate([np.array(c, dtype=float).reshape(-1, 2) for c in p["candidates"]]) for p in plans
         ]
@@ -251,6 +273,25 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
     rec.send_columns(
         "metrics/urllc_satisfaction", indexes=tl.indexes(mrows), columns=rr.Scalars.columns(scalars=sat)
     )
+    sep = np.array([m["min_uav_distance_m"] for m in met])
+    if np.any(sep >= 0):
+        rec.log("metrics/separation/least", rr.SeriesLines(names="least UAV distance (m)"), static=True)
+        rec.send_columns(
+            "metrics/separation/least", indexes=tl.indexes(mrows), columns=rr.Scalars.columns(scalars=sep)
+        )
+        floor = np.full(len(met), sc.uavs.min_separation_m)
+        rec.log("metrics/separation/required", rr.SeriesLines(names="uavs.min_separation_m"), static=True)
+        rec.send_columns(
+            "metrics/separation/required",
+            indexes=tl.indexes(mrows),
+            columns=rr.Scalars.columns(scalars=floor),
+        )
+    bound = np.array([m["served_bound"] for m in met])
+    if np.any(bound >= 0):
+        for name, vals in (("served", np.array([m["served"] for m in met], float)), ("upper bound", bound)):
+            path = f"metrics/bound/{name.replace(' ', '_')}"
+            rec.log(path, rr.SeriesLines(names=name), static=True)
+            rec.send_columns(path, indexes=tl.indexes(mrows), columns=rr.Scalars.columns(scalars=vals))
     served = np.array([m["served"] for m in uav_msgs])
     for j in range(k_uav):
         rec.log(f"metrics/served/uav_{j}", rr.SeriesLines(names=f"UAV {j}"), static=True)
@@ -271,6 +312,10 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
                 ev_rows.append(k)
                 ev_text.append(f"handover: user {i} from UAV {prev[i]} to UAV {uav[i]}")
                 ev_level.append("INFO")
+        if m["intent"] == 2 and k is not None:
+            ev_rows.append(k)
+            ev_text.append("the plan's association was infeasible from its targets: the engine's own instead")
+            ev_level.append("WARN")
         prev = uav
     urllc_ids = np.flatnonzero(kinds == "urllc")
     for k in range(1, n_ticks):

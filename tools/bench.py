@@ -321,6 +321,153 @@ def bench_plan() -> None:
             slow = median_time(lambda c=cfg, s=snap: reference_plan(s, c), repeat=3, number=1)
             row.append(f"x{slow / fast:,.0f}")
         print(f"  {served:8d} " + " ".join(f"{t:>12s}" for t in row))
+    bench_joint()
+
+
+def fleet_problem(  # type: ignore[no-untyped-def]
+    users,
+    uavs,
+    *,
+    urllc=None,
+    radius=None,
+    reach=10.0,
+    antennas=2,
+    sep=10.0,
+    boxes=(),
+    serving=None,
+    region=(200.0, 200.0),
+    coverage=30.0,
+):
+    """A FleetSnapshot of a small made-up problem: users and UAVs (x, y), UAVs at 40 m, no
+    shadowing in the channel, every user unserved unless ``serving`` says otherwise."""
+    from netsim.config.schema import RadioSection
+    from netsim.planning import FleetSnapshot
+    from netsim.radio import Channel
+    from netsim.world import Buildings
+
+    users = np.asarray(users, float).reshape(-1, 2)
+    uavs = np.asarray(uavs, float).reshape(-1, 2)
+    n = len(users)
+    return FleetSnapshot(
+        time_s=0.0,
+        epoch_s=3.0,
+        region_m=region,
+        altitude_m=40.0,
+        user_height_m=1.5,
+        coverage_radius_m=coverage,
+        antennas=antennas,
+        min_separation_m=sep,
+        urllc_rate_bps=10e6,
+        buildings=Buildings.from_boxes(np.asarray(boxes, float).reshape(-1, 6), region),
+        channel=Channel.from_config(RadioSection(shadowing=False)),
+        user_pos=users,
+        user_radius=np.zeros(n) if radius is None else np.asarray(radius, float),
+        is_urllc=np.zeros(n, bool) if urllc is None else np.asarray(urllc, bool),
+        serving=np.full(n, -1) if serving is None else np.asarray(serving),
+        uav_pos=uavs,
+        uav_reach=np.full(len(uavs), reach),
+    )
+
+
+def random_fleet(rng: np.random.Generator):  # type: ignore[no-untyped-def]
+    """A small random fleet problem: 1–3 UAVs, 1–12 users of both classes, 0–3 buildings; half
+    of them a tight crowd between close UAVs, where the separation binds (tests/unit/test_joint.py
+    checks the exact solver against brute force on these)."""
+    k, n = int(rng.integers(1, 4)), int(rng.integers(1, 13))
+    users = rng.uniform(40, 120, (n, 2))
+    uavs = rng.uniform(50, 110, (k, 2))
+    if rng.random() < 0.5:  # a tight crowd between close UAVs: the separation binds
+        users = rng.normal(80, 6, (n, 2))
+        uavs = 80 + rng.uniform(-15, 15, (k, 2))
+    boxes = []
+    for _ in range(int(rng.integers(0, 4))):
+        x, y = rng.uniform(40, 120, 2)
+        boxes.append([x, y, 0.0, x + 8, y + 8, rng.uniform(5, 30)])
+    is_urllc = rng.random(n) < 0.5
+    radius = rng.uniform(0, 4, n)
+    reach = float(rng.uniform(5, 15))
+    antennas = int(rng.integers(1, 4))
+    sep = float(rng.uniform(0, 25))
+    coverage = float(rng.uniform(6, 30))
+    return fleet_problem(
+        users,
+        uavs,
+        urllc=is_urllc,
+        radius=radius,
+        reach=reach,
+        antennas=antennas,
+        sep=sep,
+        boxes=boxes,
+        coverage=coverage,
+    )
+
+
+def _run_snapshots(scenario: str, *overrides: str) -> list:  # type: ignore[type-arg]
+    """The fleet snapshots of every epoch of a joint run of ``scenario``."""
+    from netsim.config import load_scenario
+    from netsim.engine import Simulation, build_world
+    from netsim.planning import Joint
+    from netsim.record import NullSink
+
+    loaded = load_scenario(ROOT / "scenarios" / scenario, ["planner.kind=joint", *overrides])
+    seen = []
+
+    class Recording(Joint):
+        def plan_fleet(self, fs):  # type: ignore[no-untyped-def]
+            seen.append(fs)
+            return super().plan_fleet(fs)
+
+    Simulation(build_world(loaded.config), NullSink(), planner=Recording(loaded.config.planner)).run()
+    return seen
+
+
+def bench_joint() -> None:
+    """The joint planner's solvers: the fast one's gap to the exact one, and their times."""
+    from netsim.config.schema import PlannerSection
+    from netsim.planning import Joint
+    from netsim.planning.joint import associate_at, gap, solve_exact
+
+    print("joint planner: fast solver against exact (gap: shortfall of URLLC covered + served, or of")
+    print("the eMBB throughput where those agree; netsim.planning.joint.gap)")
+    cases: list[tuple[str, list, PlannerSection]] = []  # type: ignore[type-arg]
+    rng = np.random.default_rng(2026)
+    small = PlannerSection(kind="joint", joint={"cell_m": 6.0, "horizon_slots": 0})  # type: ignore[arg-type]
+    cases.append(
+        ("200 random small fleets (K <= 3, <= 12 users)", [random_fleet(rng) for _ in range(200)], small)
+    )
+    for name, scen, over in (
+        ("suburb.toml, every epoch", "suburb.toml", ()),
+        ("Fig. 3 base l = 16, every epoch", "paper/base.toml", ("uavs.antennas=16",)),
+    ):
+        snaps = _run_snapshots(scen, *over)
+        cases.append((name, snaps, PlannerSection(kind="joint")))  # type: ignore[arg-type]
+    print(
+        f"  {'problems':46s} {'n':>4s} {'median gap':>10s} {'p90':>7s} {'> 10 %':>7s} {'worst':>7s}"
+        f" {'exact':>9s} {'fast':>9s}"
+    )
+    for name, snaps, cfg in cases:
+        joint = Joint(cfg)
+        gaps, t_e, t_f = [], [], []
+        for fs in snaps:
+            t0 = time.perf_counter()
+            tabs, conf = joint.tables(fs, vertices=True)
+            ce = solve_exact(fs, tabs, conf)
+            t_e.append(time.perf_counter() - t0)
+            _, ve, _ = associate_at(fs, tabs, ce)
+            t0 = time.perf_counter()
+            tabs_f, conf_f = joint.tables(fs, vertices=False)
+            cf = joint.solve_fast(fs, tabs_f, conf_f)
+            t_f.append(time.perf_counter() - t0)
+            _, vf, _ = associate_at(fs, tabs_f, cf)
+            gaps.append(gap(ve, vf))
+        g = np.array(gaps)
+        print(
+            f"  {name:46s} {len(snaps):4d} {100 * np.median(g):9.2f}% {100 * np.percentile(g, 90):6.2f}%"
+            f" {100 * np.mean(g > 0.1):6.1f}% {100 * g.max():6.1f}%"
+            f" {fmt(statistics.median(t_e)):>9s} {fmt(statistics.median(t_f)):>9s}"
+        )
+    print("  (exact: tables with the arrangement's vertices + MILP; fast: lattice and nearest points +")
+    print("  greedy and local search; medians per epoch)")
 
 
 def bench_log() -> None:
@@ -503,6 +650,12 @@ def bench_scale(repeat: int = 3, growth_s: float = 30.0) -> None:
             f"  {dur:5.0f} simulated s in {wall:6.1f} s: real-time factor x{dur / wall:5.1f},"
             f" peak RSS {mem:6.0f} MiB"
         )
+    runs = [_scale_run(["planner.kind=joint", "scenario.duration_s=600"]) for _ in range(repeat)]
+    wall = statistics.median(r[0] for r in runs)
+    print(
+        f"  600 simulated s, planner joint (fast solver), in {wall:6.1f} s: real-time factor"
+        f" x{600 / wall:5.1f}, peak RSS {max(r[1] for r in runs):6.0f} MiB"
+    )
     print(f"growth of the run time ({growth_s:.0f} simulated s per run, one factor varied, the others as")
     print("in metro.toml; fitted exponent = slope of log(wall) on log(size))")
     axes = {

@@ -36,10 +36,16 @@ class RunSummary:
     jain_fairness: float  # over per-user mean throughput, all users
     handovers: int
     distance_flown_m: float  # all UAVs together
+    # users served over the epoch's upper bound (K disks of radius R anywhere), ratio of the
+    # run's means; -1 when the bound is off (metrics.upper_bound)
+    served_bound_fraction: float = -1.0
+    min_uav_distance_m: float = -1.0  # the least distance between two UAVs at any tick (-1: one UAV)
 
     def as_dict(self) -> dict[str, float | int]:
         return asdict(self)
 
+
+NOT_MEASURED = frozenset({"served_bound_fraction", "min_uav_distance_m"})  # -1: not measured in this run
 
 ROWS: tuple[tuple[str, str, str], ...] = (
     ("simulated_s", "measured time", "s"),
@@ -53,6 +59,8 @@ ROWS: tuple[tuple[str, str, str], ...] = (
     ("jain_fairness", "Jain fairness", "index"),
     ("handovers", "handovers", "count"),
     ("distance_flown_m", "UAV distance flown", "m"),
+    ("served_bound_fraction", "served / upper bound", "fraction"),
+    ("min_uav_distance_m", "least UAV separation", "m"),
 )
 
 
@@ -83,6 +91,9 @@ class Summarizer:
         self.per_user: np.ndarray | None = None
         self.last_uav: np.ndarray | None = None
         self.flown = 0.0
+        self.bound = 0.0
+        self.bound_served = 0
+        self.min_sep = np.inf
 
     def emit(self, record: Record) -> None:
         if record.time_ns < self.warmup_ns:  # the warm-up is recorded, never measured
@@ -95,6 +106,11 @@ class Summarizer:
             self.urllc_sat += record.urllc_satisfied
             self.urllc_user_ticks += record.urllc_total
             self.served += record.served
+            if record.served_bound >= 0:
+                self.bound += record.served_bound
+                self.bound_served += record.served
+            if record.min_uav_distance_m >= 0:
+                self.min_sep = min(self.min_sep, record.min_uav_distance_m)
         elif isinstance(record, UeState):
             if self.per_user is None:
                 self.per_user = np.zeros(len(record.id))
@@ -135,4 +151,6 @@ class Summarizer:
             jain_fairness=jain(per_user),
             handovers=self.handovers,
             distance_flown_m=self.flown,
+            served_bound_fraction=self.bound_served / self.bound if self.bound > 0 else -1.0,
+            min_uav_distance_m=float(self.min_sep) if np.isfinite(self.min_sep) else -1.0,
         )

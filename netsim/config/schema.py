@@ -126,6 +126,9 @@ class UavsSection(_Section):
     altitude_m: Annotated[float, Field(gt=0, le=10_000, allow_inf_nan=False)] = 50.0
     max_speed_mps: Annotated[float, Field(ge=0, le=500, allow_inf_nan=False)] = 10.0
     placement: Literal["hotspots", "grid"] = "grid"
+    # the least horizontal distance between two UAVs at every instant (planners that plan as
+    # a fleet keep it: "joint"; every run logs the least pairwise distance per tick)
+    min_separation_m: Annotated[float, Field(ge=0, le=10_000, allow_inf_nan=False)] = 10.0
 
 
 class ManhattanSection(_Section):
@@ -185,8 +188,25 @@ class AssociationSection(_Section):
     stickiness: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.1
 
 
+class JointSection(_Section):
+    """The ``joint`` planner (docs/planners.md): solver, candidates, search effort."""
+
+    # "exact": a MILP (HiGHS) over every UAV's candidates x users; "fast": greedy then local
+    # search over the lattice and each user's nearest point; "auto": exact for fleets of at most
+    # exact_max_uavs UAVs with at most exact_max_users users within reach + R of one, else fast
+    solver: Literal["exact", "fast", "auto"] = "auto"
+    cell_m: Annotated[float, Field(ge=0.5, le=100, allow_inf_nan=False)] = 5.0
+    exact_max_uavs: Annotated[int, Field(ge=0, le=10_000)] = 4
+    exact_max_users: Annotated[int, Field(ge=0, le=1_000_000)] = 64
+    local_search_rounds: Annotated[int, Field(ge=0, le=1000)] = 4
+    # look-ahead: a UAV relocates toward a disk of the upper bound's optimum when serving its
+    # users there for the horizon's remaining slots beats what it serves here over the horizon
+    # (0: the one-slot objective alone)
+    horizon_slots: Annotated[int, Field(ge=0, le=10_000)] = 10
+
+
 class PlannerSection(_Section):
-    kind: Literal["hover", "centroid", "paper", "benchmark", "exact"] = "exact"
+    kind: Literal["hover", "centroid", "paper", "benchmark", "exact", "joint"] = "exact"
     cell_m: Annotated[float, Field(ge=0.1, le=100, allow_inf_nan=False)] = 1.0
     zone: Literal["apollonius", "meb"] = "apollonius"
     embb_average: Literal["overlap", "area"] = "overlap"
@@ -202,6 +222,19 @@ class PlannerSection(_Section):
     reliability_epsilon: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 1.0
     # what r_i = |v|·Δt is made of: the slot's own velocity (an oracle), v_max, or the last slot's
     radius_source: Literal["slot", "max", "last"] = "slot"
+    # paper and exact: also plan for the unserved users within reach + R of the UAV (each
+    # claimed by the nearest UAV); off, the paper's planners see only the users they serve
+    include_unserved: bool = False
+    joint: JointSection = JointSection()
+
+
+BOUND_MAX_USERS = 400  # the per-epoch upper bound is an exact MILP: kept to scenarios this size
+
+
+class MetricsSection(_Section):
+    # per epoch, the most users K disks of radius R could serve (l each, URLLC first) if the
+    # UAVs could jump anywhere: logged on /metrics, and the summary's served_bound_fraction
+    upper_bound: bool = False
 
 
 class Scenario(_Section):
@@ -216,6 +249,7 @@ class Scenario(_Section):
     traffic: TrafficSection = TrafficSection()
     association: AssociationSection = AssociationSection()
     planner: PlannerSection = PlannerSection()
+    metrics: MetricsSection = MetricsSection()
 
 
 def _is_multiple(value_s: float, base_s: float) -> bool:
@@ -272,6 +306,16 @@ def check_scenario(sc: Scenario) -> None:
             "nothing would be measured",
         )
     u, v, b = sc.users, sc.uavs, sc.buildings
+    if sc.planner.include_unserved and sc.planner.kind not in ("paper", "exact"):
+        raise ConfigError(
+            "planner.include_unserved",
+            f"applies to the paper and exact planners (planner.kind = {sc.planner.kind!r})",
+        )
+    if sc.metrics.upper_bound and u.count > BOUND_MAX_USERS:
+        raise ConfigError(
+            "metrics.upper_bound",
+            f"the bound is an exact MILP per epoch, kept to {BOUND_MAX_USERS} users (got {u.count})",
+        )
     for key, speed in (
         ("users.speed_mps", u.speed_mps),
         ("users.random_waypoint.min_speed_mps", u.random_waypoint.min_speed_mps),

@@ -7,10 +7,15 @@ so at every instant:
 
 1. ``MOVE``       users and UAVs advance to ``t``; at an epoch, users draw their
                   velocity for the next slot (held for the whole slot);
-2. ``ASSOCIATE``  (epochs) users are assigned to UAVs under the antenna cap;
-3. ``PLAN``       (epochs) each UAV's planner picks its target; UAV velocities are set;
-4. ``COLLECT``    (epochs) the epoch's plans are recorded;
-5. ``MEASURE``    (every tick) links are evaluated with fading and every state recorded.
+2. ``ASSOCIATE``  (epochs) users are assigned to UAVs under the antenna cap, at the UAVs'
+                  current positions (planners that leave association to the engine);
+3. ``PLAN``       (epochs) the fleet planner picks every UAV's target (the per-UAV
+                  planners: each UAV for the users it serves); UAV velocities are set;
+4. ``ADOPT``      (epochs, planners that intend an association: ``joint``) the plan's
+                  association is adopted if every intended link is feasible measured from
+                  the targets, else the engine's own optimal assignment over those links;
+5. ``COLLECT``    (epochs) the epoch's plans are recorded;
+6. ``MEASURE``    (every tick) links are evaluated with fading and every state recorded.
 
 Ticks are at ``k·tick`` for ``0 ≤ k < duration/tick``; each measurement stands
 for the interval ``[t, t + tick)``. Random numbers are named, not consumed
@@ -26,7 +31,7 @@ import time
 from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Any, assert_never
+from typing import Any, assert_never, cast
 
 import numpy as np
 import simpy
@@ -35,7 +40,17 @@ from numpy.typing import NDArray
 from netsim.analysis.summary import RunSummary, Summarizer
 from netsim.association import LinkTable, associate, count_handovers
 from netsim.engine.build import World, build_world
-from netsim.planning import Plan, Planner, Snapshot, make_planner
+from netsim.planning import (
+    FleetPlan,
+    FleetPlanner,
+    FleetSnapshot,
+    PerUav,
+    Plan,
+    Planner,
+    Snapshot,
+    make_fleet_planner,
+)
+from netsim.planning.bound import served_bound
 from netsim.record.records import (
     AssociationRecord,
     BuildingsRecord,
@@ -59,8 +74,9 @@ class Phase(IntEnum):
     MOVE = 1
     ASSOCIATE = 2
     PLAN = 3
-    COLLECT = 4
-    MEASURE = 5
+    ADOPT = 4
+    COLLECT = 5
+    MEASURE = 6
 
 
 def at(env: simpy.Environment, t_ms: int, phase: Phase) -> simpy.Event:
@@ -86,6 +102,8 @@ class State:
     epoch_pos: FloatArray  # user positions at the last epoch (for radius_source = "last")
     last_disp: FloatArray  # user displacement over the last slot [m] (NaN before the first)
     plans: list[Plan | None] = field(default_factory=list)
+    fleet_plan: FleetPlan | None = None
+    bound: float = -1.0  # the epoch's upper bound on users served (-1: not computed)
     events: list[tuple[int, str, int]] = field(default_factory=list)  # (t_ms, phase, uav) trace
 
 
@@ -103,7 +121,7 @@ class Simulation:
         self,
         world: World,
         sink: Sink,
-        planner: Planner | None = None,
+        planner: Planner | FleetPlanner | None = None,
         on_tick: Callable[[float], None] | None = None,
         trace: bool = False,
         record_timing: bool = True,
@@ -111,7 +129,13 @@ class Simulation:
         sc = world.config
         self.world = world
         self.sc = sc
-        self.planner = planner or make_planner(sc.planner)
+        self.planner: FleetPlanner
+        if planner is None:
+            self.planner = make_fleet_planner(sc.planner)
+        elif isinstance(planner, PerUav) or hasattr(planner, "plan_fleet"):
+            self.planner = cast(FleetPlanner, planner)
+        else:  # a per-UAV planner: each UAV plans alone
+            self.planner = PerUav(cast(Planner, planner), sc.planner.include_unserved)
         self.summarizer = Summarizer(sc.scenario.tick_s, sc.scenario.warmup_s)
         self.sink = TeeSink([sink, self.summarizer])
         self.on_tick = on_tick
@@ -181,13 +205,24 @@ class Simulation:
 
     def association_process(self) -> Generator[simpy.Event, Any, None]:
         st, sc = self.state, self.sc
-        for ev in self._ticks(Phase.ASSOCIATE, self.epoch_ms):
+        intends = self.planner.intends
+        for ev in self._ticks(Phase.ADOPT if intends else Phase.ASSOCIATE, self.epoch_ms):
             yield ev
             self._mark("associate")
-            links = self.link_table()
-            new = associate(
-                links, self.world.is_urllc, sc.uavs.antennas, st.serving, sc.association.stickiness
-            )
+            if sc.metrics.upper_bound:
+                st.bound = float(
+                    served_bound(st.ue_pos, sc.uavs.count, sc.uavs.antennas, sc.uavs.coverage_radius_m)
+                )
+            intent = 0
+            if intends and st.fleet_plan is not None and st.fleet_plan.association is not None:
+                links = self.link_table(st.uav_target)
+                new = st.fleet_plan.association.astype(np.int64)
+                intent = 1
+                if not self.feasible(links, new):
+                    new = self.own_association(links)
+                    intent = 2
+            else:
+                new = self.own_association(self.link_table())
             handovers = count_handovers(st.serving, new)
             st.serving = new
             # shadowing: one draw per (user, serving UAV, epoch), whoever else is served
@@ -197,23 +232,43 @@ class Simulation:
             st.shadow_z[ue] = self.world.draws.normal("shadowing", ue, time=epoch, sub=new[ue])[:, 0]
             n = len(new)
             self.sink.emit(
-                AssociationRecord(int(self.env.now) * MS_TO_NS, np.arange(n), new.copy(), handovers)
+                AssociationRecord(int(self.env.now) * MS_TO_NS, np.arange(n), new.copy(), handovers, intent)
             )
 
-    def planning_process(self, uav: int) -> Generator[simpy.Event, Any, None]:
+    def own_association(self, links: LinkTable) -> NDArray[np.int64]:
+        sc = self.sc
+        return associate(
+            links, self.world.is_urllc, sc.uavs.antennas, self.state.serving, sc.association.stickiness
+        )
+
+    def feasible(self, links: LinkTable, intent: NDArray[np.int64]) -> bool:
+        """Every intended link within R (``links``) and at most l users per UAV."""
+        k = self.sc.uavs.count
+        if len(intent) != len(links.eligible) or np.any((intent < -1) | (intent >= k)):
+            return False
+        ue = np.flatnonzero(intent >= 0)
+        if not np.all(links.eligible[ue, intent[ue]]):
+            return False
+        return bool(np.all(np.bincount(intent[ue], minlength=k) <= self.sc.uavs.antennas))
+
+    def planning_process(self) -> Generator[simpy.Event, Any, None]:
         st, sc = self.state, self.sc
         epoch_s = sc.scenario.epoch_s
+        size = np.array(sc.region.size_m)
         for ev in self._ticks(Phase.PLAN, self.epoch_ms):
             yield ev
-            self._mark("plan", uav)
-            plan = self.planner.plan(self.snapshot(uav))
-            target = np.clip(np.asarray(plan.target, dtype=np.float64), 0.0, np.array(sc.region.size_m))
-            delta = target - st.uav_pos[uav]
-            dist = float(np.hypot(*delta))
-            speed = min(dist / epoch_s, sc.uavs.max_speed_mps)
-            st.uav_target[uav] = target
-            st.uav_vel[uav] = delta / dist * speed if dist > 0 else 0.0
-            st.plans[uav] = plan
+            for uav in range(sc.uavs.count):
+                self._mark("plan", uav)
+            fleet = self.planner.plan_fleet(self.fleet_snapshot())
+            for uav, plan in enumerate(fleet.plans):
+                target = np.clip(np.asarray(plan.target, dtype=np.float64), 0.0, size)
+                delta = target - st.uav_pos[uav]
+                dist = float(np.hypot(*delta))
+                speed = min(dist / epoch_s, sc.uavs.max_speed_mps)
+                st.uav_target[uav] = target
+                st.uav_vel[uav] = delta / dist * speed if dist > 0 else 0.0
+                st.plans[uav] = plan
+            st.fleet_plan = fleet
 
     def collect_process(self) -> Generator[simpy.Event, Any, None]:
         st = self.state
@@ -236,6 +291,7 @@ class Simulation:
                     embb_throughput_bps=np.array([p.embb_throughput_bps for p in plans]),
                     candidates=tuple(np.asarray(p.candidates, dtype=np.float64) for p in plans),
                     wall_time_s=np.array([p.wall_time_s if self.record_timing else 0.0 for p in plans]),
+                    planned_users=st.fleet_plan.planned_users if st.fleet_plan is not None else (),
                 )
             )
 
@@ -309,6 +365,8 @@ class Simulation:
                     urllc_satisfied=int(ok.sum()),
                     urllc_total=int(w.is_urllc.sum()),
                     served=len(ue),
+                    min_uav_distance_m=min_pair_distance(st.uav_pos),
+                    served_bound=st.bound,
                 )
             )
             if (now_ms + self.tick_ms) % self.epoch_ms == 0:  # the slot's last tick: close its chunk
@@ -317,17 +375,19 @@ class Simulation:
                 self.on_tick(now_ms / 1000.0)
 
     # -- per-epoch computations ------------------------------------------------------------------
-    def link_table(self) -> LinkTable:
-        """Mean-channel quality of every (user, UAV) pair within the coverage radius."""
+    def link_table(self, uav_xy: FloatArray | None = None) -> LinkTable:
+        """Mean-channel quality of every (user, UAV) pair within the coverage radius, the UAVs
+        where they are (or at ``uav_xy``: a plan's targets)."""
         st, sc, w = self.state, self.sc, self.world
         n, k = sc.users.count, sc.uavs.count
+        xy = st.uav_pos if uav_xy is None else uav_xy
         d_h = np.hypot(
-            st.ue_pos[:, None, 0] - st.uav_pos[None, :, 0],
-            st.ue_pos[:, None, 1] - st.uav_pos[None, :, 1],
+            st.ue_pos[:, None, 0] - xy[None, :, 0],
+            st.ue_pos[:, None, 1] - xy[None, :, 1],
         )
         eligible = d_h <= sc.uavs.coverage_radius_m
         ui, uj = np.nonzero(eligible)
-        a = self._uav_xyz()[uj]
+        a = np.column_stack([xy, np.full(k, sc.uavs.altitude_m)])[uj]
         b = self._ue_xyz(ui)
         los = line_of_sight(w.buildings, a, b)
         rate_pairs = w.channel.rate_bps(w.channel.mean_snr_db(np.linalg.norm(a - b, axis=1), los))
@@ -354,33 +414,33 @@ class Simulation:
             case _:
                 assert_never(sc.planner.radius_source)
 
-    def snapshot(self, uav: int) -> Snapshot:
+    def fleet_snapshot(self) -> FleetSnapshot:
         st, sc, w = self.state, self.sc, self.world
         epoch_s = sc.scenario.epoch_s
-        mine = st.serving == uav
-        radius = self.user_radius()
-        u = mine & w.is_urllc
-        e = mine & ~w.is_urllc
-        return Snapshot(
+        return FleetSnapshot(
             time_s=self.env.now / 1000.0,
-            uav=uav,
-            position=st.uav_pos[uav],
-            altitude_m=sc.uavs.altitude_m,
-            reach_m=sc.uavs.max_speed_mps * epoch_s,
-            coverage_radius_m=sc.uavs.coverage_radius_m,
             epoch_s=epoch_s,
-            user_height_m=sc.users.height_m,
             region_m=sc.region.size_m,
+            altitude_m=sc.uavs.altitude_m,
+            user_height_m=sc.users.height_m,
+            coverage_radius_m=sc.uavs.coverage_radius_m,
+            antennas=sc.uavs.antennas,
+            min_separation_m=sc.uavs.min_separation_m,
             urllc_rate_bps=sc.traffic.urllc_rate_bps,
             buildings=w.buildings,
             channel=w.channel,
-            urllc_pos=st.ue_pos[u],
-            urllc_radius=radius[u],
-            urllc_ids=np.flatnonzero(u),
-            embb_pos=st.ue_pos[e],
-            embb_radius=radius[e],
-            embb_ids=np.flatnonzero(e),
+            user_pos=st.ue_pos,
+            user_radius=self.user_radius(),
+            is_urllc=w.is_urllc,
+            serving=st.serving,
+            uav_pos=st.uav_pos,
+            uav_reach=np.full(sc.uavs.count, sc.uavs.max_speed_mps * epoch_s),
         )
+
+    def snapshot(self, uav: int) -> Snapshot:
+        """UAV ``uav``'s per-UAV snapshot: the users it serves."""
+        fs = self.fleet_snapshot()
+        return fs.uav_snapshot(uav, fs.serving == uav)
 
     # -- driver ------------------------------------------------------------------------------------
     def run(self) -> RunResult:
@@ -390,13 +450,20 @@ class Simulation:
         env = self.env
         env.process(self.mobility_process())
         env.process(self.association_process())
-        for j in range(self.sc.uavs.count):
-            env.process(self.planning_process(j))
+        env.process(self.planning_process())
         env.process(self.collect_process())
         env.process(self.measurement_process())
         env.run(until=self.duration_ms)
         self.sink.close()
         return RunResult(self.summarizer.summary(), time.perf_counter() - t0, self.planner.name)
+
+
+def min_pair_distance(xy: FloatArray) -> float:
+    """The least horizontal distance between two of the points (−1 with fewer than two)."""
+    if len(xy) < 2:
+        return -1.0
+    i, j = np.triu_indices(len(xy), k=1)
+    return float(np.min(np.hypot(xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1])))
 
 
 def run_scenario(sc: Any, sink: Sink, on_tick: Callable[[float], None] | None = None) -> RunResult:

@@ -90,8 +90,14 @@ def arrangement_vertices(
     h_max = np.sqrt(max(d3_limit**2 - dh * dh, 0.0))
     rho = np.minimum(snap.coverage_radius_m, h_max) - radius
     keep = rho >= 0
-    c = np.vstack([snap.position[None, :], center[keep]])
-    rr = np.concatenate([[snap.reach_m], rho[keep]])
+    return disk_arrangement(snap, center[keep], rho[keep])
+
+
+def disk_arrangement(snap: Snapshot, center: FloatArray, rho: FloatArray) -> FloatArray:
+    """The leftmost point of every non-empty intersection of some of the disks (center, rho),
+    A and the region can contain, inside A and the region (see :func:`arrangement_vertices`)."""
+    c = np.vstack([snap.position[None, :], center])
+    rr = np.concatenate([[snap.reach_m], rho])
     pts = [c - np.column_stack([rr, np.zeros(len(rr))])]  # each disk's leftmost point
     i, j = np.triu_indices(len(c), k=1)
     delta = c[j] - c[i]
@@ -481,7 +487,21 @@ def _from_free_tables(
 def embb_throughput_polar(
     snap: Snapshot, cells: FloatArray, center: FloatArray, radius: FloatArray, average: str
 ) -> FloatArray:
-    """T(z) of Algorithm 2 for each cell (bit/s) from exact LoS and NLoS areas
+    """T(z) = Σ_i T_iz for each cell (bit/s): (N,), from :func:`embb_pair_throughput`."""
+    zi, _, t = embb_pair_throughput(snap, cells, center, radius, average)
+    return np.bincount(zi, weights=t, minlength=len(cells)).astype(np.float64)
+
+
+def embb_pair_throughput(
+    snap: Snapshot,
+    cells: FloatArray,
+    center: FloatArray,
+    radius: FloatArray,
+    average: str,
+    pairs: tuple[IntArray, IntArray] | None = None,
+) -> tuple[IntArray, IntArray, FloatArray]:
+    """T_iz of Algorithm 2 (bit/s) for the (cell, user) pairs ``pairs`` (default: every pair
+    whose disks overlap), as (cell index, user index, T_iz), from exact LoS and NLoS areas
     (``planner.embb_quadrature = "polar"``): T_iz = ∫ rate dA over D_o(iz) = D_i ∩ disk(z, R)
     minus the footprints, LoS where the point is outside every building's shadow cast from
     z, divided by |D_o| (``overlap``) or by |D_i minus the footprints| (``area``); 0 when
@@ -494,16 +514,21 @@ def embb_throughput_polar(
     (cubic interpolation). docs/planners.md states the measured error."""
     center = np.asarray(center, np.float64).reshape(-1, 2)
     radius = np.asarray(radius, np.float64).reshape(-1)
-    total = np.zeros(len(cells))
     n = len(center)
+    none = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
     if len(cells) == 0 or n == 0:
-        return total
+        return none
     R = snap.coverage_radius_m
     dh = snap.altitude_m - snap.user_height_m
-    d = np.hypot(cells[:, None, 0] - center[None, :, 0], cells[:, None, 1] - center[None, :, 1])
-    zi, ui = np.nonzero(within(d, R + radius[None, :]))
+    if pairs is None:
+        d = np.hypot(cells[:, None, 0] - center[None, :, 0], cells[:, None, 1] - center[None, :, 1])
+        zi, ui = np.nonzero(within(d, R + radius[None, :]))
+        dz = d[zi, ui]
+    else:
+        zi, ui = (np.asarray(a, np.int64) for a in pairs)
+        dz = np.hypot(cells[zi, 0] - center[ui, 0], cells[zi, 1] - center[ui, 1])
     if len(zi) == 0:
-        return total
+        return none
     # one table serves every plan of a run: every point integrated is within R of z
     tables = rate_primitives(snap.channel, dh, R)
     quad = (POLAR_NODES, POLAR_WEIGHTS, POLAR_MAX_PANEL_RAD)
@@ -520,7 +545,6 @@ def embb_throughput_polar(
         return kernels.area_integrals(q, ground, reach, tables, quad, marks)
 
     out = integrals(cells, R, zi, ui, True)
-    dz = d[zi, ui]
     rate = out[:, 0] + out[:, 1]
     area = out[:, 2]
     free = np.isnan(out[:, 0])
@@ -548,7 +572,7 @@ def embb_throughput_polar(
     if average != "area" and free.any():
         # the mean over the lens, however thin (its interpolated area may round to 0 near R + r)
         t[free] = np.where(dz[free] < R + radius[ui[free]], mean, 0.0)
-    return np.bincount(zi, weights=t, minlength=len(cells)).astype(np.float64)
+    return zi, ui, t
 
 
 def choose(cells: FloatArray, score: FloatArray, origin: FloatArray) -> int:

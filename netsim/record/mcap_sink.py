@@ -25,8 +25,9 @@ from netsim.signals import critical
 PROFILE = "netsim"
 # The log format's version: bumped whenever a topic gains, loses or changes a field.
 # 1: netsim before common random numbers (no metadata key); 2: /link/state has shadowing_db
-# and fading_db, summaries leave out scenario.warmup_s.
-LOG_FORMAT = "2"
+# and fading_db, summaries leave out scenario.warmup_s; 3: /association has intent, /plan
+# has planned_users, /metrics has min_uav_distance_m and served_bound.
+LOG_FORMAT = "3"
 
 _ITEM = {
     "FloatArray": {"type": "number"},

@@ -81,6 +81,7 @@ class AssociationRecord(Record):
     ue: IntArray
     uav: IntArray  # -1: unserved
     handovers: int  # users that changed UAV at this epoch
+    intent: int = 0  # 0: the engine's own assignment; 1: the plan's intended one; 2: infeasible, own
 
 
 @dataclass(frozen=True)
@@ -97,6 +98,7 @@ class PlanRecord(Record):
     embb_throughput_bps: FloatArray  # T(z*)
     candidates: tuple[FloatArray, ...]  # (k, 2) cells per UAV
     wall_time_s: FloatArray  # the only field that is not deterministic
+    planned_users: tuple[tuple[int, ...], ...] = ()  # per UAV, the users its plan is for (joint: intended)
 
 
 @dataclass(frozen=True)
@@ -108,6 +110,8 @@ class MetricsRecord(Record):
     urllc_satisfied: int
     urllc_total: int
     served: int
+    min_uav_distance_m: float = -1.0  # least horizontal distance between two UAVs now (-1: one UAV)
+    served_bound: float = -1.0  # the epoch's upper bound on users served (-1: metrics.upper_bound off)
 
 
 ALL_RECORDS: tuple[type[Record], ...] = (

@@ -409,6 +409,8 @@ def test_csv_tables_have_their_columns(logged, tmp_path):
         "urllc_satisfied",
         "urllc_total",
         "served",
+        "min_uav_distance_m",
+        "served_bound",
         "warmup",
     ]
     assert headers[2][:2] == ["time_s", "uav"] and headers[2][-1] == "warmup"

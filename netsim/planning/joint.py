@@ -1,0 +1,676 @@
+"""The ``joint`` planner: every UAV's target and the association chosen together, every epoch.
+
+The objective (docs/planners.md), maximised in strict lexicographic order over a target z_j
+per UAV and an assignment of users to UAVs (each user at most once, at most l per UAV):
+
+1. URLLC users covered by their UAV: covered(z_j, i), the same full-disk LoS-and-rate test
+   as ``exact`` (``planner.coverage``);
+2. users served: e_i within R of z_j;
+3. eMBB throughput: Σ T_iz over the served eMBB users (Algorithm 2's T_iz,
+   ``planner.embb_quadrature``, ``planner.embb_average``);
+4. least displacement Σ |z_j − p_j|.
+
+Constraints: z_j in its reach disk and the region (a candidate of UAV j: its position, the
+lattice of its reach at ``planner.joint.cell_m``, and with ``planner.candidates =
+"vertices"`` the vertices of the arrangement of the R-disks and coverable disks of the users
+it can reach); and every two UAVs at least ``uavs.min_separation_m`` apart at every instant
+of the slot. UAVs fly straight at constant speed and arrive at the slot's end, so the
+distance of a pair is |Δp + s(Δz − Δp)| for s in [0, 1], whose minimum is closed-form. A pair
+already closer than the separation must not get closer than it is (staying put is always
+feasible).
+
+Solvers (``planner.joint.solver``):
+
+* ``exact``: a MILP (HiGHS through :func:`scipy.optimize.milp`): x_jc = UAV j at candidate c,
+  y_jci = user i served by j from c; one candidate per UAV, y_jci ≤ x_jc, Σ_i y_jci ≤ l·x_jc,
+  each user once, and x_jc + Σ_{c' in conflict} x_j'c' ≤ 1 for separation. The tiers are
+  one weighted objective, (N+1)²·[covered] + (N+1)·[served] + T_iz/T_max per link and
+  ε·(1 − |z − p|/reach) per UAV (ε = 10⁻⁵/K): exact for tiers 1–2; tiers 3 and 4 are
+  resolved to 10⁻⁵ of their normalised scales.
+* ``fast``: greedy on marginal gain (the UAV and candidate that add the most, its best l
+  unclaimed users, repeated K times, separation kept), then local search (each UAV in turn
+  moves to its best candidate against the others' users; kept if the whole objective
+  improves), then the exact association at the chosen targets. ``tools/bench.py plan``
+  measures its gap to ``exact``.
+* ``auto``: ``exact`` while the MILP has at most ``planner.joint.exact_max_links`` links
+  (UAV, candidate, user), else ``fast``.
+
+Either way the association returned is the exact lexicographic optimum at the chosen targets
+(:func:`netsim.association.assign_lexicographic`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from netsim.association import assign_lexicographic
+from netsim.config.schema import BOUND_MAX_USERS, PlannerSection
+from netsim.planning.base import Plan
+from netsim.planning.bound import candidate_sets
+from netsim.planning.coverage import (
+    arrangement_vertices,
+    candidate_cells,
+    coverage_matrix,
+    coverage_matrix_exact,
+    disk_arrangement,
+    embb_pair_throughput,
+    embb_throughput,
+    los_distance_limit,
+    point_sets,
+)
+from netsim.planning.fleet import FleetPlan, FleetSnapshot
+from netsim.tolerances import within
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+TIE = 1e-9  # relative: two eMBB throughputs this close are equal (then displacement decides)
+EPSILON = 1e-5  # the MILP's weight of tier 4, over K; tier 3's resolution there too
+LOCAL_WIDTH = 2  # candidates per UAV and free-set the local search judges exactly
+FAST_VERTEX_USERS = 24  # the fast solver adds the arrangement's vertices for UAVs reaching this many
+PRUNE_MAX = 5e7  # dominance pruning of a UAV's candidates when C² · n is at most this
+
+
+@dataclass(frozen=True)
+class UavTable:
+    """One UAV's candidates and what each offers each user it can reach."""
+
+    uav: int
+    cells: FloatArray  # (C, 2), cells[0] = the UAV's position
+    users: IntArray  # (n,) global ids, URLLC first
+    eligible: BoolArray  # (C, n): e_i within R of the cell
+    covered: BoolArray  # (C, n): covered(z, i) (False for eMBB users)
+    t: FloatArray  # (C, n): T_iz [bit/s] of eMBB users where eligible, else 0
+    disp: FloatArray  # (C,): |z − p| [m] (or to the goal of a relocating UAV)
+    relocating: bool = False  # headed for a goal beyond this slot's reach (the look-ahead)
+
+
+@dataclass(frozen=True)
+class Value:
+    """The objective's tiers for one solution; compared lexicographically."""
+
+    covered: int
+    served: int
+    embb_bps: float
+    disp_m: float
+
+    def better(self, other: Value) -> bool:
+        if (self.covered, self.served) != (other.covered, other.served):
+            return (self.covered, self.served) > (other.covered, other.served)
+        scale = max(abs(self.embb_bps), abs(other.embb_bps), 1e-300)
+        if abs(self.embb_bps - other.embb_bps) > TIE * scale:
+            return self.embb_bps > other.embb_bps
+        return self.disp_m < other.disp_m - 1e-9
+
+
+def gap(best: Value, other: Value) -> float:
+    """How far ``other`` falls short of ``best``: on tiers 1–2, the shortfall of covered + served
+    over best's; if those agree, the relative shortfall of the eMBB throughput (0 if none)."""
+    top, mine = best.covered + best.served, other.covered + other.served
+    if top != mine:
+        return (top - mine) / top if top else 0.0
+    if best.embb_bps > 0:
+        return max(0.0, (best.embb_bps - other.embb_bps) / best.embb_bps)
+    return 0.0
+
+
+def min_distance(pa: FloatArray, za: FloatArray, pb: FloatArray, zb: FloatArray) -> FloatArray:
+    """Least distance over the slot between UAV a (pa → za) and b (pb → zb), both flying straight
+    at constant speed over the same slot: (len(za), len(zb)) for one pa, pb."""
+    dp = np.asarray(pa, np.float64) - np.asarray(pb, np.float64)  # (2,)
+    dz = za[:, None, :] - zb[None, :, :]  # (Ca, Cb, 2)
+    v = dz - dp  # relative displacement over the slot
+    vv = np.einsum("abk,abk->ab", v, v)
+    s = np.clip(-np.einsum("abk,k->ab", v, dp) / np.where(vv > 0, vv, 1.0), 0.0, 1.0)
+    closest = dp[None, None, :] + s[..., None] * v
+    return np.asarray(np.hypot(closest[..., 0], closest[..., 1]))
+
+
+def conflicts(pa: FloatArray, za: FloatArray, pb: FloatArray, zb: FloatArray, sep: float) -> BoolArray:
+    """Which (candidate of a, candidate of b) pairs break the separation: closer than
+    min(sep, the pair's distance now) at some instant."""
+    need = min(sep, float(np.hypot(*(np.asarray(pa) - np.asarray(pb)))))
+    return np.asarray(min_distance(pa, za, pb, zb) < need - 1e-9)
+
+
+def reachable(fs: FleetSnapshot, j: int) -> BoolArray:
+    """The users within reach + R of UAV j: those it could serve at the slot's end."""
+    p = fs.uav_pos[j]
+    d0 = np.hypot(fs.user_pos[:, 0] - p[0], fs.user_pos[:, 1] - p[1])
+    return np.asarray(within(d0, float(fs.uav_reach[j]) + fs.coverage_radius_m))
+
+
+def uav_table(
+    fs: FleetSnapshot,
+    cfg: PlannerSection,
+    j: int,
+    cells: FloatArray | None = None,
+    goal: FloatArray | None = None,
+    vertices: bool = True,
+) -> UavTable:
+    """UAV j's candidates (``cells``, or its own: see the module doc; the arrangement's
+    vertices with ``vertices``, or for at most FAST_VERTEX_USERS users) and, for every user
+    within reach + R of it, eligibility, coverage and T_iz from each candidate; ``disp`` is
+    the distance from each candidate to ``goal`` (default: the UAV's position)."""
+    R = fs.coverage_radius_m
+    p = fs.uav_pos[j]
+    reach = float(fs.uav_reach[j])
+    snap = fs.uav_snapshot(j, reachable(fs, j))
+    nu = len(snap.urllc_ids)
+    ids = np.concatenate([snap.urllc_ids, snap.embb_ids]).astype(np.int64)
+    pos = np.vstack([snap.urllc_pos, snap.embb_pos]).reshape(-1, 2)
+    limit = los_distance_limit(snap.channel, snap.urllc_rate_bps, cfg.reliability_epsilon)
+    if cells is None:
+        parts = [candidate_cells(snap, cfg.joint.cell_m)]
+        if cfg.candidates == "vertices" and len(ids):
+            parts.append(nearest_points(snap.position, reach, snap.region_m, pos, np.full(len(ids), R)))
+            if vertices or len(ids) <= FAST_VERTEX_USERS:
+                parts.append(disk_arrangement(snap, pos, np.full(len(ids), R)))
+                if nu:
+                    parts.append(arrangement_vertices(snap, snap.urllc_pos, snap.urllc_radius, limit))
+        cells = np.vstack(parts)
+    d = np.hypot(cells[:, None, 0] - pos[None, :, 0], cells[:, None, 1] - pos[None, :, 1])
+    eligible = within(d, R)
+    covered = np.zeros_like(eligible)
+    if nu:
+        if cfg.coverage == "exact":
+            covered[:, :nu] = coverage_matrix_exact(snap, cells, snap.urllc_pos, snap.urllc_radius, limit)
+        else:
+            sets = point_sets(snap.urllc_pos, snap.urllc_radius, cfg.cell_m, snap.buildings)
+            covered[:, :nu] = coverage_matrix(snap, cells, sets, limit)
+    covered &= eligible
+    t = np.zeros(eligible.shape)
+    if len(ids) > nu:
+        zi, ui = np.nonzero(eligible[:, nu:])
+        if cfg.embb_quadrature == "polar":
+            zi, ui, tz = embb_pair_throughput(
+                snap, cells, snap.embb_pos, snap.embb_radius, cfg.embb_average, (zi, ui)
+            )
+            t[zi, nu + ui] = tz
+        else:
+            for u in range(len(ids) - nu):
+                rows = zi[ui == u]
+                sets = point_sets(
+                    snap.embb_pos[u : u + 1], snap.embb_radius[u : u + 1], cfg.cell_m, snap.buildings
+                )
+                t[rows, nu + u] = embb_throughput(snap, cells[rows], sets, cfg.embb_average, cfg.cell_m)
+    g = p if goal is None else goal
+    disp = np.hypot(cells[:, 0] - g[0], cells[:, 1] - g[1])
+    return UavTable(j, cells, ids, eligible, covered, t, disp)
+
+
+def nearest_points(
+    p: FloatArray, reach: float, region: tuple[float, float], center: FloatArray, rho: FloatArray
+) -> FloatArray:
+    """For each disk (center, rho) not holding p, its point nearest p, where that is within
+    reach and the region: the least move that brings the disk's user in (tier 4's optimum)."""
+    delta = center - p
+    d = np.hypot(delta[:, 0], delta[:, 1])
+    go = (d > rho) & (d - rho <= reach)
+    pts = p + delta[go] * ((d[go] - rho[go]) / d[go])[:, None]
+    inside = (pts[:, 0] >= 0) & (pts[:, 0] <= region[0]) & (pts[:, 1] >= 0) & (pts[:, 1] <= region[1])
+    return np.asarray(pts[inside]).reshape(-1, 2)
+
+
+def prune(table: UavTable) -> UavTable:
+    """Drop the candidates another one dominates: at least as good for every user on every
+    tier (covered, eligible, T_iz) and no farther; of equal ones the nearest (then the first)
+    stays. Exact for the joint optimum when the UAV's moves cannot conflict with another's."""
+    c, n = table.eligible.shape
+    if c <= 1 or c * c * max(n, 1) > PRUNE_MAX:
+        return table
+    cov, el, t, disp = table.covered, table.eligible, table.t, table.disp
+    keep = np.ones(c, dtype=bool)
+    order = np.lexsort((np.arange(c), disp))  # nearest first: a dominator comes before its equals
+    for a in order:
+        if not keep[a]:
+            continue
+        # candidates a dominates (a is no farther, at least as good everywhere)
+        dom = (
+            np.all(cov[a] >= cov, axis=1)
+            & np.all(el[a] >= el, axis=1)
+            & np.all(t[a] >= t, axis=1)
+            & (disp >= disp[a])
+        )
+        dom[a] = False
+        # of exact equals the earlier in ``order`` (a) stays; keep a candidate strictly nearer
+        keep &= ~dom | (disp < disp[a])
+    keep[0] = True  # the UAV's position: hovering stays possible
+    idx = np.flatnonzero(keep)
+    return dataclasses.replace(
+        table, cells=table.cells[idx], eligible=el[idx], covered=cov[idx], t=t[idx], disp=disp[idx]
+    )
+
+
+class Joint:
+    """Targets and association for the whole fleet, lexicographically optimal (see module doc)."""
+
+    name = "joint"
+    intends = True
+
+    def __init__(self, cfg: PlannerSection) -> None:
+        self.cfg = cfg
+
+    # -- the problem -------------------------------------------------------------------------
+    def solver(self, fs: FleetSnapshot) -> str:
+        """``planner.joint.solver``, with ``auto`` resolved for this fleet."""
+        j = self.cfg.joint
+        if j.solver != "auto":
+            return j.solver
+        most = max((int(reachable(fs, u).sum()) for u in range(fs.uavs)), default=0)
+        return "exact" if fs.uavs <= j.exact_max_uavs and most <= j.exact_max_users else "fast"
+
+    def tables(
+        self, fs: FleetSnapshot, vertices: bool = True
+    ) -> tuple[list[UavTable], dict[tuple[int, int], BoolArray]]:
+        """Every UAV's (pruned) table and the separation conflicts of each pair that can meet."""
+        sep = fs.min_separation_m
+        k = fs.uavs
+        near = [
+            (a, b)
+            for a in range(k)
+            for b in range(a + 1, k)
+            if sep > 0
+            and np.hypot(*(fs.uav_pos[a] - fs.uav_pos[b])) < fs.uav_reach[a] + fs.uav_reach[b] + sep
+        ]
+        lonely = set(range(k)) - {a for pair in near for a in pair}
+        goals = self.relocations(fs)
+        tabs = []
+        for j in range(k):
+            if j in goals:  # its candidates: stay, or its full reach toward the goal
+                p, goal = fs.uav_pos[j], goals[j]
+                delta = goal - p
+                step = p + delta * min(1.0, float(fs.uav_reach[j]) / float(np.hypot(*delta)))
+                toward = np.clip(step, 0.0, np.array(fs.region_m))
+                tab = uav_table(fs, self.cfg, j, np.vstack([p, toward]), goal)
+                tabs.append(dataclasses.replace(tab, relocating=True))
+            else:
+                tabs.append(uav_table(fs, self.cfg, j, vertices=vertices))
+        if vertices:  # the exact solver: fewer candidates make a smaller MILP (fast needs none)
+            tabs = [prune(tab) if j in lonely else tab for j, tab in enumerate(tabs)]
+        conf = {}
+        for a, b in near:
+            m = conflicts(fs.uav_pos[a], tabs[a].cells, fs.uav_pos[b], tabs[b].cells, sep)
+            if m.any():
+                conf[(a, b)] = m
+        return tabs, conf
+
+    def relocations(self, fs: FleetSnapshot) -> dict[int, FloatArray]:
+        """The UAVs that relocate this slot, each with its goal (:func:`horizon_goals`): those
+        whose best use over the next H slots is a user set beyond this slot's reach."""
+        horizon = self.cfg.joint.horizon_slots
+        if horizon == 0 or fs.users == 0 or fs.users > BOUND_MAX_USERS:
+            return {}
+        return horizon_goals(fs, horizon)
+
+    def plan_fleet(self, fs: FleetSnapshot) -> FleetPlan:
+        t0 = time.perf_counter()
+        solver = self.solver(fs)
+        tabs, conf = self.tables(fs, vertices=solver == "exact")
+        choice = solve_exact(fs, tabs, conf) if solver == "exact" else self.solve_fast(fs, tabs, conf)
+        assoc, value, per_uav = associate_at(fs, tabs, choice)
+        wall = (time.perf_counter() - t0) / max(fs.uavs, 1)
+        plans = []
+        users = []
+        for j, tab in enumerate(tabs):
+            mine = np.flatnonzero(assoc == j)
+            cov_ids = tuple(int(i) for i in mine if per_uav[j][0].get(int(i), False))
+            plans.append(
+                Plan(
+                    target=tab.cells[choice[j]].copy(),
+                    stage=f"joint-{solver}" + ("-relocating" if tab.relocating else ""),
+                    reach_cells=len(tab.cells),
+                    urllc_covered=cov_ids,
+                    embb_throughput_bps=float(per_uav[j][1]),
+                    wall_time_s=wall,
+                )
+            )
+            users.append(tuple(int(i) for i in mine))
+        targets = np.array([p.target for p in plans], dtype=np.float64).reshape(-1, 2)
+        del value
+        return FleetPlan(targets, assoc, tuple(plans), tuple(users))
+
+    # -- fast: greedy, then local search -------------------------------------------------------
+    def solve_fast(
+        self, fs: FleetSnapshot, tabs: list[UavTable], conf: dict[tuple[int, int], BoolArray]
+    ) -> IntArray:
+        k, cap = fs.uavs, fs.antennas
+        big = float(fs.users + 1)
+        tmax = max((float(t.t.max()) for t in tabs if t.t.size), default=0.0) or 1.0
+        weights = [
+            np.where(t.eligible, big * big * t.covered + big + t.t / (tmax * (1 + 1e-12)), 0.0) for t in tabs
+        ]
+
+        def scores(j: int, free: BoolArray, allowed: BoolArray) -> FloatArray:
+            """Each candidate of UAV j against the users ``free`` (global mask): its top-l sum."""
+            w = weights[j] * free[tabs[j].users][None, :]
+            if w.shape[1] > cap:
+                top = -np.partition(-w, cap - 1, axis=1)[:, :cap]
+            else:
+                top = w
+            score = top.sum(axis=1) + EPSILON * (1.0 - tabs[j].disp / max(float(fs.uav_reach[j]), 1e-9))
+            return np.asarray(np.where(allowed, score, -np.inf))
+
+        def gain(j: int, free: BoolArray, allowed: BoolArray) -> tuple[float, int]:
+            score = scores(j, free, allowed)
+            c = int(np.argmax(score))
+            return float(score[c]), c
+
+        def allowed(j: int, choice: IntArray) -> BoolArray:
+            ok = np.ones(len(tabs[j].cells), dtype=bool)
+            for (a, b), m in conf.items():
+                if a == j and choice[b] >= 0:
+                    ok &= ~m[:, choice[b]]
+                elif b == j and choice[a] >= 0:
+                    ok &= ~m[choice[a], :]
+            return ok
+
+        choice = np.full(k, -1, dtype=np.int64)
+        free = np.ones(fs.users, dtype=bool)
+        for _ in range(k):
+            pick = (-np.inf, -1, -1)
+            for jj in np.flatnonzero(choice < 0):
+                g, c = gain(int(jj), free, allowed(int(jj), choice))
+                if g > pick[0]:
+                    pick = (g, int(jj), c)
+            _, j, c = pick
+            if j < 0:  # nothing allowed (cannot happen: staying put is always allowed)
+                break
+            choice[j] = c
+            w = weights[j][c] * free[tabs[j].users]
+            top = np.argsort(-w, kind="stable")[:cap]
+            free[tabs[j].users[top[w[top] > 0]]] = False
+        choice[choice < 0] = 0
+        stay = np.zeros(k, dtype=np.int64)
+        if not all(allowed(j, choice)[choice[j]] for j in range(k)):
+            choice = stay.copy()  # a UAV left without a candidate: start from staying put
+        assoc, value, _ = associate_at(fs, tabs, choice, details=False)
+        _, stay_value, _ = associate_at(fs, tabs, stay, details=False)
+        if stay_value.better(value):
+            choice, value = stay, stay_value
+            assoc, value, _ = associate_at(fs, tabs, choice, details=False)
+        # local search: move one UAV at a time to one of its most promising candidates (the best
+        # LOCAL_WIDTH against the users free for it, and against all its users), judged by the
+        # exact association of its neighbourhood (the UAVs sharing users with it), the users
+        # the others serve held fixed; kept if the neighbourhood's objective improves
+        reach_of = np.zeros((fs.users, k), dtype=bool)
+        for j, tab in enumerate(tabs):
+            reach_of[tab.users, j] = True
+        hood = [np.flatnonzero(reach_of[tabs[j].users].any(axis=0) | (np.arange(k) == j)) for j in range(k)]
+        everyone = np.ones(fs.users, dtype=bool)
+        for _ in range(self.cfg.joint.local_search_rounds):
+            moved = False
+            for j in range(k):
+                ok = allowed(j, choice)
+                near = hood[j]
+                users = reach_of[:, near].any(axis=1) & ((assoc < 0) | np.isin(assoc, near))
+                _, base, _ = associate_at(fs, tabs, choice, near, users, details=False)
+                tries: list[int] = []
+                for free in ((assoc < 0) | (assoc == j), everyone):
+                    score = scores(j, free, ok)
+                    order = np.argsort(-score, kind="stable")[:LOCAL_WIDTH]
+                    tries += [
+                        int(c) for c in order if np.isfinite(score[c]) and c != choice[j] and c not in tries
+                    ]
+                best_c, best_v = -1, base
+                for c in tries:
+                    trial = choice.copy()
+                    trial[j] = c
+                    _, v, _ = associate_at(fs, tabs, trial, near, users, details=False)
+                    if v.better(best_v):
+                        best_c, best_v = c, v
+                if best_c >= 0:
+                    choice = choice.copy()
+                    choice[j] = best_c
+                    assoc, value, _ = associate_at(fs, tabs, choice, details=False)
+                    moved = True
+            if not moved:
+                break
+        # then pairs: two neighbouring UAVs moving together (each to one of its LOCAL_WIDTH best
+        # candidates against all its users), which no single move finds
+        for a in range(k):
+            for bb in hood[a]:
+                b = int(bb)
+                if b <= a:
+                    continue
+                near = np.union1d(hood[a], hood[b])
+                users = reach_of[:, near].any(axis=1) & ((assoc < 0) | np.isin(assoc, near))
+                _, base, _ = associate_at(fs, tabs, choice, near, users, details=False)
+                top_a = np.argsort(-scores(a, everyone, allowed(a, choice)), kind="stable")[:LOCAL_WIDTH]
+                best_pair: IntArray | None = None
+                best_v = base
+                for ca in top_a:
+                    trial = choice.copy()
+                    trial[a] = ca
+                    sb = scores(b, everyone, allowed(b, trial))
+                    for cb in np.argsort(-sb, kind="stable")[:LOCAL_WIDTH]:
+                        if not np.isfinite(sb[cb]):
+                            continue
+                        trial[b] = cb
+                        _, v, _ = associate_at(fs, tabs, trial, near, users, details=False)
+                        if v.better(best_v):
+                            best_pair, best_v = trial.copy(), v
+                if best_pair is not None and all(allowed(j, best_pair)[best_pair[j]] for j in (a, b)):
+                    choice = best_pair
+                    assoc, value, _ = associate_at(fs, tabs, choice, details=False)
+        return choice
+
+
+def horizon_goals(fs: FleetSnapshot, horizon: int) -> dict[int, FloatArray]:
+    """Where the UAVs should be headed, over ``horizon`` slots: each UAV j picks at most one
+    of the maximal user sets s one disk of radius R can hold (:func:`netsim.planning.bound.
+    candidate_sets`, each with a centre c_s), and serves at most l of its users, each user
+    once, for the H − τ_js slots left after flying there (τ_js = the slots before c_s is
+    within its reach). Maximising Σ (H − τ_js) over the users served is a small MILP
+    (HiGHS). The UAVs whose set lies beyond this slot's reach (τ_js ≥ 1) are returned,
+    each with c_s as its goal."""
+    from scipy import sparse
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
+    sets, centres = candidate_sets(fs.user_pos, fs.coverage_radius_m)
+    k, cap = fs.uavs, fs.antennas
+    if len(sets) == 0 or k == 0:
+        return {}
+    reach = np.maximum(fs.uav_reach, 1e-9)
+    dist = np.hypot(
+        fs.uav_pos[:, None, 0] - centres[None, :, 0], fs.uav_pos[:, None, 1] - centres[None, :, 1]
+    )
+    tau = np.maximum(np.ceil(dist / reach[:, None] - 1e-9) - 1, 0)
+    value = np.maximum(horizon - tau, 0.0)  # (K, S)
+    xj, xs = np.nonzero(value > 0)
+    nx = len(xj)
+    if nx == 0:
+        return {}
+    # y: (x index, user) for every user of the x's set
+    members = [np.flatnonzero(sets[s_]) for s_ in xs]
+    y_x = np.repeat(np.arange(nx), [len(m) for m in members])
+    y_u = np.concatenate(members) if members else np.zeros(0, np.int64)
+    ny = len(y_x)
+    pull = 1e-3 * tau[xj, xs] / (horizon + 1.0)  # of equal plans, the shorter trips
+    obj = np.concatenate([pull, -value[xj, xs][y_x]])
+    rows = [
+        (xj, np.arange(nx), np.ones(nx)),  # one set per UAV
+        (k + np.arange(ny), nx + np.arange(ny), np.ones(ny)),  # y <= x
+        (k + np.arange(ny), y_x, -np.ones(ny)),
+        (k + ny + y_x, nx + np.arange(ny), np.ones(ny)),  # Σ_i y <= l·x
+        (k + ny + np.arange(nx), np.arange(nx), -float(cap) * np.ones(nx)),
+        (k + ny + nx + y_u, nx + np.arange(ny), np.ones(ny)),  # each user once
+    ]
+    n_rows = k + ny + nx + fs.users
+    a = sparse.csr_array(
+        (
+            np.concatenate([v for *_, v in rows]),
+            (np.concatenate([r for r, *_ in rows]), np.concatenate([c for _, c, _ in rows])),
+        ),
+        shape=(n_rows, nx + ny),
+    )
+    hi = np.concatenate([np.ones(k), np.zeros(ny), np.zeros(nx), np.ones(fs.users)])
+    res = milp(
+        obj,
+        constraints=LinearConstraint(a, np.full(n_rows, -np.inf), hi),
+        integrality=np.concatenate([np.ones(nx), np.zeros(ny)]),
+        bounds=Bounds(0.0, 1.0),
+        options={"mip_rel_gap": 0.0, "presolve": True},
+    )
+    if res.x is None:
+        raise AssertionError(f"joint planner: the horizon MILP found no solution ({res.message})")
+    out = {}
+    for x in np.flatnonzero(res.x[:nx] > 0.5):
+        if tau[xj[x], xs[x]] >= 1:
+            out[int(xj[x])] = centres[xs[x]].copy()
+    return out
+
+
+def associate_at(
+    fs: FleetSnapshot,
+    tabs: list[UavTable],
+    choice: IntArray,
+    only: IntArray | None = None,
+    users: BoolArray | None = None,
+    details: bool = True,
+) -> tuple[IntArray, Value, list[tuple[dict[int, bool], float]]]:
+    """The exact lexicographic association with UAV j at candidate ``choice[j]``: the
+    assignment (N,), its :class:`Value`, and per UAV ({user: covered}, its eMBB T; empty
+    without ``details``). With ``only`` (UAVs) and ``users`` (a mask), the same over those
+    UAVs and users alone."""
+    n, k = fs.users, fs.uavs
+    which = list(range(k)) if only is None else [int(j) for j in only]
+    out = np.full(n, -1, dtype=np.int64)
+    disp = float(sum(tabs[j].disp[int(choice[j])] for j in which))
+    per_uav: list[tuple[dict[int, bool], float]] = [({}, 0.0) for _ in range(k)]
+    ids = np.unique(np.concatenate([tabs[j].users for j in which])) if which else np.zeros(0, np.int64)
+    m = len(which)
+    elig = np.zeros((len(ids), m), dtype=bool)
+    cov = np.zeros((len(ids), m), dtype=bool)
+    t = np.zeros((len(ids), m))
+    for col, j in enumerate(which):
+        tab = tabs[j]
+        c = int(choice[j])
+        r = np.searchsorted(ids, tab.users)
+        elig[r, col] = tab.eligible[c]
+        cov[r, col] = tab.covered[c]
+        t[r, col] = tab.t[c]
+    if users is not None:
+        elig &= users[ids][:, None]
+    rows = np.flatnonzero(elig.any(axis=1))
+    if len(rows) == 0:
+        return out, Value(0, 0, 0.0, disp), per_uav
+    cap = min(fs.antennas, len(rows))
+    served_max = min(len(rows), cap * m)
+    big = served_max + 1
+    e = elig[rows]
+    w_a = np.where(e, big * cov[rows].astype(np.int64) + 1, 0)
+    tmax = float(t.max()) or 1.0
+    local = np.full(len(ids), -1, dtype=np.int64)
+    local[rows] = assign_lexicographic(e, w_a, t[rows] / tmax, cap, served_max)
+    s = np.flatnonzero(local >= 0)
+    cs = local[s]
+    out[ids[s]] = np.array(which, dtype=np.int64)[cs]
+    if details:
+        for col, j in enumerate(which):
+            mine = s[cs == col]
+            per_uav[j] = ({int(ids[i]): bool(cov[i, col]) for i in mine}, float(t[mine, col].sum()))
+    value = Value(int(cov[s, cs].sum()), len(s), float(t[s, cs].sum()), disp)
+    return out, value, per_uav
+
+
+def solve_exact(fs: FleetSnapshot, tabs: list[UavTable], conf: dict[tuple[int, int], BoolArray]) -> IntArray:
+    """The candidate per UAV of the MILP's optimum (see the module doc)."""
+    from scipy import sparse
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
+    k, cap = fs.uavs, fs.antennas
+    big = float(fs.users + 1)
+    tmax = max((float(t.t.max()) for t in tabs if t.t.size), default=0.0) or 1.0
+    eps = EPSILON / max(k, 1)
+    x_off = np.cumsum([0] + [len(t.cells) for t in tabs])
+    nx = int(x_off[-1])
+    obj_x = np.concatenate(
+        [eps * (1.0 - t.disp / max(float(fs.uav_reach[j]), 1e-9)) for j, t in enumerate(tabs)]
+    )
+    yc, yu, yw = [], [], []  # per y: its x index, its user, its weight
+    for j, tab in enumerate(tabs):
+        ci, ui = np.nonzero(tab.eligible)
+        yc.append(x_off[j] + ci)
+        yu.append(tab.users[ui])
+        yw.append(big * big * tab.covered[ci, ui] + big + tab.t[ci, ui] / (tmax * (1 + 1e-12)))
+    y_x = np.concatenate(yc).astype(np.int64) if yc else np.zeros(0, np.int64)
+    y_u = np.concatenate(yu).astype(np.int64) if yu else np.zeros(0, np.int64)
+    y_w = np.concatenate(yw) if yw else np.zeros(0)
+    ny = len(y_x)
+    nvar = nx + ny
+    rows_i: list[IntArray] = []
+    rows_j: list[IntArray] = []
+    vals: list[FloatArray] = []
+    lo: list[FloatArray] = []
+    hi: list[FloatArray] = []
+    r = 0
+
+    def add(ri: IntArray, cj: IntArray, v: FloatArray, nrows: int, lb: FloatArray, ub: FloatArray) -> None:
+        nonlocal r
+        rows_i.append(r + ri)
+        rows_j.append(cj)
+        vals.append(v)
+        lo.append(lb)
+        hi.append(ub)
+        r += nrows
+
+    # one candidate per UAV
+    uav_of_x = np.repeat(np.arange(k), np.diff(x_off))
+    add(uav_of_x, np.arange(nx), np.ones(nx), k, np.ones(k), np.ones(k))
+    # y_jci <= x_jc
+    add(
+        np.repeat(np.arange(ny), 2),
+        np.column_stack([nx + np.arange(ny), y_x]).ravel(),
+        np.tile([1.0, -1.0], ny),
+        ny,
+        np.full(ny, -np.inf),
+        np.zeros(ny),
+    )
+    # Σ_i y_jci <= l·x_jc
+    add(
+        np.concatenate([y_x, np.arange(nx)]),
+        np.concatenate([nx + np.arange(ny), np.arange(nx)]),
+        np.concatenate([np.ones(ny), np.full(nx, -float(cap))]),
+        nx,
+        np.full(nx, -np.inf),
+        np.zeros(nx),
+    )
+    # each user at most once
+    users, u_row = np.unique(y_u, return_inverse=True)
+    add(u_row, nx + np.arange(ny), np.ones(ny), len(users), np.full(len(users), -np.inf), np.ones(len(users)))
+    # separation: x_ac + Σ_{c' in conflict with c} x_bc' <= 1
+    for (a, b), m in conf.items():
+        ca = np.flatnonzero(m.any(axis=1))
+        ri, cb = np.nonzero(m[ca])
+        n_rows = len(ca)
+        add(
+            np.concatenate([np.arange(n_rows), ri]),
+            np.concatenate([x_off[a] + ca, x_off[b] + cb]),
+            np.ones(n_rows + len(ri)),
+            n_rows,
+            np.full(n_rows, -np.inf),
+            np.ones(n_rows),
+        )
+    a_mat = sparse.csr_array(
+        (np.concatenate(vals), (np.concatenate(rows_i), np.concatenate(rows_j))), shape=(r, nvar)
+    )
+    cons = LinearConstraint(a_mat, np.concatenate(lo), np.concatenate(hi))
+    integrality = np.concatenate([np.ones(nx), np.zeros(ny)])
+    res = milp(
+        -np.concatenate([obj_x, y_w]),
+        constraints=cons,
+        integrality=integrality,
+        bounds=Bounds(0.0, 1.0),
+        options={"mip_rel_gap": 0.0, "presolve": True},
+    )
+    if res.x is None:  # cannot happen: staying put is feasible
+        raise AssertionError(f"joint planner: the MILP found no solution ({res.message})")
+    x = res.x[:nx]
+    return np.array([int(np.argmax(x[x_off[j] : x_off[j + 1]])) for j in range(k)], dtype=np.int64)

@@ -1,0 +1,367 @@
+"""The fleet interface and the joint planner: separation, the exact solver against brute force,
+the fast solver's gap, the upper bound against enumeration, and the engine's use of an intent."""
+
+from __future__ import annotations
+
+import sys
+from itertools import product
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+from netsim.config.schema import PlannerSection
+from netsim.engine.build import build_world
+from netsim.engine.simulation import Simulation
+from netsim.geometry.meb import min_enclosing_ball
+from netsim.planning import FleetPlan, PerUav, Plan, make_fleet_planner, make_planner
+from netsim.planning.bound import served_bound
+from netsim.planning.joint import EPSILON, Joint, associate_at, min_distance, solve_exact
+from netsim.record.records import AssociationRecord, MetricsRecord
+from netsim.record.sink import MemorySink
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
+from bench import fleet_problem as fleet  # the problems tools/bench.py plan measures
+from bench import random_fleet
+
+# -- separation: the closed form against dense sampling -------------------------------------------
+
+
+def test_min_distance_head_on_parallel_and_crossing():
+    # head on: they meet half way
+    d = min_distance(
+        np.array([0.0, 0.0]), np.array([[20.0, 0.0]]), np.array([20.0, 0.0]), np.array([[0.0, 0.0]])
+    )
+    assert d[0, 0] == pytest.approx(0.0, abs=1e-12)
+    # parallel: the distance never changes
+    d = min_distance(
+        np.array([0.0, 0.0]), np.array([[10.0, 0.0]]), np.array([0.0, 5.0]), np.array([[10.0, 5.0]])
+    )
+    assert d[0, 0] == pytest.approx(5.0)
+    # a crossing at right angles: a from (−10, 0) to (10, 0), b from (0, −10) to (0, 10): at
+    # s = 1/2 both are at the origin
+    d = min_distance(
+        np.array([-10.0, 0.0]), np.array([[10.0, 0.0]]), np.array([0.0, -10.0]), np.array([[0.0, 10.0]])
+    )
+    assert d[0, 0] == pytest.approx(0.0, abs=1e-12)
+    # b staying put, a passing it at 3 m
+    d = min_distance(
+        np.array([-10.0, 3.0]), np.array([[10.0, 3.0]]), np.array([0.0, 0.0]), np.array([[0.0, 0.0]])
+    )
+    assert d[0, 0] == pytest.approx(3.0)
+
+
+def test_min_distance_matches_sampling(rng):
+    for _ in range(200):
+        pa, pb = rng.uniform(0, 50, 2), rng.uniform(0, 50, 2)
+        za, zb = rng.uniform(0, 50, (3, 2)), rng.uniform(0, 50, (4, 2))
+        got = min_distance(pa, za, pb, zb)
+        s = np.linspace(0, 1, 20001)
+        for i, j in product(range(3), range(4)):
+            path = (pa + s[:, None] * (za[i] - pa)) - (pb + s[:, None] * (zb[j] - pb))
+            sampled = np.hypot(path[:, 0], path[:, 1]).min()
+            assert got[i, j] <= sampled + 1e-12
+            assert got[i, j] == pytest.approx(sampled, abs=1e-2)
+
+
+# -- the exact solver against brute force -----------------------------------------------------------
+
+
+def _scalar(fs, tabs, choice):
+    """The objective the MILP maximises, by an independent route: a Hungarian assignment over
+    l copies of each UAV, and the separation checked by its own closed form."""
+    n, k, cap = fs.users, fs.uavs, fs.antennas
+    big = n + 1.0
+    tmax = max((float(t.t.max()) for t in tabs if t.t.size), default=0.0) or 1.0
+    w = np.zeros((n, k * cap))
+    for j, tab in enumerate(tabs):
+        c = choice[j]
+        wj = np.where(
+            tab.eligible[c], big * big * tab.covered[c] + big + tab.t[c] / (tmax * (1 + 1e-12)), 0.0
+        )
+        for slot in range(cap):
+            w[tab.users, j * cap + slot] = wj
+    r, c = linear_sum_assignment(w, maximize=True)
+    eps = EPSILON / k
+    disp = sum(eps * (1 - tab.disp[choice[j]] / fs.uav_reach[j]) for j, tab in enumerate(tabs))
+    return float(w[r, c].sum()) + disp
+
+
+def _separated(fs, tabs, choice):
+    for a in range(fs.uavs):
+        for b in range(a + 1, fs.uavs):
+            pa, pb = fs.uav_pos[a], fs.uav_pos[b]
+            za, zb = tabs[a].cells[choice[a]], tabs[b].cells[choice[b]]
+            x, v = pa - pb, (za - pa) - (zb - pb)
+            s = np.clip(-(x @ v) / (v @ v), 0, 1) if v @ v > 0 else 0.0
+            need = min(fs.min_separation_m, float(np.hypot(*x)))
+            if np.hypot(*(x + s * v)) < need - 1e-9:
+                return False
+    return True
+
+
+def _cases(count):
+    rng = np.random.default_rng(2026)
+    cfg = PlannerSection(kind="joint", joint={"cell_m": 6.0, "horizon_slots": 0})
+    joint = Joint(cfg)
+    out = []
+    while len(out) < count:
+        fs = random_fleet(rng)
+        tabs, conf = joint.tables(fs)
+        if np.prod([len(t.cells) for t in tabs]) > 40_000:
+            continue
+        out.append((fs, tabs, conf, joint))
+    return out
+
+
+def _brute_force(fs, tabs):
+    best = -np.inf
+    for choice in product(*(range(len(t.cells)) for t in tabs)):
+        if _separated(fs, tabs, choice):
+            best = max(best, _scalar(fs, tabs, choice))
+    return best
+
+
+def _check_exact(cases):
+    for fs, tabs, conf, _ in cases:
+        choice = solve_exact(fs, tabs, conf)
+        assert _separated(fs, tabs, choice)
+        assert _scalar(fs, tabs, choice) == pytest.approx(_brute_force(fs, tabs), abs=1e-6)
+
+
+def test_exact_solver_equals_brute_force():
+    _check_exact(_cases(25))
+
+
+@pytest.mark.slow
+def test_exact_solver_equals_brute_force_200_fleets():
+    _check_exact(_cases(200))
+
+
+def test_fast_solver_gap_is_small_and_never_above_exact():
+    gaps = []
+    for fs, tabs, conf, joint in _cases(40):
+        _, ve, _ = associate_at(fs, tabs, solve_exact(fs, tabs, conf))
+        choice = joint.solve_fast(fs, tabs, conf)
+        assert _separated(fs, tabs, choice)
+        _, vf, _ = associate_at(fs, tabs, choice)
+        # the exact optimum is never beaten on tiers 1–2, nor on tier 3 beyond the MILP's
+        # resolution (10⁻⁵ of its scale); tier 4 is resolved no finer than that either
+        assert (vf.covered, vf.served) <= (ve.covered, ve.served)
+        if (vf.covered, vf.served) == (ve.covered, ve.served):
+            assert vf.embb_bps <= ve.embb_bps * (1 + 1e-5) + 1e-6
+        top = ve.covered + ve.served
+        gaps.append((top - vf.covered - vf.served) / top if top else 0.0)
+    # on these small, often adversarial problems (tight crowds, one antenna, binding separation)
+    # the fast solver usually finds the optimum: tools/bench.py plan prints the same figures
+    assert np.median(gaps) <= 0.02 and np.mean(np.array(gaps) > 0.1) <= 0.1
+
+
+def test_joint_prefers_covering_urllc_then_serving_then_staying():
+    # one UAV, one antenna; an eMBB user 20 m east and a URLLC user 20 m west, R = 30, reach 10:
+    # both are within R of the UAV, but the one antenna goes to the URLLC user (tier 1), and the
+    # UAV need not move for it (tier 4): it stays
+    fs = fleet([[120.0, 100.0], [80.0, 100.0]], [[100.0, 100.0]], urllc=[False, True], antennas=1)
+    plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 0})).plan_fleet(fs)
+    assert plan.association.tolist() == [-1, 0]
+    assert plan.targets[0].tolist() == [100.0, 100.0]
+    # two antennas: both served, still from where it is
+    fs = fleet([[120.0, 100.0], [80.0, 100.0]], [[100.0, 100.0]], urllc=[False, True], antennas=2)
+    plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 0})).plan_fleet(fs)
+    assert plan.association.tolist() == [0, 0]
+    # a URLLC user 35 m away (beyond R = 30): the UAV flies 5 m toward it, no farther (an eMBB
+    # user would draw it closer: its T grows as the UAV nears, and tier 3 is above tier 4)
+    fs = fleet([[135.0, 100.0]], [[100.0, 100.0]], urllc=[True])
+    plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 0})).plan_fleet(fs)
+    assert plan.association.tolist() == [0]
+    assert plan.plans[0].urllc_covered == (0,)
+    assert plan.targets[0] == pytest.approx([105.0, 100.0], abs=1e-9)
+    fs = fleet([[135.0, 100.0]], [[100.0, 100.0]], urllc=[False])
+    plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 0})).plan_fleet(fs)
+    assert np.hypot(*(plan.targets[0] - [100.0, 100.0])) > 5.0
+
+
+def test_joint_keeps_separation_when_two_uavs_want_one_spot():
+    # two UAVs 16 m apart, both drawn to a user half way: at most one can hover above it; with a
+    # 12 m separation they may not come closer than 12 m at any instant
+    fs = fleet([[100.0, 100.0]], [[92.0, 100.0], [108.0, 100.0]], sep=12.0, antennas=1, coverage=3.0)
+    plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 0, "cell_m": 1.0})).plan_fleet(fs)
+    d = min_distance(fs.uav_pos[0], plan.targets[:1], fs.uav_pos[1], plan.targets[1:])
+    assert d[0, 0] >= 12.0 - 1e-9
+    assert (plan.association >= 0).sum() == 1
+
+
+def test_relocation_goes_after_a_far_crowd():
+    # a UAV with nobody near and a crowd 150 m away: with the look-ahead it flies its full reach
+    # toward the crowd; without, nothing is within reach + R, so it stays
+    # (150 m at 10 m per slot: 14 slots before it can serve them, so a horizon of 20 slots)
+    crowd = [[170.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
+    fs = fleet(crowd, [[20.0, 100.0]], antennas=8)
+    far = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 20})).plan_fleet(fs)
+    step = far.targets[0] - [20.0, 100.0]
+    assert np.hypot(*step) == pytest.approx(10.0) and step[0] > 9.9  # its full reach, eastward
+    stay = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 0})).plan_fleet(fs)
+    assert stay.targets[0].tolist() == [20.0, 100.0]
+
+
+# -- the upper bound against enumeration ------------------------------------------------------------
+
+
+def _bound_by_enumeration(pos, k, cap, radius):
+    best = 0
+    n = len(pos)
+    for labels in product(range(k + 1), repeat=n):  # k: unserved
+        ok = True
+        for j in range(k):
+            grp = [i for i in range(n) if labels[i] == j]
+            if len(grp) > cap:
+                ok = False
+                break
+            if len(grp) > 1:
+                ball = min_enclosing_ball(pos[grp], np.zeros(len(grp)))
+                if ball.radius > radius + 1e-9:
+                    ok = False
+                    break
+        if ok:
+            best = max(best, sum(1 for x in labels if x < k))
+    return best
+
+
+def test_bound_hand_cases():
+    cluster = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]
+    far = [[100.0, 0.0], [101.0, 0.0]]
+    pos = np.array(cluster + far)
+    assert served_bound(pos, 1, 8, 5.0) == 3  # one disk: the bigger cluster
+    assert served_bound(pos, 2, 8, 5.0) == 5
+    assert served_bound(pos, 2, 2, 5.0) == 4  # two antennas each
+    assert served_bound(pos, 1, 8, 60.0) == 5  # one disk of radius 60 holds both clusters
+    assert served_bound(pos[:2], 2, 1, 5.0) == 2  # two disks over one set, one antenna each
+    assert served_bound(np.zeros((0, 2)), 3, 8, 5.0) == 0
+
+
+def test_bound_equals_enumeration(rng):
+    for _ in range(30):
+        n = int(rng.integers(1, 8))
+        pos = rng.uniform(0, 60, (n, 2))
+        k, cap, radius = int(rng.integers(1, 3)), int(rng.integers(1, 4)), float(rng.uniform(5, 30))
+        assert served_bound(pos, k, cap, radius) == _bound_by_enumeration(pos, k, cap, radius)
+
+
+# -- the interface and the engine -------------------------------------------------------------------
+
+
+def test_per_uav_adapter_plans_each_uav_for_its_own_users():
+    fs = fleet(
+        [[100.0, 100.0], [150.0, 100.0], [10.0, 10.0]], [[100.0, 100.0], [150.0, 100.0]], serving=[1, 0, -1]
+    )
+    cfg = PlannerSection(kind="centroid")
+    plan = PerUav(make_planner(cfg)).plan_fleet(fs)
+    assert plan.association is None
+    assert plan.planned_users == ((1,), (0,))
+    # centroid of UAV 0's user (150, 100), clipped to its reach of 10 m
+    assert plan.targets[0].tolist() == [110.0, 100.0]
+    assert plan.targets[1].tolist() == [140.0, 100.0]
+
+
+def test_claims_nearest_uav_within_reach_plus_r():
+    fs = fleet(
+        [[100.0, 100.0], [135.0, 100.0], [195.0, 100.0], [65.0, 100.0]],
+        [[90.0, 100.0], [150.0, 100.0]],
+        serving=[0, -1, -1, -1],
+        reach=10.0,
+        coverage=30.0,
+    )
+    # user 1: 45 m from UAV 0, 15 m from UAV 1 -> 1; user 2: 45 m from UAV 1 -> out of 40 m;
+    # user 3: 25 m from UAV 0 -> 0; user 0 is served, so not claimed
+    assert fs.claims().tolist() == [-1, 1, -1, 0]
+    cfg = PlannerSection(kind="exact", include_unserved=True)
+    with_claims = PerUav(make_planner(cfg), include_unserved=True).plan_fleet(fs)
+    assert with_claims.planned_users == ((0, 3), (1,))
+    alone = PerUav(make_planner(cfg)).plan_fleet(fs)
+    assert alone.planned_users == ((0,), ())
+
+
+class _Intent:
+    """A fleet planner that stays put and intends a given association."""
+
+    name = "intent"
+    intends = True
+
+    def __init__(self, assoc):
+        self.assoc = np.asarray(assoc)
+
+    def plan_fleet(self, fs):
+        plans = tuple(Plan(target=p.copy(), stage="intent") for p in fs.uav_pos)
+        users = tuple(tuple(int(i) for i in np.flatnonzero(self.assoc == j)) for j in range(fs.uavs))
+        return FleetPlan(fs.uav_pos.copy(), self.assoc.copy(), plans, users)
+
+
+def _tiny(make_scenario):
+    return make_scenario(
+        "users.count=4",
+        "uavs.count=2",
+        "uavs.antennas=2",
+        "buildings.kind=none",
+        "users.speed_mps=0",
+        "region.size_m=[200.0, 200.0]",
+        "uavs.coverage_radius_m=150.0",
+        "scenario.duration_s=6.0",
+        "scenario.warmup_s=0.0",
+    )
+
+
+def test_engine_adopts_a_feasible_intent(make_scenario):
+    sc = _tiny(make_scenario)
+    sink = MemorySink()
+    Simulation(build_world(sc), sink, planner=_Intent([1, 1, -1, 0])).run()
+    recs = [r for r in sink.records if isinstance(r, AssociationRecord)]
+    assert recs and all(r.intent == 1 and r.uav.tolist() == [1, 1, -1, 0] for r in recs)
+
+
+def test_engine_falls_back_when_the_intent_is_infeasible(make_scenario):
+    sc = _tiny(make_scenario)
+    sink = MemorySink()
+    Simulation(build_world(sc), sink, planner=_Intent([1, 1, 1, 0])).run()  # 3 users on 2 antennas
+    own = MemorySink()
+    Simulation(
+        build_world(sc), own, planner=make_planner(sc.planner.model_copy(update={"kind": "hover"}))
+    ).run()
+    recs = [r for r in sink.records if isinstance(r, AssociationRecord)]
+    ref = [r for r in own.records if isinstance(r, AssociationRecord)]
+    assert recs and all(r.intent == 2 for r in recs)
+    # the engine's own optimal assignment, the same as any stay-put planner gets
+    assert [r.uav.tolist() for r in recs] == [r.uav.tolist() for r in ref]
+    assert all(r.intent == 0 for r in ref)
+
+
+def test_separation_holds_at_every_tick_of_a_joint_run(make_scenario):
+    # three UAVs 30 m apart over a 60 m square crowd: exact lets them bunch; joint keeps 25 m
+    base = (
+        "users.count=12",
+        "uavs.count=3",
+        "uavs.antennas=2",
+        "buildings.kind=none",
+        "region.size_m=[60.0, 60.0]",
+        "uavs.coverage_radius_m=20.0",
+        "uavs.max_speed_mps=5.0",
+        "users.speed_mps=1.0",
+        "uavs.min_separation_m=25.0",
+        "scenario.duration_s=30.0",
+        "users.min_separation_m=0.5",
+    )
+    least = {}
+    for kind in ("joint", "exact"):
+        sink = MemorySink()
+        Simulation(build_world(make_scenario(*base, f"planner.kind={kind}")), sink).run()
+        d = [r.min_uav_distance_m for r in sink.records if isinstance(r, MetricsRecord)]
+        least[kind] = min(d)
+    assert least["joint"] >= 25.0 - 1e-6
+    assert least["exact"] < 25.0  # the test can fail: without the constraint they do come closer
+
+
+def test_make_fleet_planner_kinds():
+    assert isinstance(make_fleet_planner(PlannerSection(kind="joint")), Joint)
+    assert isinstance(make_fleet_planner(PlannerSection(kind="paper")), PerUav)
+    with pytest.raises(ValueError, match="whole fleet"):
+        make_planner(PlannerSection(kind="joint"))
