@@ -385,7 +385,12 @@ class Simulation:
             st.ue_pos[:, None, 0] - xy[None, :, 0],
             st.ue_pos[:, None, 1] - xy[None, :, 1],
         )
-        eligible = d_h <= sc.uavs.coverage_radius_m
+        # at a plan's targets R is closed to rounding, as the planner that chose them tests it
+        # (its targets often put a user at R exactly); the engine's own association where the
+        # UAVs are keeps the strict d <= R the paper's reproduction was made with
+        eligible = (
+            d_h <= sc.uavs.coverage_radius_m if uav_xy is None else within(d_h, sc.uavs.coverage_radius_m)
+        )
         ui, uj = np.nonzero(eligible)
         a = np.column_stack([xy, np.full(k, sc.uavs.altitude_m)])[uj]
         b = self._ue_xyz(ui)

@@ -121,6 +121,14 @@ def best_disks(pos: FloatArray, uavs: int, antennas: int, radius: float) -> tupl
     copies = np.rint(res.x[:s_count]).astype(np.int64)
     chosen = np.repeat(np.arange(s_count), copies)
     load = np.bincount(si, weights=res.x[s_count:], minlength=s_count)
-    share = np.rint(load / np.maximum(copies, 1)).astype(np.int64)  # per disk of a set
+    total = np.rint(load).astype(np.int64)
+    # per disk of a set held by several: its users shared out, the first disks one more
+    share = np.concatenate(
+        [np.zeros(0, np.int64)]
+        + [
+            total[s_] // copies[s_] + (np.arange(copies[s_]) < total[s_] % copies[s_])
+            for s_ in np.flatnonzero(copies)
+        ]
+    ).astype(np.int64)
     served = float(res.x[s_count:].sum())
-    return round(served), centres[chosen], share[chosen]
+    return round(served), centres[chosen], share

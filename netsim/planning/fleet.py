@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from netsim.planning.base import Plan, Planner, Snapshot, _ro
 from netsim.radio.channel import Channel
+from netsim.tolerances import within
 from netsim.world.buildings import Buildings
 
 FloatArray = NDArray[np.float64]
@@ -103,7 +104,7 @@ class FleetSnapshot:
             self.user_pos[free, None, 0] - self.uav_pos[None, :, 0],
             self.user_pos[free, None, 1] - self.uav_pos[None, :, 1],
         )
-        d = np.where(d <= self.uav_reach[None, :] + self.coverage_radius_m, d, np.inf)
+        d = np.where(within(d, self.uav_reach[None, :] + self.coverage_radius_m), d, np.inf)
         best = np.argmin(d, axis=1)  # the first of equal minima: the lowest index
         ok = np.isfinite(d[np.arange(len(free)), best])
         out[free[ok]] = best[ok]

@@ -28,12 +28,12 @@ Solvers (``planner.joint.solver``):
   ε·(1 − |z − p|/reach) per UAV (ε = 10⁻⁵/K): exact for tiers 1–2; tiers 3 and 4 are
   resolved to 10⁻⁵ of their normalised scales.
 * ``fast``: greedy on marginal gain (the UAV and candidate that add the most, its best l
-  unclaimed users, repeated K times, separation kept), then local search (each UAV in turn
-  moves to its best candidate against the others' users; kept if the whole objective
-  improves), then the exact association at the chosen targets. ``tools/bench.py plan``
-  measures its gap to ``exact``.
-* ``auto``: ``exact`` while the MILP has at most ``planner.joint.exact_max_links`` links
-  (UAV, candidate, user), else ``fast``.
+  unclaimed users, repeated K times, separation kept), then local search (one UAV at a time to
+  one of its LOCAL_WIDTH best candidates, judged by the exact association of the UAVs sharing
+  users with it), then pairs of neighbouring UAVs moving together, then the exact association
+  at the chosen targets. ``tools/bench.py plan`` measures its gap to ``exact``.
+* ``auto``: ``exact`` for fleets of at most ``planner.joint.exact_max_uavs`` UAVs none of which
+  reaches more than ``planner.joint.exact_max_users`` users, else ``fast``.
 
 Either way the association returned is the exact lexicographic optimum at the chosen targets
 (:func:`netsim.association.assign_lexicographic`).
@@ -50,6 +50,7 @@ from numpy.typing import NDArray
 
 from netsim.association import assign_lexicographic
 from netsim.config.schema import BOUND_MAX_USERS, PlannerSection
+from netsim.geometry.meb import min_enclosing_ball
 from netsim.planning.base import Plan
 from netsim.planning.bound import candidate_sets
 from netsim.planning.coverage import (
@@ -388,8 +389,21 @@ class Joint:
             free[tabs[j].users[top[w[top] > 0]]] = False
         choice[choice < 0] = 0
         stay = np.zeros(k, dtype=np.int64)
-        if not all(allowed(j, choice)[choice[j]] for j in range(k)):
-            choice = stay.copy()  # a UAV left without a candidate: start from staying put
+        # a UAV left without a candidate stays put, and so do the UAVs whose moves forbid that
+        # (each step sends one more UAV home, and all staying put is feasible)
+        while True:
+            bad = [j for j in range(k) if not allowed(j, choice)[choice[j]]]
+            if not bad:
+                break
+            j = bad[0]
+            if choice[j] != 0:
+                choice[j] = 0
+                continue
+            for (a, b), m in conf.items():
+                if a == j and m[0, choice[b]]:
+                    choice[b] = 0
+                elif b == j and m[choice[a], 0]:
+                    choice[a] = 0
         assoc, value, _ = associate_at(fs, tabs, choice, details=False)
         _, stay_value, _ = associate_at(fs, tabs, stay, details=False)
         if stay_value.better(value):
@@ -465,18 +479,23 @@ class Joint:
 def horizon_goals(fs: FleetSnapshot, horizon: int) -> dict[int, FloatArray]:
     """Where the UAVs should be headed, over ``horizon`` slots: each UAV j picks at most one
     of the maximal user sets s one disk of radius R can hold (:func:`netsim.planning.bound.
-    candidate_sets`, each with a centre c_s), and serves at most l of its users, each user
-    once, for the H − τ_js slots left after flying there (τ_js = the slots before c_s is
-    within its reach). Maximising Σ (H − τ_js) over the users served is a small MILP
-    (HiGHS). The UAVs whose set lies beyond this slot's reach (τ_js ≥ 1) are returned,
-    each with c_s as its goal."""
+    candidate_sets`; c_s the centre of its users' smallest enclosing circle), and serves at
+    most l of its users, each user once, for the H − τ_js slots left after flying there
+    (τ_js = the slots before c_s is within its reach). Maximising Σ (H − τ_js) over the
+    users served is a small MILP (HiGHS). The UAVs whose set lies beyond this slot's reach
+    (τ_js ≥ 1) are returned, each with c_s as its goal."""
     from scipy import sparse
     from scipy.optimize import Bounds, LinearConstraint, milp
 
-    sets, centres = candidate_sets(fs.user_pos, fs.coverage_radius_m)
+    sets, _ = candidate_sets(fs.user_pos, fs.coverage_radius_m)
     k, cap = fs.uavs, fs.antennas
     if len(sets) == 0 or k == 0:
         return {}
+    # each set's goal: the centre of its users' smallest enclosing circle, the point that keeps
+    # them all within R longest as they walk on while the UAV flies there
+    centres = np.array(
+        [min_enclosing_ball(fs.user_pos[row], np.zeros(int(row.sum()))).center for row in sets]
+    ).reshape(-1, 2)
     reach = np.maximum(fs.uav_reach, 1e-9)
     dist = np.hypot(
         fs.uav_pos[:, None, 0] - centres[None, :, 0], fs.uav_pos[:, None, 1] - centres[None, :, 1]

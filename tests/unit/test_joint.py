@@ -356,8 +356,34 @@ def test_separation_holds_at_every_tick_of_a_joint_run(make_scenario):
         Simulation(build_world(make_scenario(*base, f"planner.kind={kind}")), sink).run()
         d = [r.min_uav_distance_m for r in sink.records if isinstance(r, MetricsRecord)]
         least[kind] = min(d)
+        intents = {r.intent for r in sink.records if isinstance(r, AssociationRecord)}
+        # joint's intent is always feasible (its targets often put a user at R exactly: the
+        # engine's test of R must be the planner's); the per-UAV planners leave it to the engine
+        assert intents == ({1} if kind == "joint" else {0})
     assert least["joint"] >= 25.0 - 1e-6
     assert least["exact"] < 25.0  # the test can fail: without the constraint they do come closer
+
+
+def test_engine_adopts_joint_plans_that_put_users_at_r_exactly(make_scenario):
+    # standing users (r = 0): the targets land on circles of radius R about users, where the
+    # planner's and the engine's tests of "within R" must agree to the last bit (a strict
+    # d <= R in the engine rejected every one of these plans)
+    sc = make_scenario(
+        "users.count=25",
+        "uavs.count=3",
+        "uavs.antennas=4",
+        "buildings.kind=none",
+        "region.size_m=[200.0, 200.0]",
+        "uavs.coverage_radius_m=30.0",
+        "uavs.max_speed_mps=5.0",
+        "users.speed_mps=0.0",
+        "users.urllc_fraction=0.3",
+        "planner.kind=joint",
+        "planner.joint.horizon_slots=0",
+    )
+    sink = MemorySink()
+    Simulation(build_world(sc), sink).run()
+    assert {r.intent for r in sink.records if isinstance(r, AssociationRecord)} == {1}
 
 
 def test_make_fleet_planner_kinds():
