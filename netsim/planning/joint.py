@@ -315,7 +315,7 @@ class Joint:
         solver = self.solver(fs)
         tabs, conf = self.tables(fs, vertices=solver == "exact")
         choice = solve_exact(fs, tabs, conf) if solver == "exact" else self.solve_fast(fs, tabs, conf)
-        assoc, value, per_uav = associate_at(fs, tabs, choice)
+        assoc, _, per_uav = associate_at(fs, tabs, choice)
         wall = (time.perf_counter() - t0) / max(fs.uavs, 1)
         plans = []
         users = []
@@ -334,7 +334,6 @@ class Joint:
             )
             users.append(tuple(int(i) for i in mine))
         targets = np.array([p.target for p in plans], dtype=np.float64).reshape(-1, 2)
-        del value
         return FleetPlan(targets, assoc, tuple(plans), tuple(users))
 
     # -- fast: greedy, then local search -------------------------------------------------------
@@ -342,11 +341,7 @@ class Joint:
         self, fs: FleetSnapshot, tabs: list[UavTable], conf: dict[tuple[int, int], BoolArray]
     ) -> IntArray:
         k, cap = fs.uavs, fs.antennas
-        big = float(fs.users + 1)
-        tmax = max((float(t.t.max()) for t in tabs if t.t.size), default=0.0) or 1.0
-        weights = [
-            np.where(t.eligible, big * big * t.covered + big + t.t / (tmax * (1 + 1e-12)), 0.0) for t in tabs
-        ]
+        weights = link_weights(fs, tabs)
 
         def scores(j: int, free: BoolArray, allowed: BoolArray) -> FloatArray:
             """Each candidate of UAV j against the users ``free`` (global mask): its top-l sum."""
@@ -599,14 +594,22 @@ def associate_at(
     return out, value, per_uav
 
 
+def link_weights(fs: FleetSnapshot, tabs: list[UavTable]) -> list[FloatArray]:
+    """Tiers 1–3 of each (candidate, user) link as one weight, (N+1)²·[covered] + (N+1) +
+    T_iz/T_max where the user is within R (0 elsewhere): lexicographic for tiers 1–2 over at
+    most N links (both solvers maximise sums of these)."""
+    big = float(fs.users + 1)
+    tmax = max((float(t.t.max()) for t in tabs if t.t.size), default=0.0) or 1.0
+    return [np.where(t.eligible, big * big * t.covered + big + t.t / (tmax * (1 + 1e-12)), 0.0) for t in tabs]
+
+
 def solve_exact(fs: FleetSnapshot, tabs: list[UavTable], conf: dict[tuple[int, int], BoolArray]) -> IntArray:
     """The candidate per UAV of the MILP's optimum (see the module doc)."""
     from scipy import sparse
     from scipy.optimize import Bounds, LinearConstraint, milp
 
     k, cap = fs.uavs, fs.antennas
-    big = float(fs.users + 1)
-    tmax = max((float(t.t.max()) for t in tabs if t.t.size), default=0.0) or 1.0
+    weights = link_weights(fs, tabs)
     eps = EPSILON / max(k, 1)
     x_off = np.cumsum([0] + [len(t.cells) for t in tabs])
     nx = int(x_off[-1])
@@ -618,7 +621,7 @@ def solve_exact(fs: FleetSnapshot, tabs: list[UavTable], conf: dict[tuple[int, i
         ci, ui = np.nonzero(tab.eligible)
         yc.append(x_off[j] + ci)
         yu.append(tab.users[ui])
-        yw.append(big * big * tab.covered[ci, ui] + big + tab.t[ci, ui] / (tmax * (1 + 1e-12)))
+        yw.append(weights[j][ci, ui])
     y_x = np.concatenate(yc).astype(np.int64) if yc else np.zeros(0, np.int64)
     y_u = np.concatenate(yu).astype(np.int64) if yu else np.zeros(0, np.int64)
     y_w = np.concatenate(yw) if yw else np.zeros(0)
