@@ -266,18 +266,19 @@ def test_per_uav_adapter_plans_each_uav_for_its_own_users():
 
 def test_claims_nearest_uav_within_reach_plus_r():
     fs = fleet(
-        [[100.0, 100.0], [135.0, 100.0], [195.0, 100.0], [65.0, 100.0]],
+        [[100.0, 100.0], [135.0, 100.0], [195.0, 100.0], [65.0, 100.0], [115.0, 100.0], [120.0, 100.0]],
         [[90.0, 100.0], [150.0, 100.0]],
-        serving=[0, -1, -1, -1],
+        serving=[0, -1, -1, -1, -1, -1],
         reach=10.0,
         coverage=30.0,
     )
-    # user 1: 45 m from UAV 0, 15 m from UAV 1 -> 1; user 2: 45 m from UAV 1 -> out of 40 m;
-    # user 3: 25 m from UAV 0 -> 0; user 0 is served, so not claimed
-    assert fs.claims().tolist() == [-1, 1, -1, 0]
+    # reach + R = 40 m. User 1: 45 m from UAV 0, 15 m from UAV 1 -> 1; user 2: 45 m from UAV 1
+    # -> nobody; user 3: 25 m from UAV 0 -> 0; user 4: 25 m from UAV 0 and 35 m from UAV 1 ->
+    # the nearer, 0; user 5: 30 m from both -> the lower index, 0; user 0 is served: unclaimed
+    assert fs.claims().tolist() == [-1, 1, -1, 0, 0, 0]
     cfg = PlannerSection(kind="exact", include_unserved=True)
     with_claims = PerUav(make_planner(cfg), include_unserved=True).plan_fleet(fs)
-    assert with_claims.planned_users == ((0, 3), (1,))
+    assert with_claims.planned_users == ((0, 3, 4, 5), (1,))
     alone = PerUav(make_planner(cfg)).plan_fleet(fs)
     assert alone.planned_users == ((0,), ())
 
