@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from netsim.planning.milp import Rows, solve
 from netsim.tolerances import within
 
 FloatArray = NDArray[np.float64]
@@ -74,53 +75,29 @@ def best_disks(pos: FloatArray, uavs: int, antennas: int, radius: float) -> tupl
     n = sets.shape[1] if sets.size else 0
     if n == 0 or uavs == 0:
         return 0, np.zeros((0, 2)), np.zeros(0, np.int64)
-    from scipy import sparse
-    from scipy.optimize import Bounds, LinearConstraint, milp
-
     s_count = len(sets)
     si, ui = np.nonzero(sets)
     ny = len(si)
-    nvar = s_count + ny
     y = s_count + np.arange(ny)
-    rows = [
-        (np.zeros(s_count, np.int64), np.arange(s_count), np.ones(s_count)),  # Σ x ≤ K
-    ]  # x_s: how many disks hold set s (several may, each with its own l antennas)
-    r = 1
+    # x_s: how many disks hold set s (several may, each with its own l antennas); y_is: user i
+    # served by a disk of set s
+    rows = Rows()
+    rows.add(np.zeros(s_count), np.arange(s_count), np.ones(s_count), 1, float(uavs))  # Σ x ≤ K
     # y_is ≤ x_s (a user is served once, whatever the number of disks)
-    rows.append((r + np.repeat(np.arange(ny), 2), np.column_stack([y, si]).ravel(), np.tile([1.0, -1.0], ny)))
-    r += ny
-    # Σ_i y_is ≤ l·x_s
-    rows.append(
-        (
-            r + np.concatenate([si, np.arange(s_count)]),
-            np.concatenate([y, np.arange(s_count)]),
-            np.concatenate([np.ones(ny), np.full(s_count, -float(antennas))]),
-        )
+    rows.add(np.repeat(np.arange(ny), 2), np.column_stack([y, si]).ravel(), np.tile([1.0, -1.0], ny), ny, 0.0)
+    rows.add(  # Σ_i y_is ≤ l·x_s
+        np.concatenate([si, np.arange(s_count)]),
+        np.concatenate([y, np.arange(s_count)]),
+        np.concatenate([np.ones(ny), np.full(s_count, -float(antennas))]),
+        s_count,
+        0.0,
     )
-    r += s_count
-    # Σ_s y_is ≤ 1
-    rows.append((r + ui, y, np.ones(ny)))
-    r += n
-    a = sparse.csr_array(
-        (
-            np.concatenate([v for *_, v in rows]),
-            (np.concatenate([i for i, *_ in rows]), np.concatenate([j for _, j, _ in rows])),
-        ),
-        shape=(r, nvar),
-    )
-    hi = np.concatenate([[float(uavs)], np.zeros(ny), np.zeros(s_count), np.ones(n)])
-    res = milp(
-        np.concatenate([np.zeros(s_count), -np.ones(ny)]),
-        constraints=LinearConstraint(a, np.full(r, -np.inf), hi),
-        integrality=np.concatenate([np.ones(s_count), np.zeros(ny)]),
-        bounds=Bounds(0.0, np.concatenate([np.full(s_count, float(uavs)), np.ones(ny)])),
-        options={"mip_rel_gap": 0.0, "presolve": True},
-    )
-    if res.x is None:
-        raise AssertionError(f"served bound: the MILP found no solution ({res.message})")
-    copies = np.rint(res.x[:s_count]).astype(np.int64)
+    rows.add(ui, y, np.ones(ny), n, 1.0)  # Σ_s y_is ≤ 1
+    upper = np.concatenate([np.full(s_count, float(uavs)), np.ones(ny)])
+    x = solve(np.concatenate([np.zeros(s_count), -np.ones(ny)]), rows, s_count, upper, "served bound")
+    copies = np.rint(x[:s_count]).astype(np.int64)
     chosen = np.repeat(np.arange(s_count), copies)
-    load = np.bincount(si, weights=res.x[s_count:], minlength=s_count)
+    load = np.bincount(si, weights=x[s_count:], minlength=s_count)
     total = np.rint(load).astype(np.int64)
     # per disk of a set held by several: its users shared out, the first disks one more
     share = np.concatenate(
@@ -130,5 +107,5 @@ def best_disks(pos: FloatArray, uavs: int, antennas: int, radius: float) -> tupl
             for s_ in np.flatnonzero(copies)
         ]
     ).astype(np.int64)
-    served = float(res.x[s_count:].sum())
+    served = float(x[s_count:].sum())
     return round(served), centres[chosen], share

@@ -65,6 +65,7 @@ from netsim.planning.coverage import (
     point_sets,
 )
 from netsim.planning.fleet import FleetPlan, FleetSnapshot
+from netsim.planning.milp import Rows, solve
 from netsim.tolerances import within
 
 FloatArray = NDArray[np.float64]
@@ -479,9 +480,6 @@ def horizon_goals(fs: FleetSnapshot, horizon: int) -> dict[int, FloatArray]:
     (τ_js = the slots before c_s is within its reach). Maximising Σ (H − τ_js) over the
     users served is a small MILP (HiGHS). The UAVs whose set lies beyond this slot's reach
     (τ_js ≥ 1) are returned, each with c_s as its goal."""
-    from scipy import sparse
-    from scipy.optimize import Bounds, LinearConstraint, milp
-
     sets, _ = candidate_sets(fs.user_pos, fs.coverage_radius_m)
     k, cap = fs.uavs, fs.antennas
     if len(sets) == 0 or k == 0:
@@ -508,34 +506,26 @@ def horizon_goals(fs: FleetSnapshot, horizon: int) -> dict[int, FloatArray]:
     ny = len(y_x)
     pull = 1e-3 * tau[xj, xs] / (horizon + 1.0)  # of equal plans, the shorter trips
     obj = np.concatenate([pull, -value[xj, xs][y_x]])
-    rows = [
-        (xj, np.arange(nx), np.ones(nx)),  # one set per UAV
-        (k + np.arange(ny), nx + np.arange(ny), np.ones(ny)),  # y <= x
-        (k + np.arange(ny), y_x, -np.ones(ny)),
-        (k + ny + y_x, nx + np.arange(ny), np.ones(ny)),  # Σ_i y <= l·x
-        (k + ny + np.arange(nx), np.arange(nx), -float(cap) * np.ones(nx)),
-        (k + ny + nx + y_u, nx + np.arange(ny), np.ones(ny)),  # each user once
-    ]
-    n_rows = k + ny + nx + fs.users
-    a = sparse.csr_array(
-        (
-            np.concatenate([v for *_, v in rows]),
-            (np.concatenate([r for r, *_ in rows]), np.concatenate([c for _, c, _ in rows])),
-        ),
-        shape=(n_rows, nx + ny),
+    rows = Rows()
+    rows.add(xj, np.arange(nx), np.ones(nx), k, 1.0)  # one set per UAV
+    rows.add(  # y <= x
+        np.repeat(np.arange(ny), 2),
+        np.column_stack([nx + np.arange(ny), y_x]).ravel(),
+        np.tile([1.0, -1.0], ny),
+        ny,
+        0.0,
     )
-    hi = np.concatenate([np.ones(k), np.zeros(ny), np.zeros(nx), np.ones(fs.users)])
-    res = milp(
-        obj,
-        constraints=LinearConstraint(a, np.full(n_rows, -np.inf), hi),
-        integrality=np.concatenate([np.ones(nx), np.zeros(ny)]),
-        bounds=Bounds(0.0, 1.0),
-        options={"mip_rel_gap": 0.0, "presolve": True},
+    rows.add(  # Σ_i y <= l·x
+        np.concatenate([y_x, np.arange(nx)]),
+        np.concatenate([nx + np.arange(ny), np.arange(nx)]),
+        np.concatenate([np.ones(ny), np.full(nx, -float(cap))]),
+        nx,
+        0.0,
     )
-    if res.x is None:
-        raise AssertionError(f"joint planner: the horizon MILP found no solution ({res.message})")
+    rows.add(y_u, nx + np.arange(ny), np.ones(ny), fs.users, 1.0)  # each user once
+    x_all = solve(obj, rows, nx, 1.0, "joint planner, the horizon")
     out = {}
-    for x in np.flatnonzero(res.x[:nx] > 0.5):
+    for x in np.flatnonzero(x_all[:nx] > 0.5):
         if tau[xj[x], xs[x]] >= 1:
             out[int(xj[x])] = centres[xs[x]].copy()
     return out
@@ -605,9 +595,6 @@ def link_weights(fs: FleetSnapshot, tabs: list[UavTable]) -> list[FloatArray]:
 
 def solve_exact(fs: FleetSnapshot, tabs: list[UavTable], conf: dict[tuple[int, int], BoolArray]) -> IntArray:
     """The candidate per UAV of the MILP's optimum (see the module doc)."""
-    from scipy import sparse
-    from scipy.optimize import Bounds, LinearConstraint, milp
-
     k, cap = fs.uavs, fs.antennas
     weights = link_weights(fs, tabs)
     eps = EPSILON / max(k, 1)
@@ -626,73 +613,36 @@ def solve_exact(fs: FleetSnapshot, tabs: list[UavTable], conf: dict[tuple[int, i
     y_u = np.concatenate(yu).astype(np.int64) if yu else np.zeros(0, np.int64)
     y_w = np.concatenate(yw) if yw else np.zeros(0)
     ny = len(y_x)
-    nvar = nx + ny
-    rows_i: list[IntArray] = []
-    rows_j: list[IntArray] = []
-    vals: list[FloatArray] = []
-    lo: list[FloatArray] = []
-    hi: list[FloatArray] = []
-    r = 0
-
-    def add(ri: IntArray, cj: IntArray, v: FloatArray, nrows: int, lb: FloatArray, ub: FloatArray) -> None:
-        nonlocal r
-        rows_i.append(r + ri)
-        rows_j.append(cj)
-        vals.append(v)
-        lo.append(lb)
-        hi.append(ub)
-        r += nrows
-
-    # one candidate per UAV
+    rows = Rows()
     uav_of_x = np.repeat(np.arange(k), np.diff(x_off))
-    add(uav_of_x, np.arange(nx), np.ones(nx), k, np.ones(k), np.ones(k))
-    # y_jci <= x_jc
-    add(
+    rows.add(uav_of_x, np.arange(nx), np.ones(nx), k, 1.0, 1.0)  # one candidate per UAV
+    rows.add(  # y_jci <= x_jc
         np.repeat(np.arange(ny), 2),
         np.column_stack([nx + np.arange(ny), y_x]).ravel(),
         np.tile([1.0, -1.0], ny),
         ny,
-        np.full(ny, -np.inf),
-        np.zeros(ny),
+        0.0,
     )
-    # Σ_i y_jci <= l·x_jc
-    add(
+    rows.add(  # Σ_i y_jci <= l·x_jc
         np.concatenate([y_x, np.arange(nx)]),
         np.concatenate([nx + np.arange(ny), np.arange(nx)]),
         np.concatenate([np.ones(ny), np.full(nx, -float(cap))]),
         nx,
-        np.full(nx, -np.inf),
-        np.zeros(nx),
+        0.0,
     )
-    # each user at most once
     users, u_row = np.unique(y_u, return_inverse=True)
-    add(u_row, nx + np.arange(ny), np.ones(ny), len(users), np.full(len(users), -np.inf), np.ones(len(users)))
+    rows.add(u_row, nx + np.arange(ny), np.ones(ny), len(users), 1.0)  # each user at most once
     # separation: x_ac + Σ_{c' in conflict with c} x_bc' <= 1
     for (a, b), m in conf.items():
         ca = np.flatnonzero(m.any(axis=1))
         ri, cb = np.nonzero(m[ca])
-        n_rows = len(ca)
-        add(
-            np.concatenate([np.arange(n_rows), ri]),
+        rows.add(
+            np.concatenate([np.arange(len(ca)), ri]),
             np.concatenate([x_off[a] + ca, x_off[b] + cb]),
-            np.ones(n_rows + len(ri)),
-            n_rows,
-            np.full(n_rows, -np.inf),
-            np.ones(n_rows),
+            np.ones(len(ca) + len(ri)),
+            len(ca),
+            1.0,
         )
-    a_mat = sparse.csr_array(
-        (np.concatenate(vals), (np.concatenate(rows_i), np.concatenate(rows_j))), shape=(r, nvar)
-    )
-    cons = LinearConstraint(a_mat, np.concatenate(lo), np.concatenate(hi))
-    integrality = np.concatenate([np.ones(nx), np.zeros(ny)])
-    res = milp(
-        -np.concatenate([obj_x, y_w]),
-        constraints=cons,
-        integrality=integrality,
-        bounds=Bounds(0.0, 1.0),
-        options={"mip_rel_gap": 0.0, "presolve": True},
-    )
-    if res.x is None:  # cannot happen: staying put is feasible
-        raise AssertionError(f"joint planner: the MILP found no solution ({res.message})")
-    x = res.x[:nx]
+    x_all = solve(-np.concatenate([obj_x, y_w]), rows, nx, 1.0, "joint planner")
+    x = x_all[:nx]
     return np.array([int(np.argmax(x[x_off[j] : x_off[j + 1]])) for j in range(k)], dtype=np.int64)
