@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from netsim.planning.milp import Rows, solve
+from netsim.planning.milp import Rows, add_assignment, solve
 from netsim.tolerances import within
 
 FloatArray = NDArray[np.float64]
@@ -83,15 +83,7 @@ def best_disks(pos: FloatArray, uavs: int, antennas: int, radius: float) -> tupl
     # served by a disk of set s
     rows = Rows()
     rows.add(np.zeros(s_count), np.arange(s_count), np.ones(s_count), 1, float(uavs))  # Σ x ≤ K
-    # y_is ≤ x_s (a user is served once, whatever the number of disks)
-    rows.add(np.repeat(np.arange(ny), 2), np.column_stack([y, si]).ravel(), np.tile([1.0, -1.0], ny), ny, 0.0)
-    rows.add(  # Σ_i y_is ≤ l·x_s
-        np.concatenate([si, np.arange(s_count)]),
-        np.concatenate([y, np.arange(s_count)]),
-        np.concatenate([np.ones(ny), np.full(s_count, -float(antennas))]),
-        s_count,
-        0.0,
-    )
+    add_assignment(rows, si, s_count, antennas)  # y_is ≤ x_s, Σ_i y_is ≤ l·x_s
     rows.add(ui, y, np.ones(ny), n, 1.0)  # Σ_s y_is ≤ 1
     upper = np.concatenate([np.full(s_count, float(uavs)), np.ones(ny)])
     x = solve(np.concatenate([np.zeros(s_count), -np.ones(ny)]), rows, s_count, upper, "served bound")

@@ -65,7 +65,7 @@ from netsim.planning.coverage import (
     point_sets,
 )
 from netsim.planning.fleet import FleetPlan, FleetSnapshot
-from netsim.planning.milp import Rows, solve
+from netsim.planning.milp import Rows, add_assignment, solve
 from netsim.tolerances import within
 
 FloatArray = NDArray[np.float64]
@@ -508,20 +508,7 @@ def horizon_goals(fs: FleetSnapshot, horizon: int) -> dict[int, FloatArray]:
     obj = np.concatenate([pull, -value[xj, xs][y_x]])
     rows = Rows()
     rows.add(xj, np.arange(nx), np.ones(nx), k, 1.0)  # one set per UAV
-    rows.add(  # y <= x
-        np.repeat(np.arange(ny), 2),
-        np.column_stack([nx + np.arange(ny), y_x]).ravel(),
-        np.tile([1.0, -1.0], ny),
-        ny,
-        0.0,
-    )
-    rows.add(  # Σ_i y <= l·x
-        np.concatenate([y_x, np.arange(nx)]),
-        np.concatenate([nx + np.arange(ny), np.arange(nx)]),
-        np.concatenate([np.ones(ny), np.full(nx, -float(cap))]),
-        nx,
-        0.0,
-    )
+    add_assignment(rows, y_x, nx, cap)  # y <= x, Σ_i y <= l·x
     rows.add(y_u, nx + np.arange(ny), np.ones(ny), fs.users, 1.0)  # each user once
     x_all = solve(obj, rows, nx, 1.0, "joint planner, the horizon")
     out = {}
@@ -616,20 +603,7 @@ def solve_exact(fs: FleetSnapshot, tabs: list[UavTable], conf: dict[tuple[int, i
     rows = Rows()
     uav_of_x = np.repeat(np.arange(k), np.diff(x_off))
     rows.add(uav_of_x, np.arange(nx), np.ones(nx), k, 1.0, 1.0)  # one candidate per UAV
-    rows.add(  # y_jci <= x_jc
-        np.repeat(np.arange(ny), 2),
-        np.column_stack([nx + np.arange(ny), y_x]).ravel(),
-        np.tile([1.0, -1.0], ny),
-        ny,
-        0.0,
-    )
-    rows.add(  # Σ_i y_jci <= l·x_jc
-        np.concatenate([y_x, np.arange(nx)]),
-        np.concatenate([nx + np.arange(ny), np.arange(nx)]),
-        np.concatenate([np.ones(ny), np.full(nx, -float(cap))]),
-        nx,
-        0.0,
-    )
+    add_assignment(rows, y_x, nx, cap)  # y <= x, Σ_i y <= l·x
     users, u_row = np.unique(y_u, return_inverse=True)
     rows.add(u_row, nx + np.arange(ny), np.ones(ny), len(users), 1.0)  # each user at most once
     # separation: x_ac + Σ_{c' in conflict with c} x_bc' <= 1

@@ -42,6 +42,23 @@ class Rows:
         self.count += count
 
 
+def add_assignment(rows: Rows, parent: NDArray[np.int64], nx: int, cap: float) -> None:
+    """For variables y_t = x[nx + t] each under its parent x[parent[t]]: y_t ≤ x_parent, and
+    Σ_{t under p} y_t ≤ cap·x_p for every parent p < nx (a chosen place serves ≤ cap users)."""
+    ny = len(parent)
+    y = nx + np.arange(ny)
+    rows.add(
+        np.repeat(np.arange(ny), 2), np.column_stack([y, parent]).ravel(), np.tile([1.0, -1.0], ny), ny, 0.0
+    )
+    rows.add(
+        np.concatenate([parent, np.arange(nx)]),
+        np.concatenate([y, np.arange(nx)]),
+        np.concatenate([np.ones(ny), np.full(nx, -float(cap))]),
+        nx,
+        0.0,
+    )
+
+
 def solve(cost: FloatArray, rows: Rows, integer: int, upper: ArrayLike, what: str) -> FloatArray:
     """The optimal x; raises if HiGHS finds none (each caller's program has a feasible point)."""
     from scipy import sparse
