@@ -80,8 +80,19 @@ def _default(obj: Any) -> Any:
 
 
 def encode(record: Record) -> bytes:
-    """One record as compact JSON (numpy arrays natively, via orjson)."""
-    return orjson.dumps(record.as_dict(), default=_default, option=orjson.OPT_SERIALIZE_NUMPY)
+    """One record as compact JSON (numpy arrays natively, via orjson).
+
+    orjson calls ``_default`` (Python) for what it cannot encode itself, e.g. a strided array;
+    a signal landing there raises :class:`~netsim.signals.Interrupted` inside that call, and
+    orjson reports it as a TypeError caused by it: it is re-raised as itself, so that SIGINT and
+    SIGTERM still finish the log and exit 130 / 143."""
+    try:
+        return orjson.dumps(record.as_dict(), default=_default, option=orjson.OPT_SERIALIZE_NUMPY)
+    except TypeError as exc:
+        cause = exc.__cause__
+        if isinstance(cause, BaseException) and not isinstance(cause, Exception):
+            raise cause from None
+        raise
 
 
 def scenario_inputs(loaded: Any) -> list[Path]:

@@ -85,3 +85,23 @@ def test_a_signal_inside_a_finaliser_is_raised_after_it():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.stdout.split() == ["interrupted", "143"], (r.stdout, r.stderr)
     assert "Traceback" not in r.stderr and "Exception ignored" not in r.stderr, r.stderr
+
+
+def test_a_signal_while_a_record_is_encoded_stays_a_signal(monkeypatch):
+    # orjson calls back into Python for a strided array; an Interrupted raised there (a SIGTERM
+    # landing in that call: seen once in CI as exit 1 instead of 143) must come out as itself,
+    # not as the TypeError orjson wraps it in
+    import numpy as np
+
+    from netsim.record import mcap_sink
+    from netsim.record.records import AssociationRecord
+
+    def interrupted(obj):
+        raise Interrupted(143)
+
+    monkeypatch.setattr(mcap_sink, "_default", interrupted)
+    strided = np.arange(6, dtype=np.int64)[::2]  # not contiguous: orjson hands it to _default
+    record = AssociationRecord(0, strided, strided.copy(), 0)
+    with pytest.raises(Interrupted) as info:
+        mcap_sink.encode(record)
+    assert info.value.code == 143
