@@ -36,6 +36,8 @@ def _raise(signum: int, frame: FrameType | None) -> None:
     if _depth > 0 or _stopping:  # never cut a write, nor the clean-up that follows a first signal
         _pending = signum
         return
+    if _in_hook(frame):  # raised here it would be dropped too; the hook delivers one again
+        return
     _stopping = True
     raise Interrupted(128 + signum)
 
@@ -58,6 +60,17 @@ def _unraisable(info: sys.UnraisableHookArgs) -> None:
 
 
 _default_unraisable = sys.unraisablehook
+
+
+def _in_hook(frame: FrameType | None) -> bool:
+    """True when the signal landed inside :func:`_unraisable` (or what it calls): an exception
+    raised there is dropped by Python ("Exception ignored in sys.unraisablehook"), and the
+    command would run on with every later signal held. Seen as a hammered Ctrl-C exiting 0."""
+    while frame is not None:
+        if frame.f_code is _unraisable.__code__:
+            return True
+        frame = frame.f_back
+    return False
 
 
 def _reset() -> None:

@@ -105,3 +105,38 @@ def test_a_signal_while_a_record_is_encoded_stays_a_signal(monkeypatch):
     with pytest.raises(Interrupted) as info:
         mcap_sink.encode(record)
     assert info.value.code == 143
+
+
+def test_a_second_signal_inside_the_finaliser_hook_is_not_lost():
+    """A signal that lands while netsim's hook handles the first (a hammered Ctrl-C) must not be
+    raised inside the hook, where Python drops it too and the command runs on with every later
+    signal held: it exited 0 under CI. The hook's own re-delivery stops the command."""
+    import subprocess
+    import sys
+
+    code = (
+        "import os, signal, threading, time\n"
+        "from netsim import signals\n"
+        "signals.install()\n"
+        "real = threading.Timer\n"
+        "def timer(*a, **k):\n"  # the hook schedules its re-delivery: a second signal lands now
+        "    os.kill(os.getpid(), signal.SIGINT)\n"
+        "    time.sleep(0.05)\n"
+        "    return real(*a, **k)\n"
+        "signals.threading.Timer = timer\n"
+        "class Slow:\n"
+        "    def __del__(self):\n"
+        "        os.kill(os.getpid(), signal.SIGTERM)\n"
+        "        time.sleep(0.05)\n"
+        "try:\n"
+        "    x = Slow()\n"
+        "    del x\n"
+        "    for _ in range(100):\n"
+        "        time.sleep(0.01)\n"
+        "    print('not interrupted')\n"
+        "except signals.Interrupted as stop:\n"
+        "    print('interrupted', stop.code)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.stdout.split() == ["interrupted", "143"], (r.stdout, r.stderr)
+    assert "Exception ignored" not in r.stderr, r.stderr
