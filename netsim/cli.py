@@ -19,7 +19,7 @@ from pathlib import Path  # noqa: E402
 import click  # noqa: E402
 
 from netsim import __version__  # noqa: E402
-from netsim.errors import NetsimError, OutputError, printable  # noqa: E402
+from netsim.errors import NetsimError, printable  # noqa: E402
 
 EXIT_USER_ERROR = 2
 EXIT_OUT_OF_MEMORY = 3  # not bad input: the machine or a limit refused memory
@@ -204,53 +204,24 @@ def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...], max_memory
     help="Write PNG plots (matplotlib) into this folder.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the summaries as JSON instead of a table.")
-def analyze(logs: tuple[Path, ...], csv_dir: Path | None, plots_dir: Path | None, as_json: bool) -> None:
-    """Recompute the results of one or more runs from their MCAP logs alone."""
-    import json
-    import math
-
-    from rich.console import Console
-
-    from netsim.analysis.report import summarize_log, write_csv, write_plots
-    from netsim.cli_run import results_table
-    from netsim.log import open_log
+@click.option(
+    "--per-user", is_flag=True, help="Also print one row per user (URLLC states, rates, handovers, outages)."
+)
+@click.option("--force", is_flag=True, help="Replace CSV and plot files that exist.")
+def analyze(
+    logs: tuple[Path, ...],
+    csv_dir: Path | None,
+    plots_dir: Path | None,
+    as_json: bool,
+    per_user: bool,
+    force: bool,
+) -> None:
+    """Recompute the results of one or more runs from their MCAP logs alone: the results
+    table, per class and per UAV (and with --per-user per user)."""
+    from netsim.cli_analyze import analyze_command
 
     with _user_errors():
-        runs = [open_log(p) for p in logs]
-        summaries = {}
-        for run in runs:
-            name = run.planner if len(runs) == 1 else run.path.stem
-            while name in summaries:
-                name += "'"
-            summaries[name] = summarize_log(run)
-        if as_json:
-            doc = {
-                k: {
-                    "log": str(r.path),
-                    "planner": r.planner,
-                    "seed": r.seed,
-                    "truncated": r.truncated,
-                    **s.as_dict(),
-                }
-                for (k, s), r in zip(summaries.items(), runs, strict=True)
-            }
-            # JSON has no NaN or infinity: a metric that is undefined (no URLLC users) is null
-            clean = {
-                k: {f: (None if isinstance(v, float) and not math.isfinite(v) else v) for f, v in d.items()}
-                for k, d in doc.items()
-            }
-            click.echo(json.dumps(clean, indent=2, allow_nan=False))
-        else:
-            Console().print(results_table(summaries))
-        try:
-            for run in runs if csv_dir else []:
-                for path in write_csv(run, csv_dir):  # type: ignore[arg-type]
-                    click.echo(f"wrote {path}", err=as_json)
-            if plots_dir:
-                for path in write_plots(runs, plots_dir):
-                    click.echo(f"wrote {path}", err=as_json)
-        except OSError as exc:
-            raise OutputError(f"cannot write: {exc}") from None
+        analyze_command(logs, csv_dir, plots_dir, as_json, per_user, force)
 
 
 @cli.command()

@@ -17,7 +17,7 @@ from netsim.engine import RunResult, Simulation, World, build_world
 from netsim.errors import ConfigError, OutputError
 from netsim.outputs import free_name
 from netsim.record.sink import NullSink, Sink
-from netsim.signals import Interrupted, interruptible, shielded
+from netsim.signals import Interrupted, interruptible, interruption, shielded
 
 
 def default_log_path(loaded: LoadedScenario) -> Path:
@@ -28,7 +28,7 @@ def default_log_path(loaded: LoadedScenario) -> Path:
 
 
 def format_value(v: float | int, key: str = "") -> str:
-    if key in NOT_MEASURED and v < 0:
+    if (key in NOT_MEASURED and v < 0) or v != v:  # not measured, or undefined (NaN)
         return "—"
     if isinstance(v, int):
         return f"{v:d}"
@@ -126,7 +126,13 @@ def run_command(
     try:
         with interruptible():
             try:
-                result = _simulate(world, sink, sc, show_bar, err, reproducible)
+                try:
+                    result = _simulate(world, sink, sc, show_bar, err, reproducible)
+                except SystemError as exc:  # a signal inside a compiled kernel comes back as this
+                    stop = interruption(exc)
+                    if stop is None:
+                        raise
+                    raise stop from None
             except Interrupted as stop:
                 with shielded():  # a second Ctrl-C must not cut the close
                     sink.close()

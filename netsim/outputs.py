@@ -154,3 +154,19 @@ class AtomicFile:
             self.stream.flush()
             self.stream.close()
         return self.partial
+
+
+def write_atomic(
+    path: Path, data: bytes, inputs: Iterable[Path] = (), force: bool = False, what: str = "output"
+) -> Path:
+    """``data`` as the file ``path``, through :class:`AtomicFile`: whole or not at all, never
+    over an input, nor over an existing file unless ``force``."""
+    out = AtomicFile(path, inputs, force=force, what=what)
+    try:
+        out.stream.write(data)
+        return out.commit()
+    except BaseException:
+        if not out.committed:
+            out.abandon()
+            out.partial.unlink(missing_ok=True)
+        raise

@@ -73,6 +73,23 @@ def _in_hook(frame: FrameType | None) -> bool:
     return False
 
 
+def interruption(exc: BaseException) -> Interrupted | None:
+    """The :class:`Interrupted` an exception stands for, if any: a signal that lands while a
+    compiled (numba) function runs comes back as a ``SystemError`` ("returned a result with an
+    exception set") caused by it, and SimPy re-raises that as a new one caused by the first."""
+    seen: set[int] = set()
+    todo: list[BaseException | None] = [exc]
+    while todo:
+        e = todo.pop()
+        if e is None or id(e) in seen:
+            continue
+        seen.add(id(e))
+        if isinstance(e, Interrupted):
+            return e
+        todo += [e.__cause__, e.__context__]
+    return None
+
+
 def _reset() -> None:
     global _pending, _stopping
     _pending, _stopping = None, False

@@ -19,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from netsim.errors import NetsimError
+from netsim.errors import NetsimError, printable
 from netsim.log.reader import open_log
 from netsim.outputs import AtomicFile, free_name
 from netsim.signals import Interrupted, interruptible
@@ -112,10 +112,45 @@ def replay_command(
             if scratch is not None:
                 shutil.rmtree(scratch, ignore_errors=True)
     if spawn or (save is None and has_display()):
-        cmd = [rerun_binary(), "--bind", "127.0.0.1", "--port", str(port), str(target)]
-        subprocess.Popen(cmd, env=private_env(), stdin=subprocess.DEVNULL, start_new_session=True)
-        print(f"opened the Rerun viewer on {target}")
+        return _spawn(target, port, scratch)
     return 0
+
+
+SPAWN_GRACE_S = 5.0  # a viewer that cannot open its window exits within about a second
+
+
+def _spawn(target: Path, port: int, scratch: Path | None) -> int:
+    """Start the native viewer and watch it for SPAWN_GRACE_S: one that exits by then (no
+    display, no GPU) is a failure, exit 1 with its own reason in one line. Its gRPC server
+    comes up before its window does, so an open port proves nothing."""
+    cmd = [rerun_binary(), "--bind", "127.0.0.1", "--port", str(port), str(target)]
+    errlog = tempfile.TemporaryFile()
+    proc = subprocess.Popen(
+        cmd,
+        env=private_env(),
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=errlog,
+        start_new_session=True,
+    )
+    try:
+        code = proc.wait(timeout=SPAWN_GRACE_S)
+    except subprocess.TimeoutExpired:
+        print(f"opened the Rerun viewer on {target}")
+        return 0
+    errlog.seek(0)
+    lines = [ln.strip() for ln in errlog.read().decode(errors="replace").splitlines() if ln.strip()]
+    reason = next(
+        (ln for ln in reversed(lines) if ln.startswith("Error")), lines[-1] if lines else "no message"
+    )
+    if scratch is not None:
+        shutil.rmtree(scratch, ignore_errors=True)
+    hint = "" if has_display() else " ($DISPLAY and $WAYLAND_DISPLAY are unset; try --serve or --save)"
+    print(
+        f"netsim: the Rerun viewer did not start (exit {code}): {printable(reason, 300)}{hint}",
+        file=sys.stderr,
+    )
+    return 1
 
 
 def _stop_group(proc: subprocess.Popen[bytes]) -> None:

@@ -20,6 +20,7 @@ no test asserts a wall-clock time.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import subprocess
 import sys
@@ -482,22 +483,32 @@ def bench_log() -> None:
     from netsim.record.mcap_sink import McapSink
 
     loaded = load_scenario(ROOT / "scenarios" / "urban.toml")
-    print("share of the urban run's wall time spent writing the MCAP log (median of 5)")
+    print("share of the urban run's wall time spent writing the MCAP log, with and without its")
+    print("Foxglove scene (log.foxglove), median of 5, side by side")
     for kind in ("paper", "exact", "centroid"):
-        sc = loaded.config.model_copy(
+        base = loaded.config.model_copy(
             update={"planner": loaded.config.planner.model_copy(update={"kind": kind})}
         )
-        with_log, without = [], []
+        times: dict[str, list[float]] = {"none": [], "log": [], "scene": []}
+        sizes: dict[str, int] = {}
         for _ in range(5):
             t0 = time.perf_counter()
-            Simulation(build_world(sc), NullSink()).run()
-            without.append(time.perf_counter() - t0)
-            with tempfile.TemporaryDirectory() as d:
-                t0 = time.perf_counter()
-                Simulation(build_world(sc), McapSink.open(Path(d) / "run.mcap", loaded, force=True)).run()
-                with_log.append(time.perf_counter() - t0)
-        a, b = statistics.median(with_log), statistics.median(without)
-        print(f"  {kind:10s} with log {a:6.2f} s, without {b:6.2f} s: log share {max(a - b, 0) / a:5.1%}")
+            Simulation(build_world(base), NullSink()).run()
+            times["none"].append(time.perf_counter() - t0)
+            for name, fox in (("log", False), ("scene", True)):
+                sc = base.model_copy(update={"log": base.log.model_copy(update={"foxglove": fox})})
+                lo = dataclasses.replace(loaded, config=sc)
+                with tempfile.TemporaryDirectory() as d:
+                    t0 = time.perf_counter()
+                    Simulation(build_world(sc), McapSink.open(Path(d) / "run.mcap", lo, force=True)).run()
+                    times[name].append(time.perf_counter() - t0)
+                    sizes[name] = (Path(d) / "run.mcap").stat().st_size
+        none, log, scene = (statistics.median(times[k]) for k in ("none", "log", "scene"))
+        print(
+            f"  {kind:10s} no log {none:5.2f} s; log {log:5.2f} s ({max(log - none, 0) / log:5.1%}, "
+            f"{sizes['log'] / 1e6:.1f} MB); log + scene {scene:5.2f} s ({max(scene - none, 0) / scene:5.1%}, "
+            f"{sizes['scene'] / 1e6:.1f} MB)"
+        )
 
 
 def bench_replay() -> None:

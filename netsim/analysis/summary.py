@@ -11,6 +11,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from netsim.record.records import (
+    EMBB_STATE,
     AssociationRecord,
     LinkState,
     MetricsRecord,
@@ -22,7 +23,8 @@ from netsim.record.records import (
 
 @dataclass(frozen=True)
 class RunSummary:
-    """End-of-run metrics. Throughputs are means over measurement ticks."""
+    """End-of-run metrics. Throughputs are means over measurement ticks. A metric that is
+    undefined for the run (no URLLC user, no user served) is NaN, printed as "—"."""
 
     simulated_s: float  # measured time: the run less its warm-up
     warmup_s: float  # simulated before the measurement started
@@ -31,8 +33,22 @@ class RunSummary:
     mean_urllc_mbps: float
     mean_embb_mbps: float
     urllc_satisfaction: float  # fraction of URLLC user-ticks with LoS and rate >= threshold
-    urllc_outage_s: float  # mean per URLLC user: time not satisfied
+    # per URLLC user, then averaged: the fraction of the measured ticks not satisfied, the
+    # outage episodes (maximal runs of such ticks) per minute, and over all URLLC users the
+    # mean episode length and the longest episode
+    urllc_outage_fraction: float
+    urllc_outage_episodes_per_min: float
+    urllc_outage_mean_episode_s: float
+    urllc_longest_outage_s: float
     served_fraction: float  # fraction of user-ticks associated to a UAV
+    los_share: float  # fraction of the served user-ticks whose link has LoS
+    capacity: float  # antenna slots of the UAVs in service (Σ l), mean over the ticks
+    served_per_capacity: float  # users served over those slots
+    # per-user mean rates (all users, unserved ticks counted as 0): spread and percentiles
+    rate_std_mbps: float
+    rate_p5_mbps: float
+    rate_p50_mbps: float
+    rate_p95_mbps: float
     jain_fairness: float  # over per-user mean throughput, all users
     handovers: int
     distance_flown_m: float  # all UAVs together
@@ -59,8 +75,18 @@ ROWS: tuple[tuple[str, str, str], ...] = (
     ("mean_urllc_mbps", "URLLC throughput", "Mbit/s"),
     ("mean_embb_mbps", "eMBB throughput", "Mbit/s"),
     ("urllc_satisfaction", "URLLC satisfaction", "fraction"),
-    ("urllc_outage_s", "URLLC outage per user", "s"),
+    ("urllc_outage_fraction", "URLLC outage per user", "fraction"),
+    ("urllc_outage_episodes_per_min", "URLLC outage episodes per user", "1/min"),
+    ("urllc_outage_mean_episode_s", "URLLC outage episode, mean", "s"),
+    ("urllc_longest_outage_s", "URLLC outage episode, longest", "s"),
     ("served_fraction", "users served", "fraction"),
+    ("los_share", "served links with LoS", "fraction"),
+    ("capacity", "antenna slots in service", "count"),
+    ("served_per_capacity", "served / antenna slots", "fraction"),
+    ("rate_p5_mbps", "user rate, 5th percentile", "Mbit/s"),
+    ("rate_p50_mbps", "user rate, median", "Mbit/s"),
+    ("rate_p95_mbps", "user rate, 95th percentile", "Mbit/s"),
+    ("rate_std_mbps", "user rate, standard deviation", "Mbit/s"),
     ("jain_fairness", "Jain fairness", "index"),
     ("handovers", "handovers", "count"),
     ("distance_flown_m", "UAV distance flown", "m"),
@@ -71,13 +97,44 @@ ROWS: tuple[tuple[str, str, str], ...] = (
     ("energy_per_mbit_j", "energy per delivered Mbit", "J/Mbit"),
 )
 
+NAN = float("nan")
+
 
 def jain(x: np.ndarray) -> float:
-    """Jain's index (Σx)² / (n·Σx²); 1 for an empty or all-zero vector."""
+    """Jain's index (Σx)² / (n·Σx²); NaN (undefined) for an empty or all-zero vector."""
     s2 = float(np.sum(x * x))
     if len(x) == 0 or s2 == 0.0:
-        return 1.0
+        return NAN
     return float(np.sum(x)) ** 2 / (len(x) * s2)
+
+
+def ratio(num: float, den: float) -> float:
+    """num / den, or NaN when there is nothing to divide by."""
+    return num / den if den else NAN
+
+
+def percentiles(x: np.ndarray, qs: tuple[float, ...]) -> tuple[float, ...]:
+    """The qs-th percentiles of x (numpy's linear interpolation); NaN for an empty x."""
+    if len(x) == 0:
+        return tuple(NAN for _ in qs)
+    return tuple(float(v) for v in np.percentile(x, qs))
+
+
+class Episodes:
+    """Per entity, runs of consecutive ticks in a state: how many began, the ticks in it,
+    the longest run and the one under way (a run still open at the end counts)."""
+
+    def __init__(self, n: int) -> None:
+        self.count = np.zeros(n, dtype=np.int64)
+        self.ticks = np.zeros(n, dtype=np.int64)
+        self.longest = np.zeros(n, dtype=np.int64)
+        self.run = np.zeros(n, dtype=np.int64)
+
+    def step(self, on: np.ndarray) -> None:
+        self.count += on & (self.run == 0)
+        self.run = np.where(on, self.run + 1, 0)
+        self.ticks += on
+        np.maximum(self.longest, self.run, out=self.longest)
 
 
 class Summarizer:
@@ -97,6 +154,12 @@ class Summarizer:
         self.user_ticks = 0
         self.handovers = 0
         self.per_user: np.ndarray | None = None
+        self.is_urllc: np.ndarray | None = None
+        self.outage: Episodes | None = None
+        self.ue_ticks = 0  # measured ticks of /ue/state (the outage figures' time base)
+        self.link_ticks = 0
+        self.los_ticks = 0
+        self.capacity = 0
         self.last_uav: np.ndarray | None = None
         self.flown = 0.0
         self.bound = 0.0
@@ -124,10 +187,17 @@ class Summarizer:
         elif isinstance(record, UeState):
             if self.per_user is None:
                 self.per_user = np.zeros(len(record.id))
+                self.is_urllc = np.array([k == "urllc" for k in record.kind], dtype=bool)
+                self.outage = Episodes(len(record.id))
+            assert self.outage is not None
+            self.ue_ticks += 1
+            self.outage.step(np.array([s not in ("ok", EMBB_STATE) for s in record.outage], dtype=bool))
             self.user_ticks += len(record.id)
         elif isinstance(record, LinkState):
             if self.per_user is not None and len(record.ue):
                 np.add.at(self.per_user, record.ue, record.rate_bps)
+            self.link_ticks += len(record.ue)
+            self.los_ticks += int(np.count_nonzero(record.los))
         elif isinstance(record, AssociationRecord):
             self.handovers += record.handovers
         elif isinstance(record, UavState):
@@ -137,6 +207,9 @@ class Summarizer:
             self.last_uav = xy
             self.energy_j += float(np.sum(record.power_w)) * self.tick_s  # the tick it stands for
             self.uavs = len(record.id)
+            self.capacity += int(
+                sum(c for c, m in zip(record.capacity.tolist(), record.mode, strict=True) if m == "air")
+            )
 
     def epoch_done(self, time_ns: int) -> None:
         pass
@@ -147,8 +220,13 @@ class Summarizer:
     def summary(self) -> RunSummary:
         n = max(self.ticks, 1)
         per_user = (self.per_user if self.per_user is not None else np.zeros(0)) / n
-        n_urllc = self.urllc_user_ticks / n
         delivered = self.sum_bps * self.tick_s / 1e6  # Mbit over the measured ticks
+        urllc = self.is_urllc if self.is_urllc is not None else np.zeros(0, dtype=bool)
+        out = self.outage if self.outage is not None else Episodes(0)
+        n_urllc = int(np.count_nonzero(urllc))
+        minutes = self.ue_ticks * self.tick_s / 60.0
+        episodes = int(out.count[urllc].sum())
+        p5, p50, p95 = percentiles(per_user / 1e6, (5.0, 50.0, 95.0))
         return RunSummary(
             simulated_s=self.ticks * self.tick_s,
             warmup_s=self.warmup_s,
@@ -156,11 +234,23 @@ class Summarizer:
             mean_sum_mbps=self.sum_bps / n / 1e6,
             mean_urllc_mbps=self.urllc_bps / n / 1e6,
             mean_embb_mbps=self.embb_bps / n / 1e6,
-            urllc_satisfaction=self.urllc_sat / self.urllc_user_ticks if self.urllc_user_ticks else 1.0,
-            urllc_outage_s=(
-                (self.urllc_user_ticks - self.urllc_sat) * self.tick_s / n_urllc if n_urllc else 0.0
+            urllc_satisfaction=ratio(self.urllc_sat, self.urllc_user_ticks),
+            urllc_outage_fraction=(
+                float(np.mean(out.ticks[urllc] / self.ue_ticks)) if n_urllc and self.ue_ticks else NAN
             ),
-            served_fraction=self.served / self.user_ticks if self.user_ticks else 0.0,
+            urllc_outage_episodes_per_min=ratio(episodes / max(n_urllc, 1), minutes) if n_urllc else NAN,
+            urllc_outage_mean_episode_s=ratio(float(out.ticks[urllc].sum()) * self.tick_s, episodes),
+            urllc_longest_outage_s=(
+                float(out.longest[urllc].max()) * self.tick_s if n_urllc and self.ue_ticks else NAN
+            ),
+            served_fraction=ratio(self.served, self.user_ticks),
+            los_share=ratio(self.los_ticks, self.link_ticks),
+            capacity=self.capacity / self.ticks if self.ticks else NAN,
+            served_per_capacity=ratio(self.served, self.capacity),
+            rate_std_mbps=float(np.std(per_user / 1e6)) if len(per_user) else NAN,
+            rate_p5_mbps=p5,
+            rate_p50_mbps=p50,
+            rate_p95_mbps=p95,
             jain_fairness=jain(per_user),
             handovers=self.handovers,
             distance_flown_m=self.flown,

@@ -311,6 +311,13 @@ class MetricsSection(_Section):
     upper_bound: bool = False
 
 
+class LogSection(_Section):
+    # /link/candidates: every (user, UAV) pair within R per epoch (LoS, distance, mean SNR)
+    candidate_links: bool = False
+    # /foxglove/buildings and /foxglove/scene: the run as a foxglove.SceneUpdate 3-D scene
+    foxglove: bool = True
+
+
 class Scenario(_Section):
     """A whole scenario file. Every section has defaults; unknown keys are errors."""
 
@@ -324,6 +331,7 @@ class Scenario(_Section):
     association: AssociationSection = AssociationSection()
     planner: PlannerSection = PlannerSection()
     metrics: MetricsSection = MetricsSection()
+    log: LogSection = LogSection()
 
 
 def _is_multiple(value_s: float, base_s: float) -> bool:

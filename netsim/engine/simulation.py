@@ -65,12 +65,14 @@ from netsim.planning.common import coverage_at
 from netsim.record.records import (
     AssociationRecord,
     BuildingsRecord,
+    LinkCandidates,
     LinkState,
     MetricsRecord,
     PlanRecord,
     UavEvent,
     UavState,
     UeState,
+    outage_states,
 )
 from netsim.record.sink import Sink, TeeSink
 from netsim.tolerances import within
@@ -517,6 +519,7 @@ class Simulation:
                     ue_xyz[:, 2],
                     st.ue_vel[:, 0].copy(),
                     st.ue_vel[:, 1].copy(),
+                    outage_states(w.is_urllc, ue, los, ok),
                 )
             )
             emit(
@@ -605,7 +608,12 @@ class Simulation:
         a = np.column_stack([xy, np.full(k, sc.uavs.altitude_m)])[uj]
         b = self._ue_xyz(ui)
         los = line_of_sight(w.buildings, a, b)
-        rate_pairs = w.channel.rate_bps(w.channel.mean_snr_db(np.linalg.norm(a - b, axis=1), los))
+        dist = np.linalg.norm(a - b, axis=1)
+        snr = w.channel.mean_snr_db(dist, los)
+        if uav_xy is None and sc.log.candidate_links:  # what the association chooses from
+            t_ns = int(self.env.now) * MS_TO_NS
+            self.sink.emit(LinkCandidates(t_ns, ui.astype(np.int64), uj.astype(np.int64), los, dist, snr))
+        rate_pairs = w.channel.rate_bps(snr)
         rate = np.zeros((n, k))
         ok = np.zeros((n, k), dtype=bool)
         rate[ui, uj] = rate_pairs

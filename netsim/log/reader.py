@@ -28,14 +28,14 @@ from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 from netsim.config.loader import validate_mapping
 from netsim.config.schema import Scenario
 from netsim.errors import NetsimError, printable
-from netsim.record.records import ALL_RECORDS, Record
+from netsim.record.records import ALL_RECORDS, EMBB_STATE, URLLC_STATES, Record
 
 log = logging.getLogger(__name__)
 
 # What damage to a file (a cut, flipped bits) can raise while it is parsed; ValueError covers
 # orjson's and UTF-8 decoding errors, EOFError a stream that ends inside a record.
 DAMAGE = (McapError, CRCValidationError, struct.error, zstandard.ZstdError, ValueError, EOFError)
-READS = ("5",)  # the log formats this reader reads (netsim.record.mcap_sink.LOG_FORMAT)
+READS = ("6",)  # the log formats this reader reads (netsim.record.mcap_sink.LOG_FORMAT)
 RECORD_LIMIT = 1 << 30  # no single record of ours comes near 1 GiB; a larger length is corruption
 # A chunk's declared uncompressed size is allocated before it is decompressed: it must stay
 # within RATIO_LIMIT × its compressed size (+ 1 MiB) and within RECORD_LIMIT. netsim's chunks
@@ -113,9 +113,12 @@ _ID_RANGES = {  # (topic, field) -> the ids' range: users or UAVs, and whether -
     ("/association", "uav"): ("uavs", True),
     ("/plan", "uav"): ("uavs", False),
     ("/uav/event", "uav"): ("uavs", False),
+    ("/link/candidates", "ue"): ("users", False),
+    ("/link/candidates", "uav"): ("uavs", False),
 }
 _WORDS = {  # (topic, field) -> the only strings netsim writes there
     ("/ue/state", "kind"): frozenset({"urllc", "embb"}),
+    ("/ue/state", "outage"): frozenset({*URLLC_STATES, EMBB_STATE}),
     ("/uav/state", "mode"): frozenset({"air", "returning", "landed", "lost", "outbound"}),
     ("/uav/event", "event"): frozenset({"return", "land", "takeoff", "on_station", "depleted"}),
 }
@@ -311,7 +314,7 @@ def _read(p: Path, f: Any) -> RunLog:
             channels[rec.id] = rec.topic
         elif isinstance(rec, Message):
             topic = channels.get(rec.channel_id)
-            if topic is not None:
+            if topic in _BY_TOPIC:
                 keep(topic, orjson.loads(rec.data))
 
     try:
@@ -332,7 +335,7 @@ def _read(p: Path, f: Any) -> RunLog:
                 for r in inner:
                     if isinstance(r, Channel):
                         channels[r.id] = r.topic
-                    elif isinstance(r, Message) and r.channel_id in channels:
+                    elif isinstance(r, Message) and channels.get(r.channel_id) in _BY_TOPIC:
                         decoded.append((channels[r.channel_id], orjson.loads(r.data)))
                 for topic, msg in decoded:
                     keep(topic, msg)

@@ -19,6 +19,8 @@ from mcap.writer import CompressionType, Writer
 
 from netsim import __version__
 from netsim.outputs import AtomicFile
+from netsim.record import foxglove
+from netsim.record.foxglove import SceneBuilder
 from netsim.record.records import ALL_RECORDS, Record
 from netsim.signals import critical
 
@@ -28,7 +30,7 @@ PROFILE = "netsim"
 # and fading_db, summaries leave out scenario.warmup_s; 3: /association has intent, /plan
 # has planned_users, /metrics has min_uav_distance_m and served_bound; 4: /uav/state has
 # power_w and energy_j; 5: /uav/state has battery_fraction and mode, a /uav/event topic.
-LOG_FORMAT = "5"
+LOG_FORMAT = "6"
 
 _ITEM = {
     "FloatArray": {"type": "number"},
@@ -130,6 +132,17 @@ class McapSink:
             )
         self.messages = 0
         self.closed = False
+        self.scene: SceneBuilder | None = None
+
+    def add_scene(self, scene: SceneBuilder) -> None:
+        """Also write the run as a Foxglove 3-D scene (netsim.record.foxglove)."""
+        schema = json.dumps(foxglove.message_schema()).encode()
+        schema_id = self.writer.register_schema(name=foxglove.SCHEMA_NAME, encoding="jsonschema", data=schema)
+        for topic in (foxglove.BUILDINGS_TOPIC, foxglove.SCENE_TOPIC):
+            self.channels[topic] = self.writer.register_channel(
+                topic=topic, message_encoding="json", schema_id=schema_id
+            )
+        self.scene = scene
 
     @classmethod
     def open(cls, path: Path, loaded: Any, force: bool = False) -> McapSink:
@@ -138,6 +151,8 @@ class McapSink:
         atomic = AtomicFile(path, scenario_inputs(loaded), force=force, what="log")
         sink = cls(atomic.stream, path, atomic)
         sc = loaded.config
+        if sc.log.foxglove:
+            sink.add_scene(SceneBuilder(sc.uavs.coverage_radius_m, cap_m=2.0 * sc.uavs.altitude_m))
         sink.writer.add_metadata(
             "netsim",
             {
@@ -165,14 +180,14 @@ class McapSink:
         return None if self.atomic is None or self.atomic.committed else self.atomic.partial
 
     def emit(self, record: Record) -> None:
-        data = encode(record)
+        self._write(record.topic, record.time_ns, encode(record))
+        scene = self.scene.take(record) if self.scene is not None else None
+        if scene is not None:
+            self._write(scene[0], record.time_ns, orjson.dumps(scene[1]))
+
+    def _write(self, topic: str, time_ns: int, data: bytes) -> None:
         with critical():
-            self.writer.add_message(
-                self.channels[record.topic],
-                log_time=record.time_ns,
-                publish_time=record.time_ns,
-                data=data,
-            )
+            self.writer.add_message(self.channels[topic], log_time=time_ns, publish_time=time_ns, data=data)
             self.messages += 1
 
     def epoch_done(self, time_ns: int) -> None:

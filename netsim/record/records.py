@@ -44,6 +44,29 @@ class UeState(Record):
     z: FloatArray
     vx: FloatArray
     vy: FloatArray
+    # each URLLC user's state at this tick (URLLC_STATES: "ok", "unserved", "nlos", "rate");
+    # "embb" for an eMBB user
+    outage: tuple[str, ...]
+
+
+# A URLLC user is in exactly one of these at every tick (docs/log-format.md):
+# ok: served, LoS and rate >= R_req; unserved: no UAV in range or no antenna left;
+# nlos: served over a blocked link; rate: served with LoS, but below R_req (fading, distance)
+URLLC_STATES: tuple[str, ...] = ("ok", "unserved", "nlos", "rate")
+EMBB_STATE = "embb"
+
+
+def outage_states(
+    is_urllc: BoolArray, link_ue: IntArray, link_los: BoolArray, link_ok: BoolArray
+) -> tuple[str, ...]:
+    """Every user's state at a tick, from the tick's links (one per served user): see
+    :data:`URLLC_STATES`. ``link_ok`` is the link's URLLC test (LoS and rate >= R_req)."""
+    code = np.where(is_urllc, 1, 4)  # 1 unserved, or 4: eMBB
+    served = link_ue[is_urllc[link_ue]]
+    mask = is_urllc[link_ue]
+    code[served] = np.where(link_ok[mask], 0, np.where(link_los[mask], 3, 2))
+    names = (*URLLC_STATES, EMBB_STATE)
+    return tuple(names[c] for c in code.tolist())
 
 
 @dataclass(frozen=True)
@@ -95,6 +118,19 @@ class LinkState(Record):
 
 
 @dataclass(frozen=True)
+class LinkCandidates(Record):
+    """Every (user, UAV) pair within R at an epoch, the UAVs where they are: the links the
+    association chose from (only with ``log.candidate_links = true``)."""
+
+    topic: ClassVar[str] = "/link/candidates"
+    ue: IntArray
+    uav: IntArray
+    los: BoolArray
+    distance_m: FloatArray  # 3-D
+    snr_db: FloatArray  # mean SNR: path loss only, no shadowing, no fading
+
+
+@dataclass(frozen=True)
 class AssociationRecord(Record):
     topic: ClassVar[str] = "/association"
     ue: IntArray
@@ -139,6 +175,7 @@ ALL_RECORDS: tuple[type[Record], ...] = (
     UavState,
     UavEvent,
     LinkState,
+    LinkCandidates,
     AssociationRecord,
     PlanRecord,
     MetricsRecord,

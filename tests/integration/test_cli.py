@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -74,15 +75,26 @@ def test_log_is_a_real_mcap_with_every_topic(tmp_path):
         assert summary is not None
         stats = summary.statistics.channel_message_counts
         counts = {c.topic: stats.get(i, 0) for i, c in summary.channels.items()}
-        assert set(counts) == {c.topic for c in ALL_RECORDS}
-        # events happen only with a battery (urban.toml has none): the channel is there, empty
-        assert counts["/uav/event"] == 0 and all(n > 0 for t, n in counts.items() if t != "/uav/event")
+        assert set(counts) == {c.topic for c in ALL_RECORDS} | {"/foxglove/buildings", "/foxglove/scene"}
+        # events happen only with a battery (urban.toml has none), candidates with
+        # log.candidate_links: the channels are there, empty
+        empty = ("/uav/event", "/link/candidates")
+        assert all(counts[t] == 0 for t in empty) and all(n > 0 for t, n in counts.items() if t not in empty)
+        assert counts["/foxglove/scene"] == 24 and counts["/foxglove/buildings"] == 1
         assert counts["/metrics"] == 24 and counts["/plan"] == 4 and counts["/world/buildings"] == 1
         assert all(summary.schemas[c.schema_id].encoding == "jsonschema" for c in summary.channels.values())
         meta = list(reader.iter_metadata())
         assert meta[0].name == "netsim" and meta[0].metadata["seed"] == "1"
         attachments = list(reader.iter_attachments())
         assert attachments[0].data == URBAN.read_bytes()
+    c = out.with_name("c.mcap")
+    r = netsim(
+        "run", str(URBAN), "--duration", "6", "--out", str(c), "-q", "--set", "log.candidate_links=true"
+    )
+    assert r.returncode == 0, r.stderr
+    with open(c, "rb") as f:
+        cand = [json.loads(m.data) for _, _, m in make_reader(f).iter_messages(topics=["/link/candidates"])]
+    assert len(cand) == 2 and all(len(c["ue"]) == len(c["snr_db"]) > 0 for c in cand)  # one per epoch
 
 
 def test_missing_file_and_unwritable_log(tmp_path):

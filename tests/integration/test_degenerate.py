@@ -62,13 +62,29 @@ def test_degenerate_world_runs(world, planner):
     s = result.summary
     # 12 s of 0.5 s ticks less the default warm-up (the first half, 6 s, for a 12 s run)
     assert s.warmup_s == 6.0 and s.ticks == 12
+    # NaN only where the metric is undefined: no URLLC user, no user, no served link, no outage
+    n_urllc = sum(1 for k in build_world(sc).is_urllc if k)
+    undefined = set()
+    if n_urllc == 0:
+        undefined |= {k for k in s.as_dict() if k.startswith("urllc_") and k != "urllc_outage_s"}
+    if sc.users.count == 0:
+        undefined |= {"served_fraction", "jain_fairness", "rate_std_mbps", "rate_p5_mbps"}
+        undefined |= {"rate_p50_mbps", "rate_p95_mbps"}
     for name, value in s.as_dict().items():
-        assert not (isinstance(value, float) and math.isnan(value)), name
-    assert 0.0 <= s.urllc_satisfaction <= 1.0 and 0.0 <= s.served_fraction <= 1.0
-    assert 0.0 < s.jain_fairness <= 1.0 + 1e-12
+        if isinstance(value, float) and math.isnan(value):
+            assert name in undefined or name in (
+                "los_share",
+                "jain_fairness",
+                "urllc_outage_mean_episode_s",
+            ), name
+    if sc.users.count:
+        assert 0.0 <= s.served_fraction <= 1.0
+    if n_urllc:
+        assert 0.0 <= s.urllc_satisfaction <= 1.0
+    assert math.isnan(s.jain_fairness) or 0.0 < s.jain_fairness <= 1.0 + 1e-12
     assert s.mean_sum_mbps == pytest.approx(s.mean_urllc_mbps + s.mean_embb_mbps)
     if sc.users.count == 0:
-        assert s.mean_sum_mbps == 0.0 and s.served_fraction == 0.0
+        assert s.mean_sum_mbps == 0.0 and math.isnan(s.served_fraction) and math.isnan(s.jain_fairness)
     if world == "R smaller than every uncertainty radius":
         assert s.urllc_satisfaction <= 1.0  # nobody is coverable; the planners still plan
     for rec in sink.topic("/association"):
@@ -102,5 +118,15 @@ def test_analyze_and_replay_a_near_empty_run(tmp_path, users):
     )
     r = netsim("analyze", str(log), "--csv", str(tmp_path / "csv"), "--plots", str(tmp_path / "png"))
     assert r.returncode == 0, r.stderr
+    from netsim.analysis.report import plot_names
+    from netsim.log import open_log
+
+    for name in plot_names([open_log(log)]):  # every plot, even of nobody
+        assert (tmp_path / "png" / name).read_bytes()[:4] == b"\x89PNG", name
+    if users == 0:  # undefined metrics are a dash, not 1
+        table = r.stdout.split("└")[0]
+        for label in ("URLLC satisfaction", "Jain fairness", "users served"):
+            (row,) = [ln for ln in table.splitlines() if label in ln]
+            assert row.rstrip("│ ").endswith("—"), row
     r = netsim("replay", str(log), "--save", str(tmp_path / "run.rrd"))
     assert r.returncode == 0, r.stderr

@@ -34,7 +34,8 @@ def stock_messages(path: Path) -> dict[str, list[dict]]:
         for _, channel, message in make_reader(f).iter_messages():
             assert message.log_time == message.publish_time
             msg = json.loads(message.data)
-            assert msg["time_ns"] == message.log_time
+            if not channel.topic.startswith("/foxglove/"):  # Foxglove's own schema: a timestamp per entity
+                assert msg["time_ns"] == message.log_time
             out.setdefault(channel.topic, []).append(msg)
     return out
 
@@ -76,8 +77,9 @@ def test_analyze_equals_the_runs_own_table(urban_log, tmp_path):
     path, run_out = urban_log
     r = netsim("analyze", str(path))
     assert r.returncode == 0, r.stderr
-    rows = lambda s: [ln for ln in s.splitlines() if "│" in ln]  # noqa: E731
-    assert rows(r.stdout) == rows(run_out)
+    rows = lambda s: [ln for ln in s.split("\n\n")[0].split("└")[0].splitlines() if "│" in ln]  # noqa: E731
+    assert rows(r.stdout) == rows(run_out) and len(rows(run_out)) > 20  # the results table
+    assert "per class" in r.stdout and "per UAV" in r.stdout
     j = netsim("analyze", str(path), str(path), "--json")
     doc = json.loads(j.stdout)
     # 30 s of 0.5 s ticks; the default warm-up of a 30 s run is its first 15 s
@@ -88,6 +90,7 @@ def test_analyze_equals_the_runs_own_table(urban_log, tmp_path):
     assert users[0].startswith("time_s,ue,kind,x,y") and len(users) == 1 + 60 * 35
     assert len((tmp_path / "csv" / "urban-ticks.csv").read_text().splitlines()) == 61
     pngs = ("throughput.png", "user_throughput_cdf.png", "urllc_satisfaction.png", "urban-trajectories.png")
+    pngs += ("urllc_outage_causes.png", "snr_cdf.png", "urban-uav_load.png", "urban-los_coverage.png")
     for png in pngs:
         assert (tmp_path / "png" / png).read_bytes()[:4] == b"\x89PNG"
 
@@ -144,7 +147,8 @@ def test_bit_flip_reads_a_partial_log_with_a_warning(tmp_path, urban_log):
         ("2", "log format 2 (written by netsim"),  # netsim before the fleet planners
         ("3", "log format 3 (written by netsim"),  # netsim before energy on /uav/state
         ("4", "log format 4 (written by netsim"),  # netsim before the battery and kinematics
-        ("5", "/link/state lacks shadowing_db, fading_db"),  # a damaged or hand-made log
+        ("5", "log format 5 (written by netsim"),  # netsim before the outage states and Foxglove
+        ("6", "/link/state lacks shadowing_db, fading_db"),  # a damaged or hand-made log
     ],
 )
 def test_a_log_of_an_older_format_is_one_line_exit_2(tmp_path, urban_log, declared, expected):
@@ -246,3 +250,37 @@ def test_a_log_of_standing_users_reads_back(tmp_path):
         bad.returncode == 2
         and "users.random_walk.min_speed_mps: must be <= users.speed_mps=0.0" in bad.stderr
     )
+
+
+def test_every_plot_of_a_metro_log(tmp_path):
+    """20 UAVs, 1,000 users, 2,000 buildings: every plot is written and the tables agree."""
+    from netsim.analysis.report import plot_names
+    from netsim.log import open_log
+
+    log = tmp_path / "metro.mcap"
+    metro = ROOT / "scenarios" / "metro.toml"
+    assert netsim("run", str(metro), "--duration", "9", "--out", str(log), "-q").returncode == 0
+    r = netsim("analyze", str(log), "--plots", str(tmp_path / "png"), "--csv", str(tmp_path / "csv"))
+    assert r.returncode == 0, r.stderr
+    for name in plot_names([open_log(log)]):
+        assert (tmp_path / "png" / name).read_bytes()[:4] == b"\x89PNG", name
+    assert "per UAV" in r.stdout  # 20 rows: printed (more than 24 are summarised; all in the CSV)
+    per_uav = (tmp_path / "csv" / "metro-per-uav.csv").read_text().splitlines()
+    assert len(per_uav) == 1 + 20
+
+
+def test_analyze_compares_logs_that_pair_by_seed(tmp_path):
+    logs = []
+    for seed in (1, 2):
+        for planner in ("paper", "hover"):
+            out = tmp_path / f"{seed}-{planner}.mcap"
+            args = ("run", str(URBAN), "--duration", "6", "--seed", str(seed), "--out", str(out), "-q")
+            assert netsim(*args, "--set", f"planner.kind={planner}").returncode == 0
+            logs.append(str(out))
+    r = netsim("analyze", *logs, "--plots", str(tmp_path / "png"))
+    assert r.returncode == 0, r.stderr
+    assert "planner.kind: each value vs hover" in r.stdout and "t CI" in r.stdout
+    assert (tmp_path / "png" / "compare.png").read_bytes()[:4] == b"\x89PNG"
+    # logs that do not pair (one planner): the summaries only, and no comparison
+    r = netsim("analyze", logs[0], logs[2])
+    assert r.returncode == 0 and "each value vs" not in r.stdout

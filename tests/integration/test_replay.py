@@ -282,3 +282,23 @@ def test_a_battery_run_shows_charge_colours_series_and_its_events(tmp_path):
     texts = " ".join(str(t) for c in chunks(reader, "/events") for t in np.ravel(column(c, "text")))
     assert "UAV 0 at its reserve" in texts and "UAV 0 landed at the base" in texts
     assert "UAV 0 takes off with a full battery" in texts
+
+
+def test_spawn_without_a_display_fails_in_one_line(replayed, tmp_path):
+    """The native viewer cannot open a window here: netsim waits for it, sees it exit and says
+    so (exit 1), instead of printing that it opened."""
+    run, _ = replayed
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    r = subprocess.run(
+        [sys.executable, "-m", "netsim", "replay", str(run.path), "--spawn", "--port", "9893"],
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        env=env,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("netsim: the Rerun viewer did not start (exit ")
+    assert "opened" not in r.stdout and "Traceback" not in r.stderr

@@ -124,22 +124,24 @@ def test_shadowing_has_each_class_spread(urban_like):
         assert lo * sigma**2 <= s2 <= hi * sigma**2, (los, math.sqrt(s2), n)
 
 
-def _ue(t, n):
-    z = np.zeros(n)
-    return UeState(t, np.arange(n), ("urllc",) * n, z, z, z, z, z)
+def _ue(t, kinds, outage):
+    z = np.zeros(len(kinds))
+    return UeState(t, np.arange(len(kinds)), tuple(kinds), z, z, z, z, z, tuple(outage))
 
 
 def test_summary_metrics_on_known_vectors():
-    """Two ticks of 0.5 s, 3 users (users 0, 1 URLLC), one UAV moving 3-4-5 m."""
+    """Two ticks of 0.5 s, 3 users (users 0, 1 URLLC), one UAV (8 antennas) moving 3-4-5 m.
+    Tick 0: user 0 ok, user 1 unserved, user 2 (eMBB) served; tick 1: user 0 served over a
+    blocked link (nlos), user 1 ok, user 2 unserved."""
     s = Summarizer(0.5)
-    for t, rates, ok, served in (
-        (0, {0: 10e6, 2: 20e6}, [True, False], [0, 2]),
-        (500_000_000, {0: 30e6, 1: 10e6}, [False, True], [0, 1]),
+    for t, rates, ok, los, served, states in (
+        (0, {0: 10e6, 2: 20e6}, [True, False], [True, True], [0, 2], ("ok", "unserved", "embb")),
+        (500_000_000, {0: 30e6, 1: 10e6}, [False, True], [False, True], [0, 1], ("nlos", "ok", "embb")),
     ):
         ue = np.array(served)
         r = np.array([rates[i] for i in served])
-        s.emit(_ue(t, 3))
-        s.emit(LinkState(t, ue, np.zeros(2, np.int64), np.ones(2, bool), r, r, r, np.array(ok), r, r))
+        s.emit(_ue(t, ("urllc", "urllc", "embb"), states))
+        s.emit(LinkState(t, ue, np.zeros(2, np.int64), np.array(los), r, r, r, np.array(ok), r, r))
         urllc = ue < 2
         s.emit(
             MetricsRecord(
@@ -161,7 +163,7 @@ def test_summary_metrics_on_known_vectors():
                 one,
                 one,
                 one,
-                one,
+                np.array([8]),
                 one,
                 power,
                 power * 0.5,
@@ -180,7 +182,19 @@ def test_summary_metrics_on_known_vectors():
     assert got.mean_embb_mbps == pytest.approx(20 / 2, **exact)
     # URLLC user-ticks: 4, satisfied: 2 (user 0 at tick 0, user 1 at tick 1)
     assert got.urllc_satisfaction == pytest.approx(0.5, **exact)
-    assert got.urllc_outage_s == pytest.approx((4 - 2) * 0.5 / 2, **exact)  # per URLLC user
+    # each URLLC user out of service one tick of two: one episode each, over 1 s (1/60 min)
+    assert got.urllc_outage_fraction == pytest.approx(0.5, **exact)
+    assert got.urllc_outage_episodes_per_min == pytest.approx(60.0, **exact)
+    assert got.urllc_outage_mean_episode_s == 0.5 and got.urllc_longest_outage_s == 0.5
+    assert got.los_share == pytest.approx(3 / 4, **exact)  # one of the 4 served links blocked
+    assert got.capacity == 8.0 and got.served_per_capacity == pytest.approx(4 / 16, **exact)
+    # per-user means 20, 5, 10 Mbit/s; numpy's linear percentiles of [5, 10, 20]: ranks 0.1, 1, 1.9
+    assert (got.rate_p5_mbps, got.rate_p50_mbps, got.rate_p95_mbps) == pytest.approx(
+        (5.5, 10.0, 19.0), **exact
+    )
+    mean = 35 / 3
+    sd = math.sqrt(((20 - mean) ** 2 + (5 - mean) ** 2 + (10 - mean) ** 2) / 3)
+    assert got.rate_std_mbps == pytest.approx(sd, **exact)
     assert got.served_fraction == pytest.approx(4 / 6, **exact)
     # per-user mean rates 20, 5, 10 Mbit/s: Jain = 35² / (3·(400 + 25 + 100)) = 1225/1575
     assert got.jain_fairness == pytest.approx(1225 / 1575, **exact)
@@ -197,21 +211,21 @@ def test_summary_metrics_on_known_vectors():
         ([1.0, 0.0], 0.5),
         ([3.0, 1.0], 0.8),
         ([2.0, 2.0, 2.0, 0.0], 0.75),
-        ([], 1.0),
-        ([0.0], 1.0),
+        ([], math.nan),
+        ([0.0], math.nan),
     ],
 )
 def test_jain_by_hand(x, index):
     from netsim.analysis.summary import jain
 
-    # (Σx)² / (n·Σx²); by convention 1 for an empty or all-zero vector
-    assert jain(np.array(x)) == pytest.approx(index, rel=1e-12)
+    # (Σx)² / (n·Σx²); undefined (NaN) for an empty or all-zero vector
+    assert jain(np.array(x)) == pytest.approx(index, rel=1e-12, nan_ok=True)
 
 
 def test_summary_edge_cases_by_hand():
     # one tick, eMBB users only, two epochs with 2 and 3 handovers
     s = Summarizer(0.5)
-    s.emit(UeState(0, np.arange(2), ("embb",) * 2, *(np.zeros(2),) * 5))
+    s.emit(_ue(0, ("embb",) * 2, ("embb",) * 2))
     r = np.array([4e6, 6e6])
     s.emit(
         LinkState(0, np.arange(2), np.zeros(2, np.int64), np.ones(2, bool), r, r, r, np.zeros(2, bool), r, r)
@@ -222,17 +236,17 @@ def test_summary_edge_cases_by_hand():
     got = s.summary()
     assert got.ticks == 1 and got.mean_sum_mbps == 10.0 and got.mean_embb_mbps == 10.0
     assert got.handovers == 5
-    assert got.urllc_satisfaction == 1.0 and got.urllc_outage_s == 0.0  # no URLLC user: none unmet
+    # no URLLC user: every URLLC figure is undefined, not 1 (nor 0)
+    urllc = ("urllc_satisfaction", "urllc_outage_fraction", "urllc_outage_episodes_per_min")
+    urllc += ("urllc_outage_mean_episode_s", "urllc_longest_outage_s")
+    assert all(math.isnan(getattr(got, k)) for k in urllc)
     assert got.served_fraction == 1.0 and got.jain_fairness == pytest.approx(100 / 104, rel=1e-12)
-    # nothing at all: zero served, and the conventions for empty sets
+    assert got.los_share == 1.0 and got.rate_p50_mbps == 5.0
+    # nothing at all: what needs users or ticks is undefined
     empty = Summarizer(0.5).summary()
-    assert (empty.ticks, empty.served_fraction, empty.urllc_satisfaction, empty.jain_fairness) == (
-        0,
-        0.0,
-        1.0,
-        1.0,
-    )
-    assert empty.urllc_outage_s == 0.0 and empty.mean_sum_mbps == 0.0
+    assert empty.ticks == 0 and empty.mean_sum_mbps == 0.0
+    undefined = ("served_fraction", "jain_fairness", "los_share", "capacity", "rate_p5_mbps", "rate_std_mbps")
+    assert all(math.isnan(getattr(empty, k)) for k in (*urllc, *undefined))
 
 
 def test_logged_positions_follow_the_logged_velocities(urban_like):

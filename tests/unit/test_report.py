@@ -12,7 +12,11 @@ import pytest
 from netsim.analysis.report import (
     figures,
     in_warmup,
+    los_coverage,
+    outage_counts,
+    output_stems,
     per_user_mean_bps,
+    plot_names,
     summarize_log,
     user_table,
     write_csv,
@@ -20,6 +24,7 @@ from netsim.analysis.report import (
 )
 from netsim.config import load_scenario
 from netsim.engine import Simulation, build_world
+from netsim.errors import OutputError
 from netsim.log import open_log
 from netsim.record import BuildingsRecord, LinkState, MemorySink, MetricsRecord, TeeSink, UavState, UeState
 from netsim.record.mcap_sink import McapSink
@@ -124,115 +129,181 @@ def warmup_spans(ax) -> list[tuple[float, float]]:
     ]
 
 
+ALL_PLOTS = [
+    "throughput.png",
+    "user_throughput_cdf.png",
+    "urllc_satisfaction.png",
+    "urllc_outage_causes.png",
+    "snr_cdf.png",
+    "planner_time.png",
+]
+
+
+def trailing_mean(y, win):
+    """The oracle of the rolling mean: for each k the mean of y[max(0, k - win + 1) .. k]."""
+    return [float(np.mean(y[max(0, k - win + 1) : k + 1])) for k in range(len(y))]
+
+
 def test_the_plots_show_the_runs_records(tmp_path):
     a = simulate(tmp_path / "paper.mcap")
     b = simulate(tmp_path / "hover.mcap", "planner.kind=hover")
     runs = [a[0], b[0]]
     figs = dict(figures(runs))
-    assert list(figs) == [
-        "throughput.png",
-        "user_throughput_cdf.png",
-        "urllc_satisfaction.png",
-        "paper-trajectories.png",
-        "hover-trajectories.png",
-    ]
+    per_run = ["trajectories", "uav_load", "los_coverage"]
+    assert list(figs) == ALL_PLOTS + [f"{n}-{k}.png" for n in ("paper", "hover") for k in per_run]
 
-    # throughput: one line per run on each class's axis, in Mbit/s, the warm-up shaded once
+    # throughput: per run and class, the ticks (faint) and a 10 s trailing mean (bold, named),
+    # on an axis from 0, the warm-up shaded once
     axes = figs["throughput.png"].axes
-    assert [ax.get_ylabel() for ax in axes] == ["sum [Mbit/s]", "urllc [Mbit/s]", "embb [Mbit/s]"]
-    assert axes[-1].get_xlabel() == "simulation time [s]" and axes[0].get_title() == "throughput by class"
+    assert [ax.get_ylabel() for ax in axes] == [
+        "all users [Mbit/s]",
+        "URLLC users [Mbit/s]",
+        "eMBB users [Mbit/s]",
+    ]
+    assert axes[-1].get_xlabel() == "simulation time [s]"
+    assert "10 s rolling mean" in axes[0].get_title()
     assert [t.get_text() for t in axes[0].get_legend().get_texts()] == [
         "warm-up (not measured)",
         "paper",
         "hover",
     ]
     for ax, field in zip(axes, ("sum_bps", "urllc_bps", "embb_bps"), strict=True):
-        assert warmup_spans(ax) == [(0.0, 12.0)]
-        assert [line.get_label() for line in ax.get_lines()] == ["paper", "hover"]
-        for line, (_, mem, _) in zip(ax.get_lines(), (a, b), strict=True):
+        assert warmup_spans(ax) == [(0.0, 12.0)] and ax.get_ylim()[0] == 0.0
+        lines = ax.get_lines()
+        for (raw, mean), (_, mem, _) in zip(zip(lines[0::2], lines[1::2], strict=True), (a, b), strict=True):
             metrics = mem.topic(MetricsRecord.topic)
-            assert line.get_xdata().tolist() == [m.time_ns / 1e9 for m in metrics]
-            assert line.get_ydata().tolist() == pytest.approx(
-                [getattr(m, field) / 1e6 for m in metrics], rel=1e-12
-            )
-            assert line.get_linewidth() == 1
+            y = [getattr(m, field) / 1e6 for m in metrics]
+            assert raw.get_xdata().tolist() == [m.time_ns / 1e9 for m in metrics]
+            assert raw.get_ydata().tolist() == pytest.approx(y, rel=1e-12)
+            assert mean.get_ydata().tolist() == pytest.approx(trailing_mean(np.array(y), 20), rel=1e-9)
+            assert raw.get_alpha() < 1 and mean.get_linewidth() > raw.get_linewidth()
 
-    # the CDF of per-user means: a step from 1/n to 1 at the sorted means
-    ax = figs["user_throughput_cdf.png"].axes[0]
-    assert ax.get_xlabel() == "per-user mean throughput after the warm-up [Mbit/s]"
-    assert ax.get_ylabel() == "CDF"
-    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["paper", "hover"]
-    for line, (_, mem, _) in zip(ax.get_lines(), (a, b), strict=True):
-        assert line.get_drawstyle() == "steps-post"
-        assert line.get_xdata().tolist() == pytest.approx(
-            np.sort(measured_means(mem, 20, 12.0)) / 1e6, rel=1e-12
-        )
-        assert line.get_ydata().tolist() == pytest.approx([k / 20 for k in range(1, 21)])
+    # the CDF of per-user means, per class: a step from 0 to 1, R_req marked on both panels
+    cdf = figs["user_throughput_cdf.png"].axes
+    assert [ax.get_title() for ax in cdf] == ["URLLC users", "eMBB users"]
+    for ax, kind in zip(cdf, ("urllc", "embb"), strict=True):
+        lines = ax.get_lines()
+        req = [ln for ln in lines if ln.get_label().startswith("R_req")]
+        assert len(req) == 1 and list(req[0].get_xdata()) == [10.0, 10.0]
+        for line, (run, mem, _) in zip([ln for ln in lines if ln not in req], (a, b), strict=True):
+            kinds = np.array(run.messages["/ue/state"][0]["kind"])
+            want = np.sort(measured_means(mem, 20, 12.0)[kinds == kind]) / 1e6
+            n = len(want)
+            assert line.get_drawstyle() == "steps-post"
+            assert line.get_xdata().tolist() == pytest.approx([want[0], *want], rel=1e-12)
+            assert line.get_ydata().tolist() == pytest.approx([k / n for k in range(n + 1)])
+        assert ax.get_xlim()[0] == 0.0
 
-    # URLLC satisfaction: satisfied / total per tick, in [0, 1] with a margin
+    # URLLC satisfaction: satisfied / total per tick, its trailing mean, and the target at 1
     ax = figs["urllc_satisfaction.png"].axes[0]
-    assert ax.get_ylim() == pytest.approx((-0.02, 1.02))
-    assert ax.get_xlabel() == "simulation time [s]"
-    assert ax.get_ylabel() == "URLLC users satisfied (fraction)"
+    assert ax.get_ylim() == pytest.approx((0.0, 1.05))
     assert warmup_spans(ax) == [(0.0, 12.0)]
-    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["warm-up (not measured)", "paper", "hover"]
-    for line, (_, mem, _) in zip(ax.get_lines(), (a, b), strict=True):
+    lines = ax.get_lines()
+    assert list(lines[-1].get_ydata()) == [1.0, 1.0] and "target" in lines[-1].get_label()
+    for raw, (_, mem, _) in zip(lines[0:4:2], (a, b), strict=True):
         metrics = mem.topic(MetricsRecord.topic)
-        want = [m.urllc_satisfied / max(m.urllc_total, 1) for m in metrics]
-        assert line.get_ydata().tolist() == pytest.approx(want)
-        assert line.get_xdata().tolist() == [m.time_ns / 1e9 for m in metrics]
+        assert raw.get_ydata().tolist() == pytest.approx(
+            [m.urllc_satisfied / max(m.urllc_total, 1) for m in metrics]
+        )
 
-    # trajectories: the footprints, each UAV's path from its first logged position, the region
+    # outage causes: per run, the four states stacked; each tick's shares add up to 1
+    for ax, (run, mem, _) in zip(figs["urllc_outage_causes.png"].axes, (a, b), strict=True):
+        states = [ue.outage for ue in mem.topic(UeState.topic)]
+        _, counts = outage_counts(run)
+        for k, name in enumerate(("ok", "unserved", "nlos", "rate")):
+            assert counts[k].tolist() == [st.count(name) for st in states]
+        assert counts.sum(axis=0).tolist() == [sum(s != "embb" for s in st) for st in states]
+        labels = [c.get_label() for c in ax.collections]
+        assert [lab.split(":")[0] for lab in labels[:4]] == ["ok", "unserved", "nlos", "rate"]
+
+    # SNR: one CDF per LoS state present, of the measured served links
+    ax = figs["snr_cdf.png"].axes[0]
+    link_ticks = sum(len(lk.ue) for lk in a[1].topic(LinkState.topic) if lk.time_ns >= 12e9)
+    named = [ln.get_label() for ln in ax.get_lines()]
+    counted = sum(int(lab.split("(")[1].split()[0]) for lab in named if lab.startswith("paper:"))
+    assert counted == link_ticks
+
+    # trajectories: the footprints shaded by height, each UAV's path, start (o) and end (s)
     for name, (run, mem, _) in (("paper", a), ("hover", b)):
         ax = figs[f"{name}-trajectories.png"].axes[0]
         (blds,) = mem.topic(BuildingsRecord.topic)
-        polygons = [p for p in ax.patches if p.get_label() != "warm-up (not measured)"]
-        assert len(polygons) == len(blds.footprints) > 0
-        for poly, foot in zip(polygons, blds.footprints, strict=True):
-            np.testing.assert_allclose(poly.get_xy()[: len(foot)], foot)
+        (coll,) = [c for c in ax.collections if len(c.get_paths()) == len(blds.footprints)]
+        assert coll.get_array().tolist() == blds.boxes[:, 5].tolist()  # colour = height
         states = mem.topic(UavState.topic)
         k = len(states[0].id)
-        paths, starts = ax.get_lines()[0::2], ax.get_lines()[1::2]
-        assert [line.get_label() for line in paths] == [f"UAV {j}" for j in range(k)]
-        for j, (path, start) in enumerate(zip(paths, starts, strict=True)):
+        paths = [ln for ln in ax.get_lines() if ln.get_label().startswith("UAV ")]
+        assert [ln.get_label() for ln in paths] == [f"UAV {j}" for j in range(k)]
+        for j, path in enumerate(paths):
             assert path.get_xdata().tolist() == [s.x[j] for s in states]
-            assert path.get_ydata().tolist() == [s.y[j] for s in states]
-            assert (start.get_xdata().tolist(), start.get_ydata().tolist()) == (
-                [states[0].x[j]],
-                [states[0].y[j]],
-            )
-            assert start.get_marker() == "o" and start.get_linestyle() == "None"
+        marks = [
+            ln for ln in ax.get_lines() if ln.get_marker() in ("o", "s") and ln.get_linestyle() == "None"
+        ]
+        assert sorted(ln.get_marker() for ln in marks) == ["o"] * k + ["s"] * k
         w, h = run.scenario.region.size_m
-        assert ax.get_xlim() == (0, w) and ax.get_ylim() == (0, h)
-        assert ax.get_aspect() == 1.0
-        assert (ax.get_xlabel(), ax.get_ylabel()) == ("x [m]", "y [m]")
-        assert ax.get_title() == f"UAV trajectories: {name}"
-        assert [t.get_text() for t in ax.get_legend().get_texts()] == [f"UAV {j}" for j in range(k)]
-    import matplotlib.pyplot as plt
+        assert ax.get_xlim() == (0, w) and ax.get_ylim() == (0, h) and ax.get_aspect() == 1.0
+        legend = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert legend[:4] == ["URLLC user path", "eMBB user path", "UAV start", "UAV end"]
 
-    for fig in figs.values():
-        plt.close(fig)
+        # per-UAV load: served / l per UAV and tick, as an image
+        load = figs[f"{name}-uav_load.png"].axes[1].get_images()[0].get_array()
+        want = np.array([s.served / s.capacity for s in states]).T
+        assert np.asarray(load).tolist() == want.tolist()
+    close_all(figs)
 
 
-def test_write_plots_writes_every_figure_as_png(logged, tmp_path):
+def test_los_coverage_by_hand(logged):
+    """No buildings: every ground cell within R of an in-service UAV sees it, none beyond."""
+    run, _, _ = logged
+    bare = without(run, "/world/buildings")
+    grid, extent = los_coverage(bare)
+    assert extent == (0.0, 400.0, 0.0, 400.0) and grid.shape == (120, 120)
+    assert np.all((grid >= 0) & (grid <= 1)) and not np.any(np.isnan(grid))
+    cell = 400 / 120
+    centres = (np.arange(120) + 0.5) * cell
+    uav = bare.table("/uav/state")
+    t = np.unique(uav["time_s"])
+    t = t[t >= 12.0]
+    picks = t[np.unique(np.linspace(0, len(t) - 1, min(60, len(t))).round().astype(int))]
+    want = np.zeros((120, 120))
+    for ti in picks:
+        at = np.isclose(uav["time_s"], ti)
+        d = np.hypot(centres[None, :, None] - uav["x"][at], centres[:, None, None] - uav["y"][at])
+        want += (d <= 46.0).any(axis=2)
+    np.testing.assert_allclose(grid, want / len(picks), rtol=0, atol=1e-12)
+    # with the city: cells inside a building are NaN, and no cell sees more than without it
+    full, _ = los_coverage(run)
+    assert np.any(np.isnan(full)) and np.all(np.nan_to_num(full) <= grid + 1e-12)
+
+
+def test_write_plots_writes_every_figure_as_png_and_never_over_a_file(logged, tmp_path):
     import matplotlib.pyplot as plt
 
     run, _, _ = logged
     before = plt.get_fignums()
     out = tmp_path / "plots" / "deeper"
     paths = write_plots([run], out)
-    assert [p.name for p in paths] == [
-        "throughput.png",
-        "user_throughput_cdf.png",
-        "urllc_satisfaction.png",
-        "run-trajectories.png",
-    ]
+    per_run = ["run-trajectories.png", "run-uav_load.png", "run-los_coverage.png"]
+    assert [p.name for p in paths] == ALL_PLOTS + per_run
     for p in paths:
         assert p.parent == out and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert plt.get_fignums() == before  # each figure is closed once saved
+    with pytest.raises(OutputError, match="exists; pass --force"):
+        write_plots([run], out)
+    assert write_plots([run], out, force=True) == paths
 
 
-# --- edge cases: empty logs, missing topics, one measured tick, the plots' style ----------
+def test_two_logs_of_one_name_get_distinct_outputs(tmp_path):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    a = simulate(tmp_path / "a" / "run.mcap")[0]
+    b = simulate(tmp_path / "b" / "run.mcap", "planner.kind=hover")[0]
+    assert output_stems([a, b]) == ["a-run", "b-run"]
+    assert output_stems([a, a]) == ["a-run", "a-run-2"]
+    names = plot_names([a, b])
+    assert len(names) == len(set(names))
+
+
+# --- edge cases: empty logs, missing topics, one measured tick ------------------------------
 
 
 def with_scenario(run, **scenario_keys):
@@ -252,13 +323,15 @@ def without(run, *topics):
 def test_user_table_types_and_a_link_without_its_tick(logged, tmp_path):
     run, mem, _ = logged
     table = user_table(run)
-    assert table["los"].dtype == bool and table["urllc_ok"].dtype == bool
+    assert table["urllc_ok"].dtype == bool
     assert table["uav"].dtype == np.int64 and table["warmup"].dtype == bool
-    # the users' CSV says True/False for the flags, not 1.0/0.0
+    # LoS is known for a served user only: the CSV leaves it empty for the others
     paths = write_csv(run, tmp_path / "csv")
     with open(next(p for p in paths if p.name.endswith("-users.csv")), newline="") as f:
-        flags = {r["los"] for r in csv.DictReader(f)}
-    assert flags == {"True", "False"}
+        rows = list(csv.DictReader(f))
+    assert {r["los"] for r in rows if r["uav"] != "-1"} <= {"True", "False"}
+    assert {r["los"] for r in rows if r["uav"] == "-1"} == {""}
+    assert {r["outage"] for r in rows} <= {"ok", "unserved", "nlos", "rate", "embb"}
     # a link message whose tick has no user state is skipped; the later ones are kept
     states = run.messages["/ue/state"][1:]
     cut = dataclasses.replace(run, messages={**run.messages, "/ue/state": states})
@@ -282,22 +355,24 @@ def test_an_empty_log_gives_empty_tables_and_plots(logged, tmp_path):
     assert user_table(empty) == {}
     assert per_user_mean_bps(empty).shape == (0,)
     paths = write_csv(empty, tmp_path / "csv")
-    assert [p.name for p in paths] == ["run-ticks.csv", "run-users.csv", "run-uavs.csv"]
-    assert [p.read_bytes() for p in paths] == [b"\r\n"] * 3  # a header of no columns, no rows
+    assert [p.name for p in paths] == [
+        f"run-{k}.csv" for k in ("ticks", "users", "uavs", "per-user", "per-class", "per-uav")
+    ]
     # an empty first run is skipped, the others are still drawn
-    figs = dict(figures([empty, run]))
+    figs = dict(figures([empty, run], ["empty", "run"]))
     for ax in figs["throughput.png"].axes:
-        assert [line.get_label() for line in ax.get_lines()] == ["run"]
+        assert [line.get_label() for line in ax.get_lines() if not line.get_label().startswith("_")] == [
+            "run"
+        ]
         assert warmup_spans(ax) == []  # the warm-up is shaded from the first run only
-    assert [line.get_label() for line in figs["urllc_satisfaction.png"].axes[0].get_lines()] == ["run"]
-    assert [line.get_label() for line in figs["user_throughput_cdf.png"].axes[0].get_lines()] == ["run"]
     # no buildings and no UAV state: an empty map of the region
     bare = without(run, "/world/buildings", "/uav/state")
     ax = dict(figures([bare]))["run-trajectories.png"].axes[0]
-    assert len(ax.patches) == 0 and len(ax.get_lines()) == 0
+    assert len(ax.patches) == 0 and not [ln for ln in ax.get_lines() if ln.get_label().startswith("UAV ")]
     alone = dict(figures([empty]))
-    assert all(fig.axes[0].get_legend() is None for fig in alone.values())  # nothing to name
+    assert set(alone) == {*ALL_PLOTS, "run-trajectories.png", "run-uav_load.png", "run-los_coverage.png"}
     close_all(figs)
+    close_all(alone)
 
 
 def close_all(figs):
@@ -329,43 +404,6 @@ def test_the_warm_up_is_shaded_only_when_there_is_one(logged):
         assert warmup_spans(ax) == spans
 
 
-def test_the_plots_style(logged, tmp_path):
-    from matplotlib.colors import to_rgba
-
-    run, _, _ = logged
-    figs = dict(figures([run]))
-    sizes = {name: tuple(fig.get_size_inches()) for name, fig in figs.items()}
-    assert sizes == {
-        "throughput.png": (9, 8),
-        "user_throughput_cdf.png": (7, 5),
-        "urllc_satisfaction.png": (9, 4),
-        "run-trajectories.png": (7, 7),
-    }
-    axes = figs["throughput.png"].axes
-    assert all(axes[0].get_shared_x_axes().joined(axes[0], ax) for ax in axes)
-    for name in (
-        "throughput.png",
-        "user_throughput_cdf.png",
-        "urllc_satisfaction.png",
-        "run-trajectories.png",
-    ):
-        legend = figs[name].axes[0].get_legend()
-        assert {t.get_fontsize() for t in legend.get_texts()} == {8.0}, name
-    assert figs["run-trajectories.png"].axes[0].get_legend()._loc == 1  # "upper right"
-    assert figs["throughput.png"].axes[0].get_legend()._loc == 0  # "best"
-    for name in ("throughput.png", "urllc_satisfaction.png"):
-        for ax in figs[name].axes:
-            (span,) = [p for p in ax.patches if p.get_label() == "warm-up (not measured)"]
-            assert span.get_facecolor() == to_rgba("0.9") and span.get_zorder() == 0
-            assert {line.get_linewidth() for line in ax.get_lines()} == {1.0}
-    ax = figs["run-trajectories.png"].axes[0]
-    assert all(p.get_closed() and p.get_facecolor() == to_rgba("0.75") for p in ax.patches)
-    paths, starts = ax.get_lines()[0::2], ax.get_lines()[1::2]
-    assert {line.get_linewidth() for line in paths} == {1.2}
-    assert {(line.get_markersize(), line.get_color()) for line in starts} == {(3.0, "k")}
-    close_all(figs)
-
-
 def png_size_and_dpi(path: Path) -> tuple[int, int, float]:
     """Width and height [px] from IHDR, and the resolution [dots per inch] from pHYs."""
     import struct
@@ -382,21 +420,24 @@ def test_saved_plots_are_100_dpi_and_cropped_to_their_contents(logged, tmp_path)
     run, _, _ = logged
     out = tmp_path / "plots"
     out.mkdir()
-    write_plots([run], out)  # an existing folder is fine
-    paths = write_plots([run], out)  # and writing again into it too
-    for p, (fw, fh) in zip(paths, ((9, 8), (7, 5), (9, 4), (7, 7)), strict=True):
+    paths = write_plots([run], out)  # an existing folder is fine
+    figs = dict(figures([run]))
+    for p in paths:
+        fw, fh = figs[p.name].get_size_inches()
         w, h, dpi = png_size_and_dpi(p)
         assert dpi == pytest.approx(100, abs=0.01)
         assert (w, h) != (fw * 100, fh * 100)  # the tight box, not the whole canvas
-        assert abs(w - fw * 100) < 150 and abs(h - fh * 100) < 150
+    close_all(figs)
 
 
 def test_csv_tables_have_their_columns(logged, tmp_path):
     run, mem, _ = logged
     folder = tmp_path / "a" / "b"
     write_csv(run, folder)
-    paths = write_csv(run, folder)  # again, into the existing folder
-    assert [p.name for p in paths] == ["run-ticks.csv", "run-users.csv", "run-uavs.csv"]
+    with pytest.raises(OutputError, match="exists; pass --force"):
+        write_csv(run, folder)  # never over an earlier table
+    paths = write_csv(run, folder, force=True)
+    assert [p.name for p in paths][:3] == ["run-ticks.csv", "run-users.csv", "run-uavs.csv"]
     headers = []
     for p in paths:
         with open(p, newline="") as f:

@@ -140,3 +140,21 @@ def test_a_second_signal_inside_the_finaliser_hook_is_not_lost():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.stdout.split() == ["interrupted", "143"], (r.stdout, r.stderr)
     assert "Exception ignored" not in r.stderr, r.stderr
+
+
+def test_a_signal_inside_a_compiled_kernel_is_still_a_signal():
+    """A signal handled while a numba function runs comes back as SystemError ("returned a
+    result with an exception set") caused by Interrupted, and SimPy re-raises a copy caused by
+    that: seen under CI as exit 1 with a traceback instead of 130."""
+    from netsim.signals import interruption
+
+    stop = Interrupted(130)
+    inner = SystemError("CPUDispatcher(<function _shortlists>) returned a result with an exception set")
+    inner.__cause__ = stop
+    outer = SystemError(*inner.args)
+    outer.__cause__ = inner
+    assert interruption(outer) is stop
+    assert interruption(SystemError("a real bug")) is None
+    loop = ValueError("x")
+    loop.__context__ = loop  # a cycle does not hang
+    assert interruption(loop) is None

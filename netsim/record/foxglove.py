@@ -1,0 +1,341 @@
+"""The run as a Foxglove 3-D scene: ``foxglove.SceneUpdate`` messages, JSON-encoded.
+
+Two channels of the log carry it (docs/log-format.md#foxglove): ``/foxglove/buildings`` once
+at t = 0 (the city as one triangle list, shaded by height) and ``/foxglove/scene`` every tick
+(UAVs, users coloured by class and URLLC state, serving links, coverage disks of radius
+R). Foxglove's 3-D panel recognises both by their schema's title, ``foxglove.SceneUpdate``,
+and draws them as they are: no extension, no layout to install.
+
+The JSON schema written into the log is generated here from :data:`MESSAGES`, the message
+definitions Foxglove publishes (every field required, as in its own JSON schemas; time and
+duration as ``{sec, nsec}``; enums as integers). The tests check every message against the
+published definitions of the ``foxglove-schemas-protobuf`` package.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from netsim.record.records import BuildingsRecord, LinkState, UavState, UeState
+
+SCHEMA_NAME = "foxglove.SceneUpdate"
+BUILDINGS_TOPIC = "/foxglove/buildings"
+SCENE_TOPIC = "/foxglove/scene"
+FRAME = "city"  # one frame: the scenario's metres, z up
+
+_VEC = [("x", "number"), ("y", "number"), ("z", "number")]
+# type -> its fields, as Foxglove defines them: "[T]" a list of T, "enum:a,b" an enum
+MESSAGES: dict[str, list[tuple[str, str]]] = {
+    "foxglove.SceneUpdate": [
+        ("deletions", "[foxglove.SceneEntityDeletion]"),
+        ("entities", "[foxglove.SceneEntity]"),
+    ],
+    "foxglove.SceneEntityDeletion": [("timestamp", "time"), ("type", "enum:0,1"), ("id", "string")],
+    "foxglove.SceneEntity": [
+        ("timestamp", "time"),
+        ("frame_id", "string"),
+        ("id", "string"),
+        ("lifetime", "duration"),
+        ("frame_locked", "boolean"),
+        ("metadata", "[foxglove.KeyValuePair]"),
+        ("arrows", "[foxglove.ArrowPrimitive]"),
+        ("cubes", "[foxglove.CubePrimitive]"),
+        ("spheres", "[foxglove.SpherePrimitive]"),
+        ("cylinders", "[foxglove.CylinderPrimitive]"),
+        ("lines", "[foxglove.LinePrimitive]"),
+        ("triangles", "[foxglove.TriangleListPrimitive]"),
+        ("texts", "[foxglove.TextPrimitive]"),
+        ("models", "[foxglove.ModelPrimitive]"),
+    ],
+    "foxglove.KeyValuePair": [("key", "string"), ("value", "string")],
+    "foxglove.Pose": [("position", "foxglove.Vector3"), ("orientation", "foxglove.Quaternion")],
+    "foxglove.Vector3": _VEC,
+    "foxglove.Point3": _VEC,
+    "foxglove.Quaternion": [*_VEC, ("w", "number")],
+    "foxglove.Color": [("r", "number"), ("g", "number"), ("b", "number"), ("a", "number")],
+    "foxglove.ArrowPrimitive": [
+        ("pose", "foxglove.Pose"),
+        ("shaft_length", "number"),
+        ("shaft_diameter", "number"),
+        ("head_length", "number"),
+        ("head_diameter", "number"),
+        ("color", "foxglove.Color"),
+    ],
+    "foxglove.CubePrimitive": [
+        ("pose", "foxglove.Pose"),
+        ("size", "foxglove.Vector3"),
+        ("color", "foxglove.Color"),
+    ],
+    "foxglove.SpherePrimitive": [
+        ("pose", "foxglove.Pose"),
+        ("size", "foxglove.Vector3"),
+        ("color", "foxglove.Color"),
+    ],
+    "foxglove.CylinderPrimitive": [
+        ("pose", "foxglove.Pose"),
+        ("size", "foxglove.Vector3"),
+        ("bottom_scale", "number"),
+        ("top_scale", "number"),
+        ("color", "foxglove.Color"),
+    ],
+    "foxglove.LinePrimitive": [
+        ("type", "enum:0,1,2"),  # LINE_STRIP, LINE_LOOP, LINE_LIST
+        ("pose", "foxglove.Pose"),
+        ("thickness", "number"),
+        ("scale_invariant", "boolean"),
+        ("points", "[foxglove.Point3]"),
+        ("color", "foxglove.Color"),
+        ("colors", "[foxglove.Color]"),
+        ("indices", "[integer]"),
+    ],
+    "foxglove.TriangleListPrimitive": [
+        ("pose", "foxglove.Pose"),
+        ("points", "[foxglove.Point3]"),
+        ("color", "foxglove.Color"),
+        ("colors", "[foxglove.Color]"),
+        ("indices", "[integer]"),
+    ],
+    "foxglove.TextPrimitive": [
+        ("pose", "foxglove.Pose"),
+        ("billboard", "boolean"),
+        ("font_size", "number"),
+        ("scale_invariant", "boolean"),
+        ("color", "foxglove.Color"),
+        ("text", "string"),
+    ],
+    "foxglove.ModelPrimitive": [
+        ("pose", "foxglove.Pose"),
+        ("scale", "foxglove.Vector3"),
+        ("color", "foxglove.Color"),
+        ("override_color", "boolean"),
+        ("url", "string"),
+        ("media_type", "string"),
+        ("data", "bytes"),
+    ],
+}
+
+
+def _field_schema(kind: str) -> dict[str, Any]:
+    if kind.startswith("["):
+        return {"type": "array", "items": _field_schema(kind[1:-1])}
+    if kind.startswith("enum:"):
+        return {"type": "integer", "enum": [int(v) for v in kind[5:].split(",")]}
+    if kind in ("time", "duration"):
+        sec: dict[str, Any] = {"type": "integer"} | ({"minimum": 0} if kind == "time" else {})
+        nsec = {"type": "integer", "minimum": 0, "maximum": 999_999_999}
+        return {"type": "object", "title": kind, "properties": {"sec": sec, "nsec": nsec}}
+    if kind == "bytes":
+        return {"type": "string", "contentEncoding": "base64"}
+    if kind in MESSAGES:
+        return message_schema(kind)
+    return {"type": kind}  # number, integer, string, boolean
+
+
+def message_schema(name: str = SCHEMA_NAME) -> dict[str, Any]:
+    """The JSON schema of one of :data:`MESSAGES` (every field required, no other field)."""
+    fields = MESSAGES[name]
+    return {
+        "title": name,
+        "type": "object",
+        "properties": {f: _field_schema(kind) for f, kind in fields},
+        "required": [f for f, _ in fields],
+        "additionalProperties": False,
+    }
+
+
+def _color(r: float, g: float, b: float, a: float = 1.0) -> dict[str, float]:
+    return {"r": r, "g": g, "b": b, "a": a}
+
+
+URLLC_COLORS = {  # a URLLC user by its state at the tick
+    "ok": _color(0.10, 0.70, 0.25),  # green: covered
+    "rate": _color(0.85, 0.20, 0.75),  # magenta: LoS, but below R_req
+    "nlos": _color(1.00, 0.55, 0.00),  # orange: served over a blocked link
+    "unserved": _color(0.90, 0.10, 0.10),  # red: no UAV in range, or no antenna
+}
+EMBB_SERVED = _color(0.15, 0.40, 0.95)  # blue
+EMBB_UNSERVED = _color(0.55, 0.55, 0.60)  # grey
+MODE_COLORS = {
+    "air": _color(0.98, 0.80, 0.10),
+    "returning": _color(0.95, 0.45, 0.10),
+    "outbound": _color(0.30, 0.80, 0.90),
+    "landed": _color(0.50, 0.50, 0.50),
+    "lost": _color(0.10, 0.10, 0.10),
+}
+LOS_LINK = _color(0.20, 0.85, 0.30, 0.9)
+NLOS_LINK = _color(0.60, 0.60, 0.60, 0.9)
+COVERAGE = _color(0.98, 0.80, 0.10, 0.12)  # the disk of radius R, seen through
+WHITE = _color(1.0, 1.0, 1.0)
+USER_SIZE = {"x": 3.0, "y": 3.0, "z": 3.0}
+UAV_SIZE = {"x": 8.0, "y": 8.0, "z": 2.0}
+_IDENTITY = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+_ORIGIN = {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": _IDENTITY}
+
+
+def _time(t_ns: int) -> dict[str, int]:
+    return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
+
+
+def _entity(t_ns: int, ident: str, **primitives: list[Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        "timestamp": _time(t_ns),
+        "frame_id": FRAME,
+        "id": ident,
+        "lifetime": {"sec": 0, "nsec": 0},  # until the next update replaces it
+        "frame_locked": False,
+        "metadata": [],
+    }
+    for kind in ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models"):
+        out[kind] = primitives.get(kind, [])
+    return out
+
+
+def _pose(x: float, y: float, z: float) -> dict[str, Any]:
+    return {"position": {"x": x, "y": y, "z": z}, "orientation": _IDENTITY}
+
+
+def _points(xyz: np.ndarray) -> list[dict[str, float]]:
+    return [{"x": x, "y": y, "z": z} for x, y, z in xyz.tolist()]
+
+
+def buildings_update(rec: BuildingsRecord, cap_m: float) -> dict[str, Any]:
+    """The city as one triangle list (roofs and walls of every footprint), each building
+    shaded by its height; an infinitely tall building (the planar reading) is drawn ``cap_m``
+    tall."""
+    from netsim.geometry import triangulate
+
+    tris: list[np.ndarray] = []
+    shade: list[np.ndarray] = []
+    tops = [min(float(b[5]), cap_m) for b in rec.boxes]
+    tallest = max(tops, default=1.0) or 1.0
+    for foot, box, top in zip(rec.footprints, rec.boxes, tops, strict=True):
+        ring = np.asarray(foot, dtype=np.float64)
+        bottom = float(box[2])
+        roof = triangulate(ring)  # (m, 3, 2), counter-clockwise
+        faces = [np.concatenate([roof, np.full((len(roof), 3, 1), top)], axis=2)]
+        a, b = ring, np.roll(ring, -1, axis=0)
+        lo, hi = np.full((len(a), 1), bottom), np.full((len(a), 1), top)
+        pa, pb = np.hstack([a, lo]), np.hstack([b, lo])
+        qa, qb = np.hstack([a, hi]), np.hstack([b, hi])
+        faces.append(np.stack([pa, pb, qb], axis=1))
+        faces.append(np.stack([pa, qb, qa], axis=1))
+        block = np.concatenate(faces).reshape(-1, 3)
+        tris.append(block)
+        g = 0.35 + 0.5 * top / tallest  # taller is lighter
+        shade.append(np.tile([g, g, g + 0.05, 1.0], (len(block), 1)))
+    points = np.concatenate(tris) if tris else np.zeros((0, 3))
+    colors = np.concatenate(shade) if shade else np.zeros((0, 4))
+    tri = {
+        "pose": _ORIGIN,
+        "points": _points(points),
+        "color": _color(0.6, 0.6, 0.65),
+        "colors": [{"r": r, "g": g, "b": b, "a": a} for r, g, b, a in colors.tolist()],
+        "indices": [],
+    }
+    return {"deletions": [], "entities": [_entity(rec.time_ns, "buildings", triangles=[tri])]}
+
+
+def scene_update(ue: UeState, uav: UavState, link: LinkState, radius_m: float) -> dict[str, Any]:
+    """One tick: UAVs (boxes coloured by mode, labelled with their load), users (spheres
+    coloured by class and URLLC state), serving links (LoS green, NLoS grey) and each
+    in-service UAV's coverage disk of radius R on the ground."""
+    t = ue.time_ns
+    served = np.zeros(len(ue.id), dtype=bool)
+    served[link.ue] = True
+    users = [
+        {
+            "pose": _pose(x, y, z),
+            "size": USER_SIZE,
+            "color": URLLC_COLORS.get(state) or (EMBB_SERVED if on else EMBB_UNSERVED),
+        }
+        for x, y, z, state, on in zip(
+            ue.x.tolist(), ue.y.tolist(), ue.z.tolist(), ue.outage, served.tolist(), strict=True
+        )
+    ]
+    ground = float(ue.z[0]) if len(ue.z) else 0.0
+    disk = {"x": 2.0 * radius_m, "y": 2.0 * radius_m, "z": 0.2}
+    cubes, texts, disks = [], [], []
+    for j, x, y, z, mode, n, cap in zip(
+        uav.id.tolist(),
+        uav.x.tolist(),
+        uav.y.tolist(),
+        uav.z.tolist(),
+        uav.mode,
+        uav.served.tolist(),
+        uav.capacity.tolist(),
+        strict=True,
+    ):
+        cubes.append({"pose": _pose(x, y, z), "size": UAV_SIZE, "color": MODE_COLORS[mode]})
+        label = f"UAV {j} · {n}/{cap}" + ("" if mode == "air" else f" · {mode}")
+        texts.append(
+            {
+                "pose": _pose(x, y, z + 6.0),
+                "billboard": True,
+                "font_size": 14.0,
+                "scale_invariant": True,
+                "color": WHITE,
+                "text": label,
+            }
+        )
+        if mode == "air":
+            disks.append(
+                {
+                    "pose": _pose(x, y, ground),
+                    "size": disk,
+                    "bottom_scale": 1.0,
+                    "top_scale": 1.0,
+                    "color": COVERAGE,
+                }
+            )
+    row = np.searchsorted(uav.id, link.uav)  # ids are 0..K-1 in order
+    ends = np.empty((2 * len(link.ue), 3))
+    ends[0::2] = np.column_stack([uav.x[row], uav.y[row], uav.z[row]])
+    ends[1::2] = np.column_stack([ue.x[link.ue], ue.y[link.ue], ue.z[link.ue]])
+    colors = [c for v in link.los.tolist() for c in ((LOS_LINK,) * 2 if v else (NLOS_LINK,) * 2)]
+    lines = [
+        {
+            "type": 2,  # LINE_LIST: one segment per served user
+            "pose": _ORIGIN,
+            "thickness": 1.5,
+            "scale_invariant": True,
+            "points": _points(ends),
+            "color": LOS_LINK,
+            "colors": colors,
+            "indices": [],
+        }
+    ]
+    return {
+        "deletions": [],
+        "entities": [
+            _entity(t, "uavs", cubes=cubes, texts=texts),
+            _entity(t, "users", spheres=users),
+            _entity(t, "links", lines=lines),
+            _entity(t, "coverage", cylinders=disks),
+        ],
+    }
+
+
+class SceneBuilder:
+    """Turns the engine's records into scene updates: :meth:`take` returns the (topic,
+    message) to write, if the record completes one (the buildings; a tick, once its links
+    are known)."""
+
+    def __init__(self, radius_m: float, cap_m: float) -> None:
+        self.radius_m = radius_m
+        self.cap_m = cap_m
+        self.ue: UeState | None = None
+        self.uav: UavState | None = None
+
+    def take(self, record: Any) -> tuple[str, dict[str, Any]] | None:
+        if isinstance(record, BuildingsRecord):
+            return BUILDINGS_TOPIC, buildings_update(record, self.cap_m)
+        if isinstance(record, UeState):
+            self.ue = record
+        elif isinstance(record, UavState):
+            self.uav = record
+        elif isinstance(record, LinkState) and self.ue is not None and self.uav is not None:
+            if self.ue.time_ns == record.time_ns == self.uav.time_ns:
+                return SCENE_TOPIC, scene_update(self.ue, self.uav, record, self.radius_m)
+        return None
