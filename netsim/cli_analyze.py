@@ -23,6 +23,7 @@ from rich.table import Table
 
 from netsim.analysis.entities import Breakdown
 from netsim.analysis.report import breakdown_of, output_stems, summarize_log, write_csv, write_plots
+from netsim.cli_run import format_value, results_table
 from netsim.errors import NetsimError, OutputError
 from netsim.log import open_log
 
@@ -70,14 +71,10 @@ USER_COLUMNS = (
 
 
 def _cell(v: Any) -> str:
+    """A table cell: text as it is, a number as the results table prints it (NaN "—")."""
     if isinstance(v, str):
         return v
-    if isinstance(v, (int, np.integer)):
-        return f"{int(v):d}"
-    v = float(v)
-    if v != v:
-        return "—"
-    return f"{v + 0.0:.3g}" if abs(v) < 1e5 else f"{v:.0f}"
+    return format_value(int(v) if isinstance(v, (int, np.integer)) else float(v))
 
 
 def _table(title: str, table: dict[str, np.ndarray], columns: Sequence[tuple[str, str, str]]) -> Table:
@@ -123,8 +120,6 @@ def analyze_command(
     per_user: bool,
     force: bool,
 ) -> None:
-    from netsim.cli_run import results_table
-
     runs = [open_log(p) for p in logs]
     stems = output_stems(runs)
     names = [runs[0].planner] if len(runs) == 1 else stems
@@ -166,15 +161,13 @@ def analyze_command(
     for path in written:
         click.echo(f"wrote {path}", err=as_json)
     if len(runs) > 1 and not as_json:
-        _paired(logs, plots_dir, force)
+        _paired(logs, {r.planner for r in runs}, plots_dir, force)
 
 
-def _paired(logs: Sequence[Path], plots_dir: Path | None, force: bool) -> None:
+def _paired(logs: Sequence[Path], planners: set[str], plots_dir: Path | None, force: bool) -> None:
     """The paired comparison of ``netsim compare``, when the logs pair by seed across planners."""
-    from netsim.analysis.compare import load_rows
     from netsim.cli_compare import compare_command
 
-    planners = {r.get("planner.kind") for r in load_rows(list(logs)).rows}
     if len(planners) < 2:
         return
     plot = plots_dir / "compare.png" if plots_dir else None

@@ -15,6 +15,7 @@ from netsim.analysis.entities import Breakdown, breakdown
 from netsim.analysis.summary import RunSummary, Summarizer
 from netsim.log.reader import RunLog
 from netsim.outputs import check_output, write_atomic
+from netsim.radio.channel import snr_needed
 from netsim.record.records import URLLC_STATES
 
 
@@ -408,7 +409,7 @@ def _snr_figure(runs: Sequence[RunLog], labels: dict[int, str]) -> Any:
         ax.text(0.5, 0.5, "no link served after the warm-up", transform=ax.transAxes, ha="center")
     if runs:
         sc = runs[0].scenario
-        need = 10 * math.log10(2 ** (sc.traffic.urllc_rate_bps / sc.radio.bandwidth_hz) - 1)
+        need = 10 * math.log10(snr_needed(sc.traffic.urllc_rate_bps, sc.radio.bandwidth_hz))
         ax.axvline(need, color="k", ls=":", lw=1, label=f"SNR for R_req ({need:.1f} dB)")
     ax.set_xlabel("instantaneous SNR of the serving link [dB]")
     ax.set_ylabel("fraction of served link-ticks")

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from netsim import kernels
 from netsim.geometry.zones import lattice_in_disk, lattice_in_each_disk
 from netsim.planning.base import Snapshot
-from netsim.radio.channel import Channel
+from netsim.radio.channel import Channel, snr_needed
 from netsim.tolerances import REL_TIE, slack, within, within_sq
 from netsim.world.buildings import Buildings
 from netsim.world.los import inside_footprint
@@ -182,16 +182,16 @@ def _query(
 def los_distance_limit(channel: Channel, rate_req_bps: float, epsilon: float) -> float:
     """Largest 3-D distance at which a LoS link meets R_req on the mean channel and,
     for ε < 1, has exact Rician outage ≤ ε (outage and rate are monotone in distance)."""
-    gamma = 2.0 ** (rate_req_bps / channel.bandwidth_hz) - 1.0  # SNR needed with |g|² = 1
-    snr_needed = gamma
+    gamma = snr_needed(rate_req_bps, channel.bandwidth_hz)  # SNR needed with |g|² = 1
+    need = gamma
     if epsilon < 1.0:
         k = channel.rician_k
         from scipy import stats  # imported here: scipy.stats costs ~0.4 s at start-up
 
         x_eps = stats.ncx2.ppf(epsilon, 2, 2 * k) / (2 * (k + 1)) if k > 0 else -np.log1p(-epsilon)
-        snr_needed = max(gamma, gamma / x_eps) if x_eps > 0 else np.inf
+        need = max(gamma, gamma / x_eps) if x_eps > 0 else np.inf
     budget = channel.tx_power_dbm + channel.tx_gain_dbi + channel.rx_gain_dbi - channel.noise_dbm
-    pl_max = budget - 10.0 * np.log10(snr_needed)
+    pl_max = budget - 10.0 * np.log10(need)
     return float(10.0 ** ((pl_max - channel.los_alpha_db) / (10.0 * channel.los_beta)))
 
 

@@ -144,10 +144,15 @@ def gain_cdf(x: ArrayLike, los: ArrayLike, k: float) -> FloatArray:
     return np.asarray(np.where(los_b, rice, 1.0 - np.exp(-np.maximum(x, 0.0))))
 
 
+def snr_needed(rate_req_bps: float, bandwidth_hz: float) -> float:
+    """2^{R_req/B} − 1: the SNR (linear) at which B·log2(1 + SNR) reaches R_req."""
+    return float(2.0 ** (rate_req_bps / bandwidth_hz) - 1.0)
+
+
 def outage_probability(
     snr_db: ArrayLike, los: ArrayLike, rate_req_bps: float, bandwidth_hz: float, k: float
 ) -> FloatArray:
     """Exact P(rate < R_req) = F_{|g|²}((2^{R_req/B} − 1) / SNR̄), SNR̄ = ``snr_db``."""
     snr = np.power(10.0, np.asarray(snr_db, dtype=np.float64) / 10.0)
-    threshold = (2.0 ** (rate_req_bps / bandwidth_hz) - 1.0) / snr
+    threshold = snr_needed(rate_req_bps, bandwidth_hz) / snr
     return gain_cdf(threshold, los, k)
