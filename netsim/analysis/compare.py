@@ -567,6 +567,11 @@ def _metric(row: Mapping[str, Any], m: str, source: str) -> float:
         raise CompareError(f"{source}: run {who}: {m} is not a number ({v!r})") from None
     if m in NOT_MEASURED and x < 0:  # -1 marks "not measured", never a value to average
         raise CompareError(f"{source}: run {who}: {m} was not measured in this run (-1)")
+    if math.isnan(x):  # undefined for that run (no URLLC user, nobody served): nothing to pair
+        raise CompareError(
+            f"{source}: run {who}: {m} is undefined in this run (NaN: no user it applies to); "
+            "compare another metric"
+        )
     return x
 
 

@@ -918,3 +918,13 @@ def test_a_not_measured_metric_is_refused_not_averaged():
     rows[4]["energy_per_mbit_j"] = "2.0"
     (c,) = compare_rows(rows, ["planner.kind"], "planner.kind", "hover", ["energy_per_mbit_j"])
     assert c.mean_diff == pytest.approx(-0.5 / 3)
+
+
+def test_an_undefined_metric_is_refused_not_averaged():
+    """NaN (a run with no URLLC user has no URLLC satisfaction) pairs with nothing."""
+    rows = [row(k, s, 1.0) for k in ("hover", "paper") for s in (1, 2, 3)]
+    for r in rows:
+        r["urllc_satisfaction"] = "0.5"
+    rows[1]["urllc_satisfaction"] = "nan"
+    with pytest.raises(CompareError, match="urllc_satisfaction is undefined in this run"):
+        compare_rows(rows, ["planner.kind"], "planner.kind", "hover", ["urllc_satisfaction"])
