@@ -1260,8 +1260,10 @@ def _area_integrals(
     for i in range(len(cand_start) - 1):
         size = max(size, cand_start[i + 1] - cand_start[i])
     fl, ft = np.empty(size), np.empty(size)
-    ends = np.empty((2 * size + 2, 3))
-    kinds = np.empty(2 * size + 2, np.int64)
+    # a ray meets at most 2 intervals per piece (its footprint, its shadow): 2·size rows of
+    # ends; their 4·size end points and the ray's two bounds sort in column 2
+    ends = np.empty((4 * size + 2, 3))
+    kinds = np.empty(4 * size + 2, np.int64)
     tmp = np.empty(64 + 64 * size + CROSSINGS)
     ang = np.empty(len(tmp) + 2)  # the panel ends 0 and the width, then every angle of tmp
     segs = np.empty((12 * size, 4))

@@ -290,3 +290,57 @@ def test_the_area_average_with_a_standing_user_among_moving_ones():
     area = embb_throughput_polar(snap, z, snap.embb_pos, snap.embb_radius, "area")
     overlap = embb_throughput_polar(snap, z, snap.embb_pos, snap.embb_radius, "overlap")
     assert area[0] == pytest.approx(overlap[0], rel=1e-9) and area[0] > 0
+
+
+def _pole_row(n):
+    """n thin poles (0.3 m, 20 m tall) in a row east of the source, every 1.2 m: a ray along
+    the row crosses every footprint and every shadow, 4n interval ends on one ray."""
+    x0 = 102.0 + 1.2 * np.arange(n)
+    boxes = np.column_stack(
+        [x0, np.full(n, 99.85), np.zeros(n), x0 + 0.3, np.full(n, 100.15), np.full(n, 20.0)]
+    )
+    return Buildings.from_boxes(boxes, (200.0, 200.0)), boxes
+
+
+def test_a_ray_through_a_row_of_many_poles_against_shapely():
+    """30 poles on one ray: 120 interval ends along it (the ray's buffer once held only 62:
+    a write past its end, found by NUMBA_BOUNDSCHECK=1 and seen as a rare segfault)."""
+    city, boxes = _pole_row(30)
+    src, centers, radii = np.array([100.0, 100.0]), np.array([[120.0, 100.0]]), np.array([20.0])
+    got = integrals(city, src, centers, radii, UNIT)[0, 0]
+    rings = [np.array([[b[0], b[1]], [b[3], b[1]], [b[3], b[4]], [b[0], b[4]]]) for b in boxes]
+    feet = shapely.union_all([shapely.Polygon(r) for r in rings])
+    shade = shadow_union(src, rings, boxes[:, 5])
+    reach = shapely.Point(src).buffer(R, quad_segs=2048)
+    d_o = shapely.Point(centers[0]).buffer(radii[0], quad_segs=2048).intersection(reach).difference(feet)
+    nlos = d_o.intersection(shade).area
+    tol = 1e-4 * np.pi * radii[0] ** 2
+    assert got.tolist() == pytest.approx([d_o.area - nlos, nlos, d_o.area], abs=tol)
+
+
+def test_a_ray_through_a_row_of_many_poles_stays_in_its_buffers():
+    """The same row with the kernels as plain Python (NUMBA_DISABLE_JIT=1), where every
+    index is checked: no write past a buffer's end."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    code = (
+        "import numpy as np\n"
+        "import test_embb_areas as t\n"
+        "city, _ = t._pole_row(30)\n"
+        "out = t.integrals(city, [100.0, 100.0], [[120.0, 100.0]], [20.0], t.UNIT)\n"
+        "print(float(out[0, 0, 2]))\n"
+    )
+    env = {
+        **os.environ,
+        "NUMBA_DISABLE_JIT": "1",
+        "PYTHONPATH": os.pathsep.join([str(here), str(here.parent)]),
+    }
+    r = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600, cwd=here
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert float(r.stdout.split()[-1]) > 0
