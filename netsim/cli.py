@@ -161,6 +161,7 @@ def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...], max_memory
     from netsim.config.loader import read_toml
     from netsim.engine import build_world
     from netsim.sweep import load_sweep
+    from netsim.world.geojson import city_summary
 
     failed = 0
     for path in scenarios:
@@ -173,7 +174,7 @@ def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...], max_memory
             loaded = load_scenario(path, overrides)
             cost = budget.estimate(loaded.config)
             budget.check(cost, budget.limit_bytes(max_memory))
-            build_world(loaded.config)
+            world = build_world(loaded.config)
         except NetsimError as exc:
             for msg in str(exc).splitlines():
                 if not msg.startswith(str(path)):
@@ -183,6 +184,7 @@ def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...], max_memory
             continue
         click.echo(f"{path}: ok" + (" (sets nothing: netsim's defaults)" if loaded.empty else ""))
         click.echo(f"  {cost.describe()}")
+        click.echo(f"  {city_summary(world.buildings)}")
     if failed:
         sys.exit(EXIT_USER_ERROR)
 

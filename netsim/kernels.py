@@ -993,7 +993,10 @@ def ground_of(buildings: Any) -> Ground:
         [v[:, :, 0].min(axis=1), v[:, :, 1].min(axis=1), v[:, :, 0].max(axis=1), v[:, :, 1].max(axis=1)]
     )
     segs: list[FloatArray] = []
-    shapes = [shapely.Polygon(f) for f in buildings.all_footprints()]
+    shapes = [
+        shapely.Polygon(f, [np.asarray(h) for h in hs])
+        for f, hs in zip(buildings.all_footprints(), buildings.all_holes(), strict=True)
+    ]
     if shapes:
         union = shapely.orient_polygons(shapely.union_all(shapes), exterior_cw=False)
         for ring in shapely.get_rings(shapely.get_parts(union)):  # the footprints on the left

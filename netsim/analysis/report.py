@@ -484,6 +484,11 @@ def _buildings(ax: Any, run: RunLog, fig: Any) -> None:
     coll.set_array(np.where(finite, tops, hi))
     coll.set_clim(0, hi)
     ax.add_collection(coll)
+    yards = [np.array(r) for hs in blds[0].get("holes", []) for r in hs]
+    if yards:  # courtyards: open ground inside a footprint
+        ax.add_collection(
+            PolyCollection(yards, facecolors="white", edgecolors="0.4", linewidths=0.3, zorder=1)
+        )
     bar = fig.colorbar(coll, ax=ax, shrink=0.6, pad=0.02)
     bar.set_label("building height [m]" + ("" if finite.all() else " (black: infinitely tall)"))
     plt.setp(bar.ax.get_yticklabels(), fontsize=8)
@@ -618,13 +623,14 @@ def city_of(run: RunLog) -> Any:
         return Buildings.from_boxes(np.zeros((0, 6)), size)  # type: ignore[arg-type]
     boxes = np.array([[np.inf if v is None else v for v in b] for b in blds[0]["boxes"]], dtype=float)
     feet = [np.array(f, dtype=float) for f in blds[0]["footprints"]]
-    rect = all(
+    rect = not any(blds[0].get("holes", [])) and all(
         len(f) == 4 and set(f[:, 0]) == {b[0], b[3]} and set(f[:, 1]) == {b[1], b[4]}
         for f, b in zip(feet, boxes, strict=True)
     )
     if rect:
         return Buildings.from_boxes(boxes, size)  # type: ignore[arg-type]
-    return Buildings.from_polygons(feet, boxes[:, 5], size)  # type: ignore[arg-type]
+    holes = [tuple(np.array(r, dtype=float) for r in hs) for hs in blds[0].get("holes", [])]
+    return Buildings.from_polygons(feet, boxes[:, 5], size, holes or None)  # type: ignore[arg-type]
 
 
 COVERAGE_CELLS = 120  # cells along the longer side of the region

@@ -204,6 +204,11 @@ class ManhattanSection(_Section):
 class BuildingsSection(_Section):
     kind: Literal["random", "manhattan", "file", "none"] = "random"
     file: str = ""
+    # kind = "file": the coordinates' reference system; "auto" reads longitude/latitude when
+    # they are (and says so), "local" metres of the region, "wgs84" degrees (RFC 7946)
+    crs: Literal["auto", "local", "wgs84"] = "auto"
+    storey_m: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] = 3.0  # × building:levels
+    default_height_m: Annotated[float, Field(gt=0, le=10_000, allow_inf_nan=False)] = 10.0  # no height
     count: Annotated[int, Field(ge=0, le=1_000_000)] = 20
     size_m: Range = (10.0, 30.0)
     height_m: Range = (10.0, 40.0)

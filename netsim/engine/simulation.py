@@ -678,7 +678,7 @@ class Simulation:
     def run(self) -> RunResult:
         t0 = time.perf_counter()
         city = self.world.buildings
-        self.sink.emit(BuildingsRecord(0, city.bounding_boxes(), city.all_footprints()))
+        self.sink.emit(BuildingsRecord(0, city.bounding_boxes(), city.all_footprints(), city.all_holes()))
         env = self.env
         env.process(self.mobility_process())
         env.process(self.association_process())

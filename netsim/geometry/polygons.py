@@ -34,6 +34,17 @@ def simple_problem(poly: FloatArray) -> str:
     return "" if reason == "Valid Geometry" else str(reason)
 
 
+def holes_problem(poly: FloatArray, holes: tuple[FloatArray, ...]) -> str:
+    """Why a polygon with holes is not valid ("" if it is): each hole a simple ring strictly
+    inside the outer one, no two holes overlapping (GEOS's validity test), naming the place."""
+    import shapely
+
+    if not holes:
+        return ""
+    reason = shapely.is_valid_reason(shapely.Polygon(poly, [np.asarray(h) for h in holes]))
+    return "" if reason == "Valid Geometry" else str(reason)
+
+
 def is_simple(poly: FloatArray) -> bool:
     """No two edges of the ring cross or touch except neighbours at their shared vertex."""
     return not simple_problem(poly)
@@ -51,13 +62,15 @@ def normalise_polygon(poly: FloatArray) -> FloatArray:
     return p
 
 
-def triangulate(poly: FloatArray) -> FloatArray:
+def triangulate(poly: FloatArray, holes: tuple[FloatArray, ...] = ()) -> FloatArray:
     """Triangles of a simple polygon, counter-clockwise: (n − 2, 3, 2) for n vertices, no
     vertex added (GEOS's constrained Delaunay triangulation through shapely, O(n log n));
-    triangles of no area (collinear vertices) are left out, the union is unchanged."""
+    triangles of no area (collinear vertices) are left out, the union is unchanged. With
+    ``holes`` (rings inside it: courtyards) the triangles cover the polygon less the holes."""
     import shapely
 
-    parts = shapely.get_parts(shapely.constrained_delaunay_triangles(shapely.Polygon(poly)))
+    shape = shapely.Polygon(poly, [np.asarray(h) for h in holes]) if holes else shapely.Polygon(poly)
+    parts = shapely.get_parts(shapely.constrained_delaunay_triangles(shape))
     if len(parts) == 0:
         return np.zeros((0, 3, 2))
     tri = shapely.get_coordinates(parts).reshape(len(parts), 4, 2)[:, :3].copy()

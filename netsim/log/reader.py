@@ -35,7 +35,7 @@ log = logging.getLogger(__name__)
 # What damage to a file (a cut, flipped bits) can raise while it is parsed; ValueError covers
 # orjson's and UTF-8 decoding errors, EOFError a stream that ends inside a record.
 DAMAGE = (McapError, CRCValidationError, struct.error, zstandard.ZstdError, ValueError, EOFError)
-READS = ("6",)  # the log formats this reader reads (netsim.record.mcap_sink.LOG_FORMAT)
+READS = ("7",)  # the log formats this reader reads (netsim.record.mcap_sink.LOG_FORMAT)
 RECORD_LIMIT = 1 << 30  # no single record of ours comes near 1 GiB; a larger length is corruption
 # A chunk's declared uncompressed size is allocated before it is decompressed: it must stay
 # within RATIO_LIMIT × its compressed size (+ 1 MiB) and within RECORD_LIMIT. netsim's chunks
@@ -171,6 +171,10 @@ def _message_problem(topic: str, cls: type[Record], msg: Any, counts: dict[str, 
             ok = isinstance(v, list) and _array_kind(v, _KINDS[ann])
         elif ann == "tuple[tuple[int, ...], ...]":
             ok = isinstance(v, list) and all(isinstance(x, list) and _array_kind(x, "i") for x in v)
+        elif ann == "tuple[tuple[FloatArray, ...], ...]":
+            ok = isinstance(v, list) and all(
+                isinstance(x, list) and all(_pairs(r) and len(r) >= 3 for r in x) for x in v
+            )
         elif ann in ("tuple[FloatArray, ...]",):
             ok = isinstance(v, list) and all(_pairs(x) for x in v)
             if ok and f.name == "footprints":  # each a polygon: at least 3 corners
@@ -232,6 +236,8 @@ def to_record(cls: type[Record], msg: dict[str, Any]) -> Record:
             kwargs[f.name] = tuple(tuple(x) for x in v)
         elif ann == "tuple[FloatArray, ...]":
             kwargs[f.name] = tuple(np.array(x, dtype=np.float64).reshape(-1, 2) for x in v)
+        elif ann == "tuple[tuple[FloatArray, ...], ...]":
+            kwargs[f.name] = tuple(tuple(np.array(r, dtype=np.float64).reshape(-1, 2) for r in x) for x in v)
         else:
             kwargs[f.name] = v
     return cls(**kwargs)

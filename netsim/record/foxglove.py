@@ -210,17 +210,19 @@ def buildings_update(rec: BuildingsRecord, cap_m: float) -> dict[str, Any]:
     shade: list[np.ndarray] = []
     tops = [min(float(b[5]), cap_m) for b in rec.boxes]
     tallest = max(tops, default=1.0) or 1.0
-    for foot, box, top in zip(rec.footprints, rec.boxes, tops, strict=True):
+    holes = rec.holes or ((),) * len(rec.footprints)
+    for foot, box, top, hs in zip(rec.footprints, rec.boxes, tops, holes, strict=True):
         ring = np.asarray(foot, dtype=np.float64)
         bottom = float(box[2])
-        roof = triangulate(ring)  # (m, 3, 2), counter-clockwise
+        roof = triangulate(ring, hs)  # (m, 3, 2), counter-clockwise, courtyards left open
         faces = [np.concatenate([roof, np.full((len(roof), 3, 1), top)], axis=2)]
-        a, b = ring, np.roll(ring, -1, axis=0)
-        lo, hi = np.full((len(a), 1), bottom), np.full((len(a), 1), top)
-        pa, pb = np.hstack([a, lo]), np.hstack([b, lo])
-        qa, qb = np.hstack([a, hi]), np.hstack([b, hi])
-        faces.append(np.stack([pa, pb, qb], axis=1))
-        faces.append(np.stack([pa, qb, qa], axis=1))
+        for wall in (ring, *hs):  # the outer walls and the courtyards' walls
+            a, b = np.asarray(wall), np.roll(np.asarray(wall), -1, axis=0)
+            lo, hi = np.full((len(a), 1), bottom), np.full((len(a), 1), top)
+            pa, pb = np.hstack([a, lo]), np.hstack([b, lo])
+            qa, qb = np.hstack([a, hi]), np.hstack([b, hi])
+            faces.append(np.stack([pa, pb, qb], axis=1))
+            faces.append(np.stack([pa, qb, qa], axis=1))
         block = np.concatenate(faces).reshape(-1, 3)
         tris.append(block)
         g = 0.35 + 0.5 * top / tallest  # taller is lighter

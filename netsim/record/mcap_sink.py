@@ -29,8 +29,10 @@ PROFILE = "netsim"
 # 1: netsim before common random numbers (no metadata key); 2: /link/state has shadowing_db
 # and fading_db, summaries leave out scenario.warmup_s; 3: /association has intent, /plan
 # has planned_users, /metrics has min_uav_distance_m and served_bound; 4: /uav/state has
-# power_w and energy_j; 5: /uav/state has battery_fraction and mode, a /uav/event topic.
-LOG_FORMAT = "6"
+# power_w and energy_j; 5: /uav/state has battery_fraction and mode, a /uav/event topic;
+# 6: /ue/state has outage, a /link/candidates topic, the Foxglove scene; 7: /world/buildings
+# has holes.
+LOG_FORMAT = "7"
 
 _ITEM = {
     "FloatArray": {"type": "number"},
@@ -52,9 +54,11 @@ def _field_schema(name: str, ann: str) -> dict[str, Any]:
         return {"type": "array", "items": _ITEM[ann]}
     if ann == "tuple[tuple[int, ...], ...]":
         return {"type": "array", "items": {"type": "array", "items": {"type": "integer"}}}
+    pair = {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
     if ann == "tuple[FloatArray, ...]":  # per item, a list of [x, y] points
-        pair = {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
         return {"type": "array", "items": {"type": "array", "items": pair}}
+    if ann == "tuple[tuple[FloatArray, ...], ...]":  # per item, a list of rings of [x, y] points
+        return {"type": "array", "items": {"type": "array", "items": {"type": "array", "items": pair}}}
     if ann == "int":
         return {"type": "integer"}
     if ann == "float":

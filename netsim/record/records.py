@@ -32,6 +32,8 @@ class BuildingsRecord(Record):
     topic: ClassVar[str] = "/world/buildings"
     boxes: FloatArray  # (B, 6): xmin, ymin, zmin, xmax, ymax, zmax (polygons: their bounds)
     footprints: tuple[FloatArray, ...]  # per building, its (m, 2) footprint, counter-clockwise
+    # per building, its holes (courtyards), each a (k, 2) clockwise ring; () for most
+    holes: tuple[tuple[FloatArray, ...], ...] = ()
 
 
 @dataclass(frozen=True)

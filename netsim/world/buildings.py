@@ -16,7 +16,13 @@ from numpy.typing import NDArray
 
 from netsim.config.schema import BuildingsSection
 from netsim.errors import ConfigError
-from netsim.geometry.polygons import normalise_polygon, signed_area, simple_problem, triangulate
+from netsim.geometry.polygons import (
+    holes_problem,
+    normalise_polygon,
+    signed_area,
+    simple_problem,
+    triangulate,
+)
 from netsim.world.cells import Cells, clash_nearby
 
 FloatArray = NDArray[np.float64]
@@ -152,6 +158,8 @@ class Buildings:
     footprints: tuple[FloatArray, ...] = ()
     footprint_heights: FloatArray = field(default_factory=lambda: np.zeros(0))
     prisms: Prisms | None = field(default=None, repr=False)
+    # per polygon building, its holes (courtyards: open to the sky, walkable), clockwise rings
+    holes: tuple[tuple[FloatArray, ...], ...] = ()
 
     @classmethod
     def from_boxes(
@@ -164,16 +172,26 @@ class Buildings:
 
     @classmethod
     def from_polygons(
-        cls, polygons: list[FloatArray], heights: FloatArray, size_m: tuple[float, float]
+        cls,
+        polygons: list[FloatArray],
+        heights: FloatArray,
+        size_m: tuple[float, float],
+        holes: list[tuple[FloatArray, ...]] | None = None,
     ) -> Buildings:
-        """Extruded simple polygons (any vertex order); raises ValueError if one is not simple."""
+        """Extruded simple polygons (any vertex order), each with its holes if given (rings
+        inside it); raises ValueError if one is not simple or a hole is not inside."""
         polys = [normalise_polygon(p) for p in polygons]
+        rings = [tuple(normalise_polygon(h)[::-1].copy() for h in hs) for hs in holes] if holes else []
+        rings += [()] * (len(polys) - len(rings))
         tris, owner = [], []
-        for i, p in enumerate(polys):
+        for i, (p, hs) in enumerate(zip(polys, rings, strict=True)):
             problem = simple_problem(p) if len(p) >= 3 else "fewer than 3 distinct vertices"
             if problem:
                 raise ValueError(f"polygon {i} is not simple: {problem}")
-            t = triangulate(p)
+            problem = holes_problem(p, hs)
+            if problem:
+                raise ValueError(f"polygon {i}: its holes are not valid: {problem}")
+            t = triangulate(p, hs)
             tris.append(t)
             owner.append(np.full(len(t), i))
         h = np.asarray(heights, dtype=np.float64)
@@ -188,6 +206,7 @@ class Buildings:
             tuple(_frozen(p) for p in polys),
             _frozen(h),
             prisms,
+            tuple(tuple(_frozen(r) for r in hs) for hs in rings) if any(rings) else (),
         )
 
     def with_height(self, height: float) -> Buildings:
@@ -198,9 +217,15 @@ class Buildings:
         if self.prisms is None:
             return out
         heights = np.full(len(self.footprints), height)
-        poly = Buildings.from_polygons(list(self.footprints), heights, self.size_m)
+        poly = Buildings.from_polygons(
+            list(self.footprints), heights, self.size_m, list(self.all_holes()[len(self.boxes) :])
+        )
         return replace(
-            out, footprints=poly.footprints, footprint_heights=poly.footprint_heights, prisms=poly.prisms
+            out,
+            footprints=poly.footprints,
+            footprint_heights=poly.footprint_heights,
+            prisms=poly.prisms,
+            holes=poly.holes,
         )
 
     def __len__(self) -> int:
@@ -225,13 +250,19 @@ class Buildings:
     def footprint_area(self) -> float:
         b = self.boxes
         boxes = float(np.sum((b[:, 3] - b[:, 0]) * (b[:, 4] - b[:, 1])))
-        return boxes + sum(signed_area(p) for p in self.footprints)
+        polys = sum(signed_area(p) for p in self.footprints)
+        return boxes + polys + sum(signed_area(r) for hs in self.holes for r in hs)  # holes: clockwise
 
     def all_footprints(self) -> tuple[FloatArray, ...]:
         """Every building's footprint, boxes first (their rectangles), then polygons."""
         b = self.boxes
         rects = tuple(np.array([[r[0], r[1]], [r[3], r[1]], [r[3], r[4]], [r[0], r[4]]]) for r in b)
         return rects + tuple(np.array(p) for p in self.footprints)
+
+    def all_holes(self) -> tuple[tuple[FloatArray, ...], ...]:
+        """Every building's holes, in the order of :meth:`all_footprints` (boxes: none)."""
+        polys = self.holes if self.holes else ((),) * len(self.footprints)
+        return ((),) * len(self.boxes) + tuple(polys)
 
     def bounding_boxes(self) -> FloatArray:
         """Every building as ``[xmin, ymin, zmin, xmax, ymax, zmax]`` (polygons: their bounds)."""
@@ -261,7 +292,7 @@ def generate_buildings(
         case "file":
             from netsim.world.geojson import load_geojson
 
-            city = load_geojson(cfg.file, size_m)
+            city = load_geojson(cfg.file, size_m, cfg.crs, cfg.storey_m, cfg.default_height_m)
         case "none":
             city = Buildings.from_boxes(np.zeros((0, 6)), size_m)
         case "random" | "manhattan" if cfg.count == 0:

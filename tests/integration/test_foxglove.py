@@ -75,7 +75,7 @@ def published(desc: Descriptor) -> dict[str, Any]:
 @pytest.fixture(scope="module")
 def campus_log(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("fox") / "campus.mcap"
-    r = netsim("run", str(CAMPUS), "--duration", "12", "--out", str(out), "-q")
+    r = netsim("run", str(CAMPUS), "--duration", "6", "--out", str(out), "-q")
     assert r.returncode == 0, r.stderr
     return out
 
@@ -132,14 +132,18 @@ def test_the_scene_shows_what_the_records_say(campus_log):
 
 
 def test_the_city_is_every_footprint_extruded(campus_log):
-    """Roof n − 2 triangles and two per wall for an n-corner footprint, walls from the
-    building's base to its top: the triangle list covers exactly the city's boxes."""
+    """A roof of n + m − 2 + 2h triangles for an n-corner footprint with h courtyards of m
+    corners in all (Euler), and two per wall, the courtyards' walls too, from the building's
+    base to its top: the triangle list covers exactly the city's boxes."""
     _, msgs = read(campus_log)
     tri = msgs["/foxglove/buildings"][0]["entities"][0]["triangles"][0]
     pts = np.array([[p["x"], p["y"], p["z"]] for p in tri["points"]])
     city = msgs["/world/buildings"][0]
     corners = [len(f) for f in city["footprints"]]
-    assert len(pts) == 3 * sum((n - 2) + 2 * n for n in corners)
+    yards = [(len(hs), sum(len(r) for r in hs)) for hs in city["holes"]]
+    assert sum(h for h, _ in yards) == 1  # the campus's courtyard block
+    want = sum((n + m - 2 + 2 * h) + 2 * (n + m) for n, (h, m) in zip(corners, yards, strict=True))
+    assert len(pts) == 3 * want
     assert len(tri["colors"]) == len(pts)
     boxes = np.array(city["boxes"], dtype=float)
     assert np.allclose(pts.min(axis=0), boxes[:, :3].min(axis=0))

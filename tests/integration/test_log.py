@@ -148,7 +148,8 @@ def test_bit_flip_reads_a_partial_log_with_a_warning(tmp_path, urban_log):
         ("3", "log format 3 (written by netsim"),  # netsim before energy on /uav/state
         ("4", "log format 4 (written by netsim"),  # netsim before the battery and kinematics
         ("5", "log format 5 (written by netsim"),  # netsim before the outage states and Foxglove
-        ("6", "/link/state lacks shadowing_db, fading_db"),  # a damaged or hand-made log
+        ("6", "log format 6 (written by netsim"),  # netsim before courtyards
+        ("7", "/link/state lacks shadowing_db, fading_db"),  # a damaged or hand-made log
     ],
 )
 def test_a_log_of_an_older_format_is_one_line_exit_2(tmp_path, urban_log, declared, expected):
@@ -270,17 +271,24 @@ def test_every_plot_of_a_metro_log(tmp_path):
 
 
 def test_analyze_compares_logs_that_pair_by_seed(tmp_path):
+    from click.testing import CliRunner
+
+    from netsim.cli import cli
+    from netsim.engine import Simulation
+    from netsim.record.mcap_sink import McapSink
+
     logs = []
     for seed in (1, 2):
         for planner in ("paper", "hover"):
             out = tmp_path / f"{seed}-{planner}.mcap"
-            args = ("run", str(URBAN), "--duration", "6", "--seed", str(seed), "--out", str(out), "-q")
-            assert netsim(*args, "--set", f"planner.kind={planner}").returncode == 0
+            sets = ["scenario.duration_s=6.0", f"scenario.seed={seed}", f"planner.kind={planner}"]
+            loaded = load_scenario(URBAN, sets)
+            Simulation(build_world(loaded.config), McapSink.open(out, loaded)).run()
             logs.append(str(out))
-    r = netsim("analyze", *logs, "--plots", str(tmp_path / "png"))
-    assert r.returncode == 0, r.stderr
-    assert "planner.kind: each value vs hover" in r.stdout and "t CI" in r.stdout
+    r = CliRunner().invoke(cli, ["analyze", *logs, "--plots", str(tmp_path / "png")])
+    assert r.exit_code == 0, r.output
+    assert "planner.kind: each value vs hover" in r.output and "t CI" in r.output
     assert (tmp_path / "png" / "compare.png").read_bytes()[:4] == b"\x89PNG"
     # logs that do not pair (one planner): the summaries only, and no comparison
-    r = netsim("analyze", logs[0], logs[2])
-    assert r.returncode == 0 and "each value vs" not in r.stdout
+    r = CliRunner().invoke(cli, ["analyze", logs[0], logs[2]])
+    assert r.exit_code == 0 and "per class" in r.output and "each value vs" not in r.output

@@ -93,7 +93,7 @@ def feature(coords, height=20.0, kind="Polygon"):
     }
 
 
-def test_geojson_loads_polygons_multipolygons_and_fills_holes(tmp_path):
+def test_geojson_loads_polygons_multipolygons_and_keeps_holes(tmp_path):
     ring = [[10, 10], [50, 10], [50, 50], [10, 50], [10, 10]]
     hole = [[20, 20], [40, 20], [40, 40], [20, 40], [20, 20]]
     multi = [[[[60, 60], [70, 60], [70, 70], [60, 60]]], [[[80, 80], [90, 80], [90, 90], [80, 80]]]]
@@ -102,8 +102,9 @@ def test_geojson_loads_polygons_multipolygons_and_fills_holes(tmp_path):
     city = load_geojson(path, SIZE)
     assert len(city) == 3
     assert city.max_height == 20.0
-    assert inside_footprint(city, np.array([[30.0, 30.0]])).tolist() == [True]  # courtyard filled
-    assert city.footprint_area == pytest.approx(1600 + 50 + 50)
+    # the courtyard is open ground: not inside, and its area is not built on
+    assert inside_footprint(city, np.array([[30.0, 30.0], [15.0, 15.0]])).tolist() == [False, True]
+    assert city.footprint_area == pytest.approx(1600 - 400 + 50 + 50)
 
 
 @pytest.mark.parametrize(
