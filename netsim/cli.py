@@ -97,23 +97,29 @@ MAX_MEMORY = click.option(
     "machine's memory].",
 )
 
+SEED = click.option(
+    "--seed", type=click.IntRange(min=0), default=None, help="Root seed (overrides scenario.seed)."
+)
+OVERRIDES = click.option(
+    "--set",
+    "overrides",
+    multiple=True,
+    metavar="KEY.PATH=VALUE",
+    help="Override any scenario key, e.g. --set uavs.antennas=16 (repeatable; TOML values; a file "
+    "path is relative to the working directory).",
+)
+
 
 @cli.command()
 @click.argument("scenario", type=click.Path(path_type=Path))
-@click.option("--seed", type=click.IntRange(min=0), default=None, help="Root seed (overrides scenario.seed).")
+@SEED
 @click.option(
     "--duration",
     type=click.FloatRange(min=0, min_open=True),
     default=None,
     help="Simulated seconds (overrides scenario.duration_s).",
 )
-@click.option(
-    "--set",
-    "overrides",
-    multiple=True,
-    metavar="KEY.PATH=VALUE",
-    help="Override any scenario key, e.g. --set uavs.antennas=16 (repeatable; TOML values).",
-)
+@OVERRIDES
 @click.option(
     "--out",
     type=click.Path(path_type=Path, dir_okay=False),
@@ -162,6 +168,7 @@ def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...], max_memory
     from netsim.engine import build_world
     from netsim.sweep import load_sweep
     from netsim.world.geojson import city_summary
+    from netsim.world.traces import TraceMobility, trace_summary
 
     failed = 0
     for path in scenarios:
@@ -185,6 +192,9 @@ def validate(scenarios: tuple[Path, ...], overrides: tuple[str, ...], max_memory
         click.echo(f"{path}: ok" + (" (sets nothing: netsim's defaults)" if loaded.empty else ""))
         click.echo(f"  {cost.describe()}")
         click.echo(f"  {city_summary(world.buildings)}")
+        if isinstance(world.mobility, TraceMobility):
+            s = loaded.config.scenario
+            click.echo(f"  {trace_summary(world.mobility, s.duration_s, s.tick_s)}")
     if failed:
         sys.exit(EXIT_USER_ERROR)
 
@@ -315,6 +325,79 @@ def compare(
 
     with _user_errors():
         sys.exit(compare_command(results, by, baseline, metrics, as_json, plot, x_key, force))
+
+
+@cli.command("export-trace")
+@click.argument("log", type=click.Path(path_type=Path))
+@click.option(
+    "--format",
+    "fmt",
+    type=click.Choice(["ns2", "bonnmotion", "sumo_fcd", "csv"]),
+    required=True,
+    help="The trace format (users.trace.format reads each back).",
+)
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path, dir_okay=False),
+    default=None,
+    help="Trace file [default: the log's name with .ns_movements, .movements, .fcd.xml or .trace.csv].",
+)
+@click.option(
+    "--digits",
+    type=click.IntRange(0, 12),
+    default=None,
+    help="Round coordinates to this many decimals (SUMO writes 2) [default: exact, every double "
+    "as it reads back].",
+)
+@click.option("--force", is_flag=True, help="Replace the --out file if it exists.")
+def export_trace(log: Path, fmt: str, out: Path | None, digits: int | None, force: bool) -> None:
+    """Write a run's user paths (every tick of LOG) as a mobility trace."""
+    from netsim.cli_export import export_trace_command
+
+    with _user_errors():
+        export_trace_command(log, fmt, out, force, digits)
+
+
+@cli.command("export-scene")
+@click.argument("scenario", type=click.Path(path_type=Path))
+@click.option(
+    "--sionna",
+    "out",
+    type=click.Path(path_type=Path, file_okay=False),
+    required=True,
+    help="Folder to write: scene.xml (Mitsuba 3), meshes/*.ply, positions.json.",
+)
+@click.option(
+    "--log",
+    "log",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Take the positions of every tick of this run's log [default: the scenario's start].",
+)
+@SEED
+@OVERRIDES
+@click.option(
+    "--glass-above-m",
+    type=click.FloatRange(min=0),
+    default=40.0,
+    show_default=True,
+    help="Buildings at least this tall get glass walls (others concrete).",
+)
+@click.option("--force", is_flag=True, help="Replace the folder if it exists.")
+def export_scene(
+    scenario: Path,
+    out: Path,
+    log: Path | None,
+    seed: int | None,
+    overrides: tuple[str, ...],
+    glass_above_m: float,
+    force: bool,
+) -> None:
+    """Write SCENARIO's city as a Sionna RT / Mitsuba 3 scene (ITU materials at 73 GHz)."""
+    from netsim.cli_export import export_scene_command
+
+    with _user_errors():
+        export_scene_command(scenario, overrides, seed, out, log, glass_above_m, force)
 
 
 if __name__ == "__main__":  # pragma: no cover

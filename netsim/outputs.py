@@ -170,3 +170,46 @@ def write_atomic(
             out.abandon()
             out.partial.unlink(missing_ok=True)
         raise
+
+
+def write_folder(
+    path: Path,
+    files: dict[str, bytes],
+    inputs: Iterable[Path] = (),
+    force: bool = False,
+    what: str = "folder",
+) -> Path:
+    """``files`` (relative path → bytes) as the folder ``path``, whole or not at all: written
+    beside it under a hidden partial name and renamed into place. An existing folder is
+    replaced only with ``force``, and never one that holds an input."""
+    import shutil
+
+    target = Path(path).resolve()
+    for src in inputs:
+        s = Path(src).resolve()
+        if _same(target, s) or target in s.parents:
+            raise OutputError(
+                f"{path}: holds an input of this command ({src}); refusing to write the {what} there"
+            )
+    if target.exists() and not target.is_dir():
+        raise OutputError(f"{path}: is a file; give a folder name for the {what}")
+    if target.exists() and not force:
+        raise OutputError(f"{path}: exists; pass --force to replace it, or choose another name")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    partial = target.with_name(f".{target.name}.partial-{os.getpid()}")
+    old = target.with_name(f".{target.name}.old-{os.getpid()}")
+    try:
+        for rel, data in files.items():
+            f = partial / rel
+            f.parent.mkdir(parents=True, exist_ok=True)
+            f.write_bytes(data)
+        if target.exists():
+            target.rename(old)
+        partial.rename(target)
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        if old.exists() and not target.exists():
+            old.rename(target)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+    return target

@@ -51,6 +51,7 @@ STREAMS: dict[str, int] = {
     "shadowing": 5,
     "fading": 6,
     "mobility_start": 7,
+    "los_state": 8,  # radio.los_state = "statistical": one uniform per (user, UAV, epoch)
 }
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from pydantic import BaseModel, ValidationError
 
 from netsim.config.schema import Scenario, check_scenario
@@ -206,6 +207,42 @@ def resolve_paths(data: dict[str, Any], scenario_path: str | Path) -> None:
     city = data.get("buildings")
     if isinstance(city, dict) and isinstance(city.get("file"), str) and city["file"]:
         city["file"] = str((Path(scenario_path).parent / city["file"]).resolve())
+    users = data.get("users")
+    trace = users.get("trace") if isinstance(users, dict) else None
+    if isinstance(trace, dict) and isinstance(trace.get("file"), str) and trace["file"]:
+        trace["file"] = str((Path(scenario_path).parent / trace["file"]).resolve())
+
+
+def resolve_trace(sc: Scenario) -> Scenario:
+    """With ``users.mobility = "trace"``: the scenario with ``users.count`` (the trace's nodes)
+    and ``users.speed_mps`` (its top speed) filled in from the trace, which is read and
+    checked here. A count or a speed the scenario sets must agree with the trace."""
+    u = sc.users
+    if u.mobility != "trace":
+        return sc
+    from netsim.world.traces import TraceMobility, check_region, load_trace
+
+    tr = load_trace(u.trace.file, str(u.trace.format), u.trace.dims)
+    if "count" in u.model_fields_set and u.count != tr.count:
+        raise ConfigError(
+            "users.count", f"the trace has {tr.count} nodes, not {u.count} (leave users.count out)"
+        )
+    top = float(np.max(tr.top_speed_mps(), initial=0.0))
+    speed = u.speed_mps
+    if "speed_mps" not in u.model_fields_set:
+        speed = top
+    elif top > speed * (1 + 1e-9):
+        raise ConfigError(
+            "users.speed_mps",
+            f"the trace moves at up to {top:.6g} m/s, faster than users.speed_mps = {speed:g} (leave it out)",
+        )
+    follow = TraceMobility(tr, u.trace.start_s, u.trace.offset_m)
+    check_region(follow, sc.scenario.duration_s, sc.region.size_m)
+    users = u.model_copy(update={"count": tr.count, "speed_mps": speed})
+    users.model_fields_set.update({"count", "speed_mps"})
+    out = sc.model_copy(update={"users": users})
+    check_scenario(out)
+    return out
 
 
 def load_scenario(
@@ -214,11 +251,14 @@ def load_scenario(
     *,
     seed: int | None = None,
     duration_s: float | None = None,
+    set_paths_from: str | Path | None = None,
 ) -> LoadedScenario:
     """Load, override and validate a scenario file.
 
     ``seed`` and ``duration_s`` are shorthands for ``--set scenario.seed=...``
-    and ``--set scenario.duration_s=...``.
+    and ``--set scenario.duration_s=...``. A file path in the scenario is relative to the
+    scenario file; one given by an override is relative to ``set_paths_from`` (default: the
+    working directory, where a user typing ``--set`` is).
     """
     data, text = read_toml(path)
     empty = not data
@@ -227,10 +267,22 @@ def load_scenario(
         extra.append(f"scenario.seed={seed}")
     if duration_s is not None:
         extra.append(f"scenario.duration_s={duration_s!r}")
+    resolve_paths(data, path)
     try:
         data = apply_overrides(data, extra)
+        given = apply_overrides({}, extra)
     except ConfigError as exc:
         raise exc.with_source(str(path)) from None
-    resolve_paths(data, path)
+    resolve_paths(given, Path(set_paths_from if set_paths_from is not None else Path.cwd()) / "--set")
+    for section, sub in (("buildings", None), ("users", "trace")):
+        src = given.get(section)
+        src = src.get(sub) if isinstance(src, dict) and sub else src
+        if isinstance(src, dict) and isinstance(src.get("file"), str):
+            dst = data[section][sub] if sub else data[section]
+            dst["file"] = src["file"]
     config = validate_mapping(data, str(path))
+    try:
+        config = resolve_trace(config)
+    except ConfigError as exc:
+        raise exc.with_source(str(path)) from None
     return LoadedScenario(config=config, source=str(path), text=text, overrides=tuple(extra), empty=empty)

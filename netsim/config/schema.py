@@ -44,6 +44,7 @@ InfOr1e6 = Annotated[float, Field(gt=0), AfterValidator(_finite_at_most(1e6))]
 InfOrTime = Annotated[float, Field(ge=0), AfterValidator(_finite_at_most(1e7))]  # [s]; inf: never
 NonNeg = Annotated[float, Field(ge=0, le=1e6, allow_inf_nan=False)]
 Finite = Annotated[float, Field(ge=-1000, le=1000, allow_inf_nan=False)]
+Finite1e6 = Annotated[float, Field(ge=-1e6, le=1e6, allow_inf_nan=False)]
 Range = tuple[NonNeg, NonNeg]
 
 
@@ -116,6 +117,21 @@ class GaussMarkovSection(_Section):
     direction_std_rad: NonNeg = 0.4
 
 
+TRACE_FORMATS = ("ns2", "bonnmotion", "sumo_fcd", "csv")
+
+
+class TraceSection(_Section):
+    """``users.mobility = "trace"``: users follow a recorded mobility trace (docs/inputs.md)."""
+
+    file: str = ""
+    format: Literal["ns2", "bonnmotion", "sumo_fcd", "csv"] | None = None
+    # BonnMotion: 2 (t x y) or 3 (t x y z) numbers per waypoint after the time; "auto" reads
+    # the .params file beside the trace (J=3D), else the line lengths
+    dims: Literal["auto", 2, 3] = "auto"
+    start_s: Annotated[float, Field(ge=0, le=1e7, allow_inf_nan=False)] = 0.0  # trace time at t = 0
+    offset_m: tuple[Finite1e6, Finite1e6] = (0.0, 0.0)  # added to the trace's x, y
+
+
 class UsersSection(_Section):
     count: Annotated[int, Field(ge=0, le=1_000_000)] = 35
     urllc_fraction: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.4
@@ -128,12 +144,14 @@ class UsersSection(_Section):
     start: Literal["stationary", "uniform"] = "stationary"
     hotspots: Annotated[int, Field(ge=1, le=10_000)] = 3
     hotspot_radius_m: Pos = 40.0
-    mobility: Literal["random_waypoint", "random_walk", "gauss_markov", "constant_velocity"] = (
+    # "trace": positions from users.trace (count, speed and classes come from the file)
+    mobility: Literal["random_waypoint", "random_walk", "gauss_markov", "constant_velocity", "trace"] = (
         "random_waypoint"
     )
     random_waypoint: RandomWaypointSection = RandomWaypointSection()
     random_walk: RandomWalkSection = RandomWalkSection()
     gauss_markov: GaussMarkovSection = GaussMarkovSection()
+    trace: TraceSection = TraceSection()
 
 
 class RotarySection(_Section):
@@ -237,7 +255,29 @@ class NlosParams(_Section):
     sigma_db: Sigma = 8.7
 
 
+class AlHouraniSection(_Section):
+    """Al-Hourani, Kandeepan & Lardner (2014): P_LoS(θ) = 1/(1 + a·exp(−b(θ − a))), θ in
+    degrees, and excess losses η over free space; ``environment`` picks the letter's
+    parameter set, and any of a, b, eta_los_db, eta_nlos_db set here replaces its value."""
+
+    environment: Literal["suburban", "urban", "dense_urban", "high_rise_urban"] = "urban"
+    a: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] | None = None
+    b: Annotated[float, Field(gt=0, le=10, allow_inf_nan=False)] | None = None
+    eta_los_db: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] | None = None
+    eta_nlos_db: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] | None = None
+    # the letter gives mean excess losses; shadowing about them is this std [dB]
+    sigma_los_db: Sigma = 0.0
+    sigma_nlos_db: Sigma = 0.0
+
+
 class RadioSection(_Section):
+    # the path loss model (docs/model.md, "Channels"): "nyu73" the paper's eq. (1) with
+    # radio.los / radio.nlos (fitted at 73 GHz), "al_hourani" Al-Hourani et al. (2014),
+    # "tr36777_uma" / "tr36777_umi" 3GPP TR 36.777 Annex B, UMa-AV / UMi-AV
+    model: Literal["nyu73", "al_hourani", "tr36777_uma", "tr36777_umi"] = "nyu73"
+    # where a link's LoS state comes from: "geometry" the city's buildings; "statistical" a
+    # draw from the model's P_LoS per (user, UAV, epoch), common to every planner
+    los_state: Literal["geometry", "statistical"] = "geometry"
     frequency_ghz: Annotated[float, Field(gt=0, le=1000, allow_inf_nan=False)] = 73.0
     tx_power_dbm: Annotated[float, Field(ge=-50, le=60, allow_inf_nan=False)] = 30.0
     bandwidth_hz: Annotated[float, Field(gt=0, le=1e11, allow_inf_nan=False)] = 1e6
@@ -248,6 +288,7 @@ class RadioSection(_Section):
     shadowing: bool = True
     los: LosParams = LosParams()
     nlos: NlosParams = NlosParams()
+    al_hourani: AlHouraniSection = AlHouraniSection()
 
 
 class TrafficSection(_Section):
@@ -358,6 +399,33 @@ def _chosen(section: BaseModel, name: str) -> bool:
     return name in section.model_fields_set and getattr(section, name) != field.default
 
 
+NYU_GHZ = 73.0  # the NYU model's α, β were fitted at 73 GHz
+AERIAL_HEIGHT_M = (22.5, 300.0)  # TR 36.777's aerial models: 22.5 m < h_UT <= 300 m
+
+
+def check_radio(sc: Scenario) -> None:
+    """Each channel model within what it was defined for."""
+    r, h = sc.radio, sc.uavs.altitude_m
+    if r.model == "nyu73" and abs(r.frequency_ghz - NYU_GHZ) > 1e-9:
+        raise ConfigError(
+            "radio.frequency_ghz",
+            f"the nyu73 model was fitted at {NYU_GHZ:g} GHz and has no frequency in it (got "
+            f"{r.frequency_ghz:g}): choose radio.model = 'al_hourani', 'tr36777_uma' or 'tr36777_umi'",
+        )
+    if r.model == "nyu73" and r.los_state == "statistical":
+        raise ConfigError(
+            "radio.los_state",
+            "the nyu73 model has no LoS probability: use 'geometry', or a radio.model that has one "
+            "('al_hourani', 'tr36777_uma', 'tr36777_umi')",
+        )
+    lo, hi = AERIAL_HEIGHT_M
+    if r.model.startswith("tr36777") and not lo < h <= hi:
+        raise ConfigError(
+            "uavs.altitude_m",
+            f"TR 36.777's aerial models hold for {lo:g} m < h <= {hi:g} m (got {h:g})",
+        )
+
+
 def check_scenario(sc: Scenario) -> None:
     """Cross-field rules. Raises :class:`ConfigError` naming the key at fault."""
     s = sc.scenario
@@ -422,12 +490,20 @@ def check_scenario(sc: Scenario) -> None:
     ):
         if 0 < speed < MIN_SPEED:  # a leg would take more slots than a float counts
             raise ConfigError(key, f"below {MIN_SPEED} m/s (got {speed:g}): use 0 for users that stand still")
+    if u.mobility == "trace":
+        if not u.trace.file:
+            raise ConfigError("users.trace.file", "users.mobility = 'trace' needs a trace file")
+        if u.trace.format is None:
+            raise ConfigError(
+                "users.trace.format", f"users.mobility = 'trace' needs one of {', '.join(TRACE_FORMATS)}"
+            )
     if u.speed_mps > v.max_speed_mps:
         raise ConfigError(
             "users.speed_mps",
             f"user v_max {u.speed_mps} m/s exceeds UAV V_max uavs.max_speed_mps="
             f"{v.max_speed_mps} m/s (the paper requires v_max <= V_max)",
         )
+    check_radio(sc)
     w, h = sc.region.size_m
     if v.base[0] > w or v.base[1] > h:
         raise ConfigError(

@@ -79,6 +79,7 @@ from netsim.tolerances import within
 from netsim.vehicle import Moves, SlotEnergy, direct_moves, hold, propulsion, slot_moves, slot_reach
 from netsim.vehicle.motion import merge
 from netsim.world.los import line_of_sight
+from netsim.world.traces import TraceMobility
 
 FloatArray = NDArray[np.float64]
 MS_TO_NS = 1_000_000
@@ -238,21 +239,27 @@ class Simulation:
         st, w = self.state, self.world
         dt = self.tick_ms / 1000.0
         size = np.array(self.sc.region.size_m)
+        trace = w.mobility if isinstance(w.mobility, TraceMobility) else None
         for ev in self._ticks(Phase.MOVE, self.tick_ms):
             yield ev
             self._mark("move")
             now = int(self.env.now)
             if now > 0:
-                st.ue_pos = np.clip(st.ue_pos + st.ue_vel * dt, 0.0, size)
+                if trace is None:
+                    st.ue_pos = np.clip(st.ue_pos + st.ue_vel * dt, 0.0, size)
                 st.uav_pos = st.moves.position(now / 1000.0)
                 st.uav_vel = st.moves.velocity(now / 1000.0)
+            if trace is not None:  # positions from the trace; the velocity is the tick's mean
+                st.ue_pos = trace.at(now / 1000.0)
+                st.ue_vel = (trace.ahead(now / 1000.0 + dt) - st.ue_pos) / dt
             self.battery(now)
             if now % self.epoch_ms == 0:
                 k = now // self.epoch_ms
                 if k > 0:
                     st.last_disp = np.hypot(*(st.ue_pos - st.epoch_pos).T)
                 st.epoch_pos = st.ue_pos.copy()
-                st.ue_vel = w.mobility.step(st.ue_pos, self.sc.scenario.epoch_s, w.draws, k)
+                if trace is None:
+                    st.ue_vel = w.mobility.step(st.ue_pos, self.sc.scenario.epoch_s, w.draws, k)
 
     def battery(self, now: int) -> None:
         """Landings and arrivals on station (any tick), returns at the reserve and take-offs
@@ -492,7 +499,7 @@ class Simulation:
             uav = st.serving[ue]
             a = self._uav_xyz()[uav]
             b = self._ue_xyz(ue)
-            los = line_of_sight(w.buildings, a, b)
+            los = self.link_los(ue, uav, a, b)
             dist = np.linalg.norm(a - b, axis=1)
             shadow_db = ch.shadowing_db(los, st.shadow_z[ue])
             mean_snr = ch.mean_snr_db(dist, los, shadow_db)
@@ -607,7 +614,7 @@ class Simulation:
         ui, uj = np.nonzero(eligible)
         a = np.column_stack([xy, np.full(k, sc.uavs.altitude_m)])[uj]
         b = self._ue_xyz(ui)
-        los = line_of_sight(w.buildings, a, b)
+        los = self.link_los(ui, uj, a, b)
         dist = np.linalg.norm(a - b, axis=1)
         snr = w.channel.mean_snr_db(dist, los)
         if uav_xy is None and sc.log.candidate_links:  # what the association chooses from
@@ -620,14 +627,35 @@ class Simulation:
         ok[ui, uj] = los & (rate_pairs >= sc.traffic.urllc_rate_bps)
         return LinkTable(eligible, ok, rate)
 
+    def link_los(
+        self, ue: NDArray[np.int64], uav: NDArray[np.int64], a: FloatArray, b: FloatArray
+    ) -> NDArray[np.bool_]:
+        """Each link's LoS state, UAVs at ``a``, users at ``b``: the city's geometry, or with
+        ``radio.los_state = "statistical"`` u < P_LoS of the link, u one uniform per (user, UAV,
+        epoch) (so a link keeps its draw over the slot and its state moves with P_LoS only)."""
+        if self.sc.radio.los_state == "geometry":
+            return line_of_sight(self.world.buildings, a, b)
+        plos = self.world.channel.los_probability
+        assert plos is not None  # check_radio: statistical needs a model with a P_LoS
+        epoch = int(self.env.now) // self.epoch_ms
+        p = plos(
+            np.hypot(a[:, 0] - b[:, 0], a[:, 1] - b[:, 1]), self.sc.uavs.altitude_m - self.sc.users.height_m
+        )
+        u = self.world.draws.uniform("los_state", ue, time=epoch, sub=uav)[:, 0]
+        return np.asarray(u < p)
+
     def user_radius(self) -> FloatArray:
         """r_i, how far each user may go in the coming slot, as ``planner.radius_source`` says:
         ``slot`` |v_next|·Δt (the slot's own velocity: an oracle), ``max`` v_max·Δt, ``last``
-        the displacement over the previous slot (v_max·Δt before there is one)."""
+        the displacement over the previous slot (v_max·Δt before there is one). On a trace,
+        ``slot`` is the farthest the user gets from here during the slot (exact), and v_max
+        the trace's top speed."""
         st, sc = self.state, self.sc
         epoch_s = sc.scenario.epoch_s
         worst = np.full(len(st.ue_pos), sc.users.speed_mps * epoch_s)
         match sc.planner.radius_source:
+            case "slot" if isinstance(self.world.mobility, TraceMobility):
+                return self.world.mobility.slot_radius(self.env.now / 1000.0, epoch_s)
             case "slot":
                 return np.asarray(np.hypot(st.ue_vel[:, 0], st.ue_vel[:, 1]) * epoch_s)
             case "max":

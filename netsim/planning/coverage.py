@@ -192,7 +192,7 @@ def los_distance_limit(channel: Channel, rate_req_bps: float, epsilon: float) ->
         need = max(gamma, gamma / x_eps) if x_eps > 0 else np.inf
     budget = channel.tx_power_dbm + channel.tx_gain_dbi + channel.rx_gain_dbi - channel.noise_dbm
     pl_max = budget - 10.0 * np.log10(need)
-    return float(10.0 ** ((pl_max - channel.los_alpha_db) / (10.0 * channel.los_beta)))
+    return float(channel.los_range_m(pl_max))
 
 
 def _coverable(

@@ -3,7 +3,10 @@
 Conventions (``docs/model.md``):
 
 - Path loss, eq. (1): PL = α + 10β·log10(d) [dB], d the 3-D distance in m
-  (clamped at 1 m, the reference distance of α).
+  (clamped at 1 m, the reference distance of α). Every model here is, at the fleet's one
+  altitude, the largest of a few such terms per LoS state (:data:`MODELS`): ``nyu73`` one
+  (Table I), ``al_hourani`` free space plus η, ``tr36777_uma`` / ``tr36777_umi`` TR 36.777
+  Table B-2 with h_UT the UAV's altitude.
 - Link budget, eq. (2): P_rx = P_tx + G_tx + G_rx − PL − ξ [dBm], ξ ~ N(0, σ²) dB
   shadowing when enabled (σ is Table I's σ0).
 - Noise: N = −174 + 10·log10(B) + NF [dBm] (thermal noise at 290 K).
@@ -14,6 +17,7 @@ Conventions (``docs/model.md``):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +29,108 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 THERMAL_NOISE_DBM_HZ = -174.0
+SPEED_OF_LIGHT = 299_792_458.0  # m/s
+MODELS = ("nyu73", "al_hourani", "tr36777_uma", "tr36777_umi")
+
+# Al-Hourani, Kandeepan & Lardner, IEEE WCL 3(6), 2014, at 2 GHz: (a, b, η_LoS, η_NLoS [dB])
+AL_HOURANI = {
+    "suburban": (4.88, 0.43, 0.1, 21.0),
+    "urban": (9.61, 0.16, 1.0, 20.0),
+    "dense_urban": (12.08, 0.11, 1.6, 23.0),
+    "high_rise_urban": (27.23, 0.08, 2.3, 34.0),
+}
+AL_HOURANI_GHZ = (0.7, 5.8)  # the frequencies the letter's ray-traced fits cover
+TR36777_GHZ = 6.0  # TR 36.777 studies LTE bands: above this its aerial models are extrapolated
+
+Terms = tuple[tuple[float, float], ...]  # (α [dB], β): PL = max over terms of α + 10β·log10(d)
+
+
+def free_space_alpha_db(frequency_ghz: float) -> float:
+    """α of free space: FSPL(d) = 20·log10(4π·f·d/c) = α + 20·log10(d) [dB], d in m."""
+    return 20.0 * math.log10(4.0 * math.pi * frequency_ghz * 1e9 / SPEED_OF_LIGHT)
+
+
+@dataclass(frozen=True)
+class LosProbability:
+    """A model's P_LoS: ``"al_hourani"`` (a, b) of the elevation in degrees, ``"tr36777"``
+    (d1, p1) of the ground distance (1 within d1), ``"always"`` 1."""
+
+    kind: str
+    p: tuple[float, float] = (0.0, 0.0)
+
+    def __call__(self, d2d_m: ArrayLike, dh_m: float) -> FloatArray:
+        d2d = np.asarray(d2d_m, dtype=np.float64)
+        if self.kind == "al_hourani":
+            a, b = self.p
+            theta = np.degrees(np.arctan2(dh_m, d2d))
+            return np.asarray(1.0 / (1.0 + a * np.exp(-b * (theta - a))))
+        if self.kind == "tr36777":
+            d1, p1 = self.p
+            far = np.maximum(d2d, d1)
+            return np.asarray(np.where(d2d <= d1, 1.0, d1 / far + np.exp(-far / p1) * (1.0 - d1 / far)))
+        return np.ones_like(d2d)
+
+
+def model_terms(r: RadioSection, h_m: float) -> tuple[Terms, float, Terms, float, LosProbability | None]:
+    """(LoS terms, σ_LoS, NLoS terms, σ_NLoS, P_LoS) of a radio section with the UAVs at
+    ``h_m``: TR 36.777 Tables B-1 and B-2 read with h_UT the UAV's altitude (the aerial end
+    of the link) and d the UAV–user distance."""
+    f = r.frequency_ghz
+    lg = math.log10
+    if r.model == "nyu73":
+        return (
+            ((r.los.alpha_db, r.los.beta),),
+            r.los.sigma_db,
+            ((r.nlos.alpha_db, r.nlos.beta),),
+            r.nlos.sigma_db,
+            None,
+        )
+    if r.model == "al_hourani":
+        c = r.al_hourani
+        a, b, eta_los, eta_nlos = AL_HOURANI[c.environment]
+        a, b = c.a if c.a is not None else a, c.b if c.b is not None else b
+        eta_los = c.eta_los_db if c.eta_los_db is not None else eta_los
+        eta_nlos = c.eta_nlos_db if c.eta_nlos_db is not None else eta_nlos
+        fs = free_space_alpha_db(f)
+        return (
+            ((fs + eta_los, 2.0),),
+            c.sigma_los_db,
+            ((fs + eta_nlos, 2.0),),
+            c.sigma_nlos_db,
+            LosProbability("al_hourani", (a, b)),
+        )
+    if r.model == "tr36777_uma":
+        los = ((28.0 + 20.0 * lg(f), 2.2),)
+        nlos = ((-17.5 + 20.0 * lg(40.0 * math.pi * f / 3.0), (46.0 - 7.0 * lg(h_m)) / 10.0),)
+        plos = (
+            LosProbability("always")
+            if h_m > 100.0
+            else LosProbability("tr36777", (max(460.0 * lg(h_m) - 700.0, 18.0), 4300.0 * lg(h_m) - 3800.0))
+        )
+        return los, 4.64 * math.exp(-0.0066 * h_m), nlos, 6.0, plos
+    if r.model == "tr36777_umi":
+        umi: Terms = ((free_space_alpha_db(f), 2.0), (30.9 + 20.0 * lg(f), (22.25 - 0.5 * lg(h_m)) / 10.0))
+        nlos_umi: Terms = (*umi, (32.4 + 20.0 * lg(f), (43.2 - 7.6 * lg(h_m)) / 10.0))
+        plos = LosProbability("tr36777", (max(294.05 * lg(h_m) - 432.94, 18.0), 233.98 * lg(h_m) - 0.95))
+        return umi, max(5.0 * math.exp(-0.01 * h_m), 2.0), nlos_umi, 8.0, plos
+    raise ValueError(f"unknown radio model {r.model!r}")
+
+
+def frequency_caveat(r: RadioSection) -> str | None:
+    """A warning when a model is used outside the frequencies it was fitted at."""
+    f = r.frequency_ghz
+    lo, hi = AL_HOURANI_GHZ
+    if r.model == "al_hourani" and not lo <= f <= hi:
+        return (
+            f"radio.model = 'al_hourani': its parameter sets were fitted at {lo:g}–{hi:g} GHz; at "
+            f"{f:g} GHz only free space scales with f, the excess losses are carried over"
+        )
+    if r.model.startswith("tr36777") and f > TR36777_GHZ:
+        return (
+            f"radio.model = {r.model!r}: TR 36.777 studies LTE bands below {TR36777_GHZ:g} GHz; at "
+            f"{f:g} GHz its fitted terms are extrapolated (only 20·log10(f) scales)"
+        )
+    return None
 
 
 @dataclass(frozen=True)
@@ -38,15 +144,16 @@ class Channel:
     noise_figure_db: float
     rician_k: float
     shadowing: bool
-    los_alpha_db: float
-    los_beta: float
+    los_terms: Terms
     los_sigma_db: float
-    nlos_alpha_db: float
-    nlos_beta: float
+    nlos_terms: Terms
     nlos_sigma_db: float
+    model: str = "nyu73"
+    los_probability: LosProbability | None = None
 
     @classmethod
-    def from_config(cls, r: RadioSection) -> Channel:
+    def from_config(cls, r: RadioSection, uav_altitude_m: float = 60.0) -> Channel:
+        los, s_los, nlos, s_nlos, plos = model_terms(r, uav_altitude_m)
         return cls(
             r.tx_power_dbm,
             r.tx_gain_dbi,
@@ -55,12 +162,12 @@ class Channel:
             r.noise_figure_db,
             r.rician_k,
             r.shadowing,
-            r.los.alpha_db,
-            r.los.beta,
-            r.los.sigma_db,
-            r.nlos.alpha_db,
-            r.nlos.beta,
-            r.nlos.sigma_db,
+            los,
+            s_los,
+            nlos,
+            s_nlos,
+            r.model,
+            plos,
         )
 
     @property
@@ -69,9 +176,17 @@ class Channel:
 
     def path_loss_db(self, d_m: ArrayLike, los: ArrayLike) -> FloatArray:
         los_b = np.asarray(los, dtype=bool)
-        alpha = np.where(los_b, self.los_alpha_db, self.nlos_alpha_db)
-        beta = np.where(los_b, self.los_beta, self.nlos_beta)
-        return path_loss_db(d_m, alpha, beta)
+        if len(self.los_terms) == 1 and len(self.nlos_terms) == 1:  # one term per state
+            (a_l, b_l), (a_n, b_n) = self.los_terms[0], self.nlos_terms[0]
+            return path_loss_db(d_m, np.where(los_b, a_l, a_n), np.where(los_b, b_l, b_n))
+        return np.asarray(
+            np.where(los_b, terms_loss_db(d_m, self.los_terms), terms_loss_db(d_m, self.nlos_terms))
+        )
+
+    def los_range_m(self, pl_max_db: float) -> float:
+        """The largest distance at which the LoS path loss is at most ``pl_max_db`` (each
+        term rises with d, so the first term to reach it decides)."""
+        return min(10.0 ** ((pl_max_db - a) / (10.0 * b)) for a, b in self.los_terms)
 
     def mean_snr_db(self, d_m: ArrayLike, los: ArrayLike, shadow_db: ArrayLike = 0.0) -> FloatArray:
         """Mean-channel SNR (|g|² = 1) [dB] at 3-D distance ``d_m``."""
@@ -96,6 +211,14 @@ class Channel:
 
     def outage(self, snr_db: ArrayLike, los: ArrayLike, rate_req_bps: float) -> FloatArray:
         return outage_probability(snr_db, los, rate_req_bps, self.bandwidth_hz, self.rician_k)
+
+
+def terms_loss_db(d_m: ArrayLike, terms: Terms) -> FloatArray:
+    """max over terms of α + 10β·log10(d) [dB], d in m (clamped at 1 m)."""
+    out = path_loss_db(d_m, terms[0][0], terms[0][1])
+    for a, b in terms[1:]:
+        out = np.maximum(out, path_loss_db(d_m, a, b))
+    return out
 
 
 def path_loss_db(d_m: ArrayLike, alpha_db: ArrayLike, beta: ArrayLike) -> FloatArray:

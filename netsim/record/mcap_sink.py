@@ -103,11 +103,13 @@ def encode(record: Record) -> bytes:
 
 
 def scenario_inputs(loaded: Any) -> list[Path]:
-    """The files a scenario reads: itself and its city file."""
+    """The files a scenario reads: itself, its city file and its mobility trace."""
     sc = loaded.config
     found = [Path(loaded.source)]
     if sc.buildings.kind == "file" and sc.buildings.file:
         found.append(Path(sc.buildings.file))
+    if sc.users.mobility == "trace" and sc.users.trace.file:
+        found.append(Path(sc.users.trace.file))
     return found
 
 

@@ -40,7 +40,7 @@ def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
 
     row = _row_head(task)
     try:
-        loaded = load_scenario(task.base, task.overrides)
+        loaded = load_scenario(task.base, task.overrides, set_paths_from=Path(task.base).parent)
         if task.identity and point_identity(loaded.config) != task.identity:
             raise OutputError(
                 "the base scenario or a file it reads changed while the sweep ran: run the sweep "

@@ -49,10 +49,11 @@ from typing import Annotated, Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from netsim import __version__, budget
-from netsim.config.loader import apply_overrides, read_toml, resolve_paths, validate_mapping
+from netsim.config.loader import apply_overrides, read_toml, resolve_paths, resolve_trace, validate_mapping
 from netsim.config.schema import NAME_PATTERN, Scenario
 from netsim.errors import ConfigError
 from netsim.inputs import CITY_LIMIT, InputError, read_capped
+from netsim.world.traces import TRACE_LIMIT
 
 Scalar = int | float | str | bool
 KEY_PATH = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)+")  # section.key, dotted
@@ -115,14 +116,19 @@ def point_identity(sc: Scenario) -> str:
     doc = sc.model_dump(mode="json")
     doc["scenario"].pop("seed")
     files: dict[str, str] = {}
+    inputs = []
     if sc.buildings.kind == "file" and sc.buildings.file:
+        inputs.append(("buildings.file", sc.buildings.file, CITY_LIMIT, doc["buildings"]))
+    if sc.users.mobility == "trace" and sc.users.trace.file:
+        inputs.append(("users.trace.file", sc.users.trace.file, TRACE_LIMIT, doc["users"]["trace"]))
+    for key, path, limit, section in inputs:
         try:
-            files["buildings.file"] = _sha256(read_capped(sc.buildings.file, CITY_LIMIT))
+            files[key] = _sha256(read_capped(path, limit))
         except InputError as exc:
-            raise ConfigError("buildings.file", f"{sc.buildings.file}: {exc}") from None
+            raise ConfigError(key, f"{path}: {exc}") from None
         except OSError as exc:
-            raise ConfigError("buildings.file", f"cannot read: {exc.strerror or exc}") from None
-        doc["buildings"].pop("file")  # where the city lives does not matter, what it holds does
+            raise ConfigError(key, f"cannot read: {exc.strerror or exc}") from None
+        section.pop("file")  # where the file lives does not matter, what it holds does
     doc_all = {"netsim": __version__, "code": code_fingerprint(), "scenario": doc, "files": files}
     return json.dumps(doc_all, sort_keys=True)
 
@@ -320,7 +326,7 @@ def load_sweep(path: str | Path, max_memory_gib: float | None = None) -> Sweep:
             # built, not only validated: the first seed's world, and the run's memory estimate
             first = apply_overrides(base_data, draft.overrides(point, seeds[0]))
             resolve_paths(first, base)
-            sc = validate_mapping(first, src)
+            sc = resolve_trace(validate_mapping(first, src))
             budget.check(budget.estimate(sc), budget.limit_bytes(max_memory_gib))
             build_world(sc)
         except ConfigError as exc:

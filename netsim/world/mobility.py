@@ -432,5 +432,7 @@ def make_mobility(cfg: UsersSection, alloc: Allocator, draws: Draws) -> Mobility
             return GaussMarkov(cfg, alloc.area, draws)
         case "constant_velocity":
             return ConstantVelocity(cfg, alloc.area, draws)
+        case "trace":  # built from its file by netsim.engine.build.trace_mobility
+            raise ValueError("a trace's mobility is built by trace_mobility")
         case _:
             assert_never(cfg.mobility)

@@ -160,13 +160,15 @@ def test_the_case_gives_its_exit_code_and_first_line(outcomes, case):
 
 
 def test_the_corpus_covers_every_command_and_kind_of_input():
+    from netsim.cli import cli
+
     commands = {c["args"][0] for c in CASES.values()}
-    assert commands == {"run", "validate", "analyze", "replay", "sweep", "compare"}
+    assert commands == set(cli.commands)  # every command of netsim has a bad-input case
     used = {a for c in CASES.values() for a in c["args"]}
     files = {
         str(p.relative_to(CORPUS))
         for p in CORPUS.rglob("*")
-        if p.is_file() and p.suffix in (".toml", ".geojson", ".mcap") and p.name != "cases.toml"
+        if p.is_file() and p.name != "cases.toml" and p.suffix not in (".py", ".md")
     }
     named = {f for f in files if f in used or any(f"../{f}" in a or f"'{f}'" in a for a in used)}
     # every file is a case's input, except the bases that other cases include
