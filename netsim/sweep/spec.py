@@ -322,7 +322,7 @@ def load_sweep(path: str | Path, max_memory_gib: float | None = None) -> Sweep:
         try:
             data = apply_overrides(base_data, draft.overrides(point))
             resolve_paths(data, base)
-            identities.append(point_identity(validate_mapping(data, src)))
+            identities.append(point_identity(resolve_trace(validate_mapping(data, src))))
             # built, not only validated: the first seed's world, and the run's memory estimate
             first = apply_overrides(base_data, draft.overrides(point, seeds[0]))
             resolve_paths(first, base)

@@ -4,6 +4,7 @@ through ``netsim export-trace`` (export → import → the same positions at eve
 
 from __future__ import annotations
 
+import csv
 import gzip
 import math
 import textwrap
@@ -383,3 +384,20 @@ def test_a_trace_named_by_set_is_relative_to_the_working_directory(tmp_path):
     )
     assert r.returncode == 0, r.stderr
     assert "trace: 1 nodes, 2 waypoints" in r.stdout
+
+
+def test_a_sweep_over_a_trace_scenario_runs_every_point(tmp_path):
+    # the sweep's identity of a point is the scenario with its trace resolved (count, v_max),
+    # as each run loads it: otherwise every run would see "another definition"
+    rows = ["id,t,x,y"] + [f"{i},{t},{100 + 20 * i + t},{200}" for i in range(4) for t in (0, 12)]
+    (tmp_path / "t.csv").write_text("\n".join(rows) + "\n")
+    scenario_with(tmp_path, "t.csv", "csv")
+    (tmp_path / "sw.toml").write_text(
+        '[sweep]\nname = "tr"\nbase = "s.toml"\nseeds = 2\nduration_s = 6.0\n'
+        '[grid]\n"planner.kind" = ["exact", "hover"]\n'
+    )
+    r = netsim("sweep", str(tmp_path / "sw.toml"), "--serial", "--out", str(tmp_path / "out"))
+    assert r.returncode == 0, r.stderr
+    with open(tmp_path / "out" / "results.csv") as f:
+        statuses = [row["status"] for row in csv.DictReader(f)]
+    assert statuses == ["ok"] * 4
