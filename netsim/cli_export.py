@@ -3,8 +3,10 @@
 
 from __future__ import annotations
 
+import gzip
 import hashlib
 import json
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -13,8 +15,8 @@ import numpy as np
 
 from netsim.errors import NetsimError
 from netsim.log import open_log
-from netsim.outputs import write_atomic, write_folder
-from netsim.world.traces import SUFFIXES, WRITERS, Paths, bonnmotion_params
+from netsim.outputs import check_output, write_atomic, write_folder
+from netsim.world.traces import SUFFIXES, WRITERS, Paths, bonnmotion_params, params_path
 
 
 def log_paths(log: Path) -> Paths:
@@ -46,14 +48,21 @@ def export_trace_command(
             paths.t, np.round(paths.x, digits), np.round(paths.y, digits), paths.urllc, paths.size_m
         )
     target = out if out is not None else log.with_name(log.name.removesuffix(".mcap") + SUFFIXES[fmt])
-    written = write_atomic(target, WRITERS[fmt](paths), inputs=[log], force=force, what="trace")
-    click.echo(f"trace: {written} ({fmt}, {paths.x.shape[1]} users x {len(paths.t)} ticks)")
-    if fmt == "bonnmotion":
-        stem = written.name.removesuffix(".movements")
-        params = write_atomic(
-            written.with_name(stem + ".params"), bonnmotion_params(paths), inputs=[log], force=force
+    files = {target: WRITERS[fmt](paths)}
+    if fmt == "bonnmotion":  # BonnMotion's pair: NAME.movements[.gz] and NAME.params
+        files[params_path(target)] = bonnmotion_params(paths)
+    for path in files:  # both refused before either is written
+        check_output(path, [log], force, "trace")
+    for path, data in files.items():
+        if path.name.endswith(".gz"):  # a .gz name is gzip, as BonnMotion and SUMO write it
+            data = gzip.compress(data, mtime=0)
+        written = write_atomic(path, data, inputs=[log], force=force, what="trace")
+        what = (
+            f"{fmt}, {paths.x.shape[1]} users x {len(paths.t)} ticks"
+            if path == target
+            else "BonnMotion's parameters"
         )
-        click.echo(f"       {params} (BonnMotion's parameters: J=2D)")
+        click.echo(f"trace: {written} ({what})")
 
 
 def _city_of(sc: Any) -> tuple[Any, ...]:
@@ -79,7 +88,7 @@ def export_scene_command(
 ) -> None:
     from netsim.config import load_scenario
     from netsim.engine import build_world
-    from netsim.world.sionna import positions_json, scene_files
+    from netsim.world.sionna import positions_json, scene_file, scene_files, sionna_frequency_caveat
 
     loaded = load_scenario(scenario, overrides, seed=seed)
     sc = loaded.config
@@ -106,10 +115,13 @@ def export_scene_command(
         uavs = np.column_stack([world.uav_pos, np.full(len(world.uav_pos), sc.uavs.altitude_m)])[None]
         source = f"the start of {scenario.name} (seed {sc.scenario.seed})"
     files["positions.json"] = positions_json(times, uavs, users, sc.radio.frequency_ghz, source)
-    inputs = [Path(loaded.source), *([log] if log is not None else [])]
-    if sc.buildings.kind == "file":
-        inputs.append(Path(sc.buildings.file))
-    written = write_folder(out, files, inputs=inputs, force=force, what="scene")
+    from netsim.record.mcap_sink import scenario_inputs
+
+    inputs = [*scenario_inputs(loaded), *([log] if log is not None else [])]
+    caveat = sionna_frequency_caveat(sc.radio.frequency_ghz)
+    if caveat:
+        logging.getLogger("netsim").warning("%s", caveat)
+    written = write_folder(out, files, inputs=inputs, force=force, what="scene", ours=scene_file)
     meshes = sorted(k for k in files if k.endswith(".ply"))
     click.echo(f"scene: {written}/scene.xml ({len(world.buildings)} buildings; {', '.join(meshes)})")
     click.echo(

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import fcntl
 import os
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import IO
 
@@ -178,10 +178,13 @@ def write_folder(
     inputs: Iterable[Path] = (),
     force: bool = False,
     what: str = "folder",
+    ours: Callable[[str], bool] = lambda rel: False,
 ) -> Path:
     """``files`` (relative path → bytes) as the folder ``path``, whole or not at all: written
     beside it under a hidden partial name and renamed into place. An existing folder is
-    replaced only with ``force``, and never one that holds an input."""
+    replaced only with ``force``, and only if every file in it is one this command writes
+    (``ours`` of its relative path): never a folder of other files, one that holds an input,
+    the working directory or a folder above it."""
     import shutil
 
     target = Path(path).resolve()
@@ -195,6 +198,21 @@ def write_folder(
         raise OutputError(f"{path}: is a file; give a folder name for the {what}")
     if target.exists() and not force:
         raise OutputError(f"{path}: exists; pass --force to replace it, or choose another name")
+    here = Path.cwd().resolve()
+    if target.exists() and (target == here or target in here.parents):
+        raise OutputError(f"{path}: is the working directory or holds it; refusing to replace it")
+    if target.exists():
+        foreign = sorted(
+            str(p.relative_to(target))
+            for p in target.rglob("*")
+            if not p.is_dir() and not ours(p.relative_to(target).as_posix())
+        )
+        if foreign:
+            shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+            raise OutputError(
+                f"{path}: holds files this command did not write ({shown}); refusing to replace it, "
+                "even with --force"
+            )
     target.parent.mkdir(parents=True, exist_ok=True)
     partial = target.with_name(f".{target.name}.partial-{os.getpid()}")
     old = target.with_name(f".{target.name}.old-{os.getpid()}")

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -20,6 +24,33 @@ def netsim(*args: str, cwd: Path | None = None, env: dict | None = None, timeout
         timeout=timeout,
         stdin=subprocess.DEVNULL,
     )
+
+
+def netsim_here(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """``netsim ARGS`` through :func:`netsim.cli.main` in this process (the same code as the
+    command, without a second of imports and kernel loading each): a CompletedProcess with the
+    exit code, stdout and stderr. A traceback escapes as an exception and fails the test."""
+    from netsim.cli import main
+
+    err, out = io.StringIO(), io.StringIO()
+    here = os.getcwd()
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    unraisable = sys.unraisablehook
+    if cwd is not None:
+        os.chdir(cwd)
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+            try:
+                main(list(args))
+                code = 0
+            except SystemExit as stop:
+                code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
+    finally:  # main() takes over SIGINT, SIGTERM and the unraisable hook: give them back
+        os.chdir(here)
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+        sys.unraisablehook = unraisable
+    return subprocess.CompletedProcess(["netsim", *args], code, out.getvalue(), err.getvalue())
 
 
 def start_netsim(*args: str, env: dict | None = None, cwd: Path | None = None) -> subprocess.Popen:

@@ -9,6 +9,7 @@ file and the dotted key, e.g. ``scenarios/x.toml: uavs.antennas: must be >= 1 (g
 from __future__ import annotations
 
 import difflib
+import logging
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -18,7 +19,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ValidationError
 
-from netsim.config.schema import Scenario, check_scenario
+from netsim.config.schema import MIN_SPEED, Scenario, check_scenario
 from netsim.errors import ConfigError
 from netsim.inputs import SCENARIO_LIMIT, InputError, read_capped
 
@@ -102,6 +103,8 @@ def validate_mapping(data: Mapping[str, Any], source: str) -> Scenario:
         raise exc.with_source(source) from None
     return sc
 
+
+log = logging.getLogger(__name__)
 
 MAX_DEPTH = 16  # nesting of tables and arrays in a scenario; netsim's schema needs 4
 MAX_PARTS = 16  # parts of a dotted key
@@ -215,29 +218,35 @@ def resolve_paths(data: dict[str, Any], scenario_path: str | Path) -> None:
 
 def resolve_trace(sc: Scenario) -> Scenario:
     """With ``users.mobility = "trace"``: the scenario with ``users.count`` (the trace's nodes)
-    and ``users.speed_mps`` (its top speed) filled in from the trace, which is read and
-    checked here. A count or a speed the scenario sets must agree with the trace."""
+    and ``users.speed_mps`` (its top speed during the run) filled in from the trace, which is
+    read and checked here. A count the scenario sets to another number, or a speed below the
+    trace's, is replaced by the trace's with a warning (a scenario switched to a trace by
+    ``--set`` keeps its own keys); a speed above it is kept (a looser v_max·Δt bound)."""
     u = sc.users
     if u.mobility != "trace":
         return sc
     from netsim.world.traces import TraceMobility, check_region, load_trace
 
     tr = load_trace(u.trace.file, str(u.trace.format), u.trace.dims)
-    if "count" in u.model_fields_set and u.count != tr.count:
-        raise ConfigError(
-            "users.count", f"the trace has {tr.count} nodes, not {u.count} (leave users.count out)"
-        )
-    top = float(np.max(tr.top_speed_mps(), initial=0.0))
-    speed = u.speed_mps
-    if "speed_mps" not in u.model_fields_set:
-        speed = top
-    elif top > speed * (1 + 1e-9):
-        raise ConfigError(
-            "users.speed_mps",
-            f"the trace moves at up to {top:.6g} m/s, faster than users.speed_mps = {speed:g} (leave it out)",
-        )
     follow = TraceMobility(tr, u.trace.start_s, u.trace.offset_m)
     check_region(follow, sc.scenario.duration_s, sc.region.size_m)
+    name = Path(u.trace.file).name
+    if "count" in u.model_fields_set and u.count != tr.count:
+        log.warning("users.count = %d is replaced by the %d nodes of the trace %s", u.count, tr.count, name)
+    top = float(np.max(follow.top_speed_mps(sc.scenario.duration_s), initial=0.0))
+    if 0 < top < MIN_SPEED:  # slower than netsim tells apart from standing: v_max is the floor
+        top = MIN_SPEED
+    speed = u.speed_mps if "speed_mps" in u.model_fields_set and u.speed_mps >= top else top
+    if "speed_mps" in u.model_fields_set and speed != u.speed_mps:
+        log.warning(
+            "users.speed_mps = %g is below the trace's top speed, %.6g m/s: v_max is that", u.speed_mps, top
+        )
+    if top > sc.uavs.max_speed_mps:
+        raise ConfigError(
+            "users.trace.file",
+            f"{u.trace.file}: users move at up to {top:.6g} m/s during the run, faster than the UAVs "
+            f"(uavs.max_speed_mps = {sc.uavs.max_speed_mps:g}; the paper requires v_max <= V_max)",
+        )
     users = u.model_copy(update={"count": tr.count, "speed_mps": speed})
     users.model_fields_set.update({"count", "speed_mps"})
     out = sc.model_copy(update={"users": users})

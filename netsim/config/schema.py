@@ -490,6 +490,10 @@ def check_scenario(sc: Scenario) -> None:
     ):
         if 0 < speed < MIN_SPEED:  # a leg would take more slots than a float counts
             raise ConfigError(key, f"below {MIN_SPEED} m/s (got {speed:g}): use 0 for users that stand still")
+    if u.trace.dims != "auto" and u.trace.format != "bonnmotion" and _chosen(u.trace, "dims"):
+        raise ConfigError(
+            "users.trace.dims", f"applies to BonnMotion traces (users.trace.format = {u.trace.format!r})"
+        )
     if u.mobility == "trace":
         if not u.trace.file:
             raise ConfigError("users.trace.file", "users.mobility = 'trace' needs a trace file")

@@ -26,6 +26,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 MATERIALS = ("concrete", "glass", "metal")
+ITU_GHZ = (1.0, 100.0)  # where ITU-R P.2040 (and Sionna RT) defines concrete and metal; glass from 0.1
 THICKNESS_M = {"concrete": 0.2, "glass": 0.01, "metal": 0.01}  # of each slab: ITU's ε, σ per metre
 GLASS_ABOVE_M = 40.0
 
@@ -175,3 +176,19 @@ def positions_json(
         "users": np.round(users, 6).tolist(),
     }
     return json.dumps(doc, separators=(",", ":")).encode()
+
+
+def scene_file(rel: str) -> bool:
+    """Whether a path inside a scene folder is one :func:`scene_files` writes (a folder may be
+    replaced only if it holds nothing else)."""
+    return rel in ("scene.xml", "positions.json") or (rel.startswith("meshes/") and rel.endswith(".ply"))
+
+
+def sionna_frequency_caveat(frequency_ghz: float) -> str | None:
+    lo, hi = ITU_GHZ
+    if lo <= frequency_ghz <= hi:
+        return None
+    return (
+        f"radio.frequency_ghz = {frequency_ghz:g}: the scene's ITU materials are defined at "
+        f"{lo:g}–{hi:g} GHz; Sionna RT refuses to evaluate them at this frequency"
+    )

@@ -74,14 +74,15 @@ class Trace:
     def count(self) -> int:
         return len(self.ids)
 
-    def top_speed_mps(self) -> FloatArray:
-        """Each node's fastest speed between two knots (0 for a node that never moves)."""
+    def top_speed_mps(self, lo: float = -math.inf, hi: float = math.inf) -> FloatArray:
+        """Each node's fastest speed between two knots on the pieces of its path within trace
+        times [lo, hi] (0 for a node that does not move there)."""
         n = self.count
         out = np.zeros(n)
         if len(self.t) < 2:
             return out
         node = np.repeat(np.arange(n), np.diff(self.start))
-        same = node[1:] == node[:-1]
+        same = (node[1:] == node[:-1]) & (self.t[:-1] < hi) & (self.t[1:] > lo)
         step = np.hypot(*np.diff(self.xy, axis=0).T) / np.where(same, np.diff(self.t), 1.0)
         np.maximum.at(out, node[1:][same], step[same])
         return out
@@ -122,16 +123,24 @@ class _Knots:
         self.line.append(line)
 
 
+# a decimal number as the formats write one (ASCII digits; no "1_0", no other scripts' digits);
+# nan and inf pass here and are refused as not finite
+_NUMBER = re.compile(
+    r"\s*[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?\s*|\s*[+-]?(nan|inf|infinity)\s*", re.ASCII | re.I
+)
+
+
 def _number(text: str, path: str, line: int, what: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise TraceError(path, f"{what} is not a number: {printable(text, 40)!r}", line) from None
+    if not _NUMBER.fullmatch(text):
+        raise TraceError(path, f"{what} is not a number: {printable(text, 40)!r}", line)
+    return float(text)
 
 
 def _decoded(path: str, raw: bytes) -> Iterator[str]:
     """The lines of a text file, decoded one at a time (no copy of the whole text)."""
     for n, line in enumerate(io.BytesIO(raw), start=1):
+        if n == 1 and line.startswith(b"\xef\xbb\xbf"):  # a UTF-8 byte order mark (Excel's "CSV UTF-8")
+            line = line[3:]
         try:
             yield line.decode("utf-8")
         except UnicodeDecodeError as exc:
@@ -168,6 +177,9 @@ def _read_csv(path: str) -> tuple[_Knots, dict[int, bool] | None]:
     except csv.Error as exc:
         raise TraceError(path, f"not CSV ({exc})", 1) from None
     names = [h.strip().lower() for h in header]
+    twice = sorted({c for c in names if names.count(c) > 1 and c in ("id", "t", "x", "y", "class")})
+    if twice:
+        raise TraceError(path, f"the header names column {', '.join(twice)} twice", 1)
     missing = [c for c in ("id", "t", "x", "y") if c not in names]
     if missing:
         raise TraceError(path, f"the header has no column {', '.join(missing)} (it needs id,t,x,y)", 1)
@@ -199,14 +211,16 @@ def _read_csv(path: str) -> tuple[_Knots, dict[int, bool] | None]:
     return kn, classes
 
 
+def params_path(movements: str | Path) -> Path:
+    """BonnMotion's ``NAME.params`` beside ``NAME.movements`` or ``NAME.movements.gz``."""
+    p = Path(movements)
+    return p.with_name(p.name.removesuffix(".gz").removesuffix(".movements") + ".params")
+
+
 def bonnmotion_dims(path: str) -> int | None:
     """2 or 3 from the ``.params`` file BonnMotion writes beside its movements (``J=3D``), or
     None when there is none."""
-    p = Path(path)
-    stem = p.name
-    for ext in (".gz", ".movements"):
-        stem = stem.removesuffix(ext)
-    params = p.with_name(stem + ".params")
+    params = params_path(path)
     try:
         text = read_capped(params, 1 << 20).decode("utf-8", "replace")
     except (OSError, InputError):
@@ -214,7 +228,14 @@ def bonnmotion_dims(path: str) -> int | None:
     for row in text.splitlines():
         key, _, value = row.partition("=")
         if key.strip() == "J":
-            return 3 if value.strip().upper() == "3D" else 2
+            dims = {"2D": 2, "3D": 3}.get(value.strip().upper())
+            if dims is None:
+                raise TraceError(
+                    str(params),
+                    f"J={printable(value.strip(), 20)}: BonnMotion's J is 2D or 3D",
+                    key="users.trace.dims",
+                )
+            return dims
     return 2
 
 
@@ -376,7 +397,8 @@ def _read_sumo(path: str) -> _Knots:
     def doctype(*_: Any) -> None:  # no DTDs: nothing can expand an entity
         raise TraceError(path, "a DOCTYPE is not allowed in an FCD file", line())
 
-    def start(name: str, attrs: dict[str, str]) -> None:
+    def start(tag: str, attrs: dict[str, str]) -> None:
+        name = tag.rsplit(":", 1)[-1]  # <s:timestep> with a namespace prefix is a timestep too
         if name == "timestep":
             if "time" not in attrs:
                 raise TraceError(path, "<timestep> without time", line())
@@ -387,7 +409,7 @@ def _read_sumo(path: str) -> _Knots:
             for a in ("id", "x", "y"):
                 if a not in attrs:
                     raise TraceError(path, f"<{name}> without {a}", line())
-            node = kn.code(attrs["id"])
+            node = kn.code(f"{name}\x00{attrs['id']}")  # SUMO keeps an id space per kind
             kn.add(
                 node,
                 now[0],
@@ -396,8 +418,8 @@ def _read_sumo(path: str) -> _Knots:
                 line(),
             )
 
-    def end(name: str) -> None:
-        if name == "timestep":
+    def end(tag: str) -> None:
+        if tag.rsplit(":", 1)[-1] == "timestep":
             now.clear()
 
     parser.StartDoctypeDeclHandler = doctype
@@ -408,6 +430,15 @@ def _read_sumo(path: str) -> _Knots:
         parser.Parse(data, True)
     except expat.ExpatError as exc:
         raise TraceError(path, f"not XML ({expat.ErrorString(exc.code)})", exc.lineno) from None
+    # an id is shown as it is, or as "person:ann" where a vehicle has the same id
+    kinds: dict[str, int] = {}
+    for key in kn.codes:
+        ident = key.split("\x00", 1)[1]
+        kinds[ident] = kinds.get(ident, 0) + 1
+    kn.codes = {
+        (k.split("\x00", 1)[1] if kinds[k.split("\x00", 1)[1]] == 1 else k.replace("\x00", ":")): c
+        for k, c in kn.codes.items()
+    }
     return kn
 
 
@@ -544,8 +575,9 @@ class TraceMobility:
             out[on] = np.maximum(out[on], np.hypot(*(self.xy[first[on] + j] - here[on]).T))
         return out
 
-    def top_speed_mps(self) -> FloatArray:
-        return self.trace.top_speed_mps()
+    def top_speed_mps(self, duration_s: float) -> FloatArray:
+        """Each user's fastest speed during a run of ``duration_s`` from sim time 0."""
+        return self.trace.top_speed_mps(self.start_s, self.start_s + duration_s)
 
     def start(self, pos: FloatArray, slot_s: float, draws: Any) -> FloatArray:
         return self.at(0.0)
@@ -569,13 +601,17 @@ def check_region(tm: TraceMobility, duration_s: float, size: tuple[float, float]
         xys.append(tm._positions(cur, when))
         lines.append(tr.line[np.maximum(cur, tm.first)])
         times.append(np.full(tr.count, when))
+    node = np.concatenate(
+        [np.repeat(np.arange(tr.count), np.diff(tr.start))[inside], np.arange(tr.count), np.arange(tr.count)]
+    )
     xy, line, t = np.concatenate(xys), np.concatenate(lines), np.concatenate(times)
     out = np.flatnonzero((xy[:, 0] < 0) | (xy[:, 0] > w) | (xy[:, 1] < 0) | (xy[:, 1] > h))
     if len(out):
         k = out[np.argmin(t[out])]
         raise TraceError(
             tr.path,
-            f"at trace time {t[k]:g} s a node is at ({xy[k, 0]:.6g}, {xy[k, 1]:.6g}) m, outside the "
+            f"at trace time {t[k]:g} s node {printable(tr.ids[node[k]], 40)} is at "
+            f"({xy[k, 0]:.10g}, {xy[k, 1]:.10g}) m, outside the "
             f"{w:g} x {h:g} m region (shift it with users.trace.offset_m or users.trace.start_s)",
             int(line[k]),
         )
@@ -605,10 +641,11 @@ def trace_summary(tm: TraceMobility, duration_s: float, tick_s: float) -> str:
     lo, hi = tr.t[tr.start[:-1]], tr.t[tr.start[1:] - 1]
     a, b = tm.start_s, tm.start_s + duration_s - tick_s
     parked = int(np.sum((lo > a) | (hi < b)))
-    top = float(np.max(tr.top_speed_mps(), initial=0.0))
+    top = float(np.max(tm.top_speed_mps(duration_s), initial=0.0))
     text = (
-        f"trace: {tr.count} nodes, {len(tr.t):,} waypoints over {float(lo.min()):g}–{float(hi.max()):g} s, "
-        f"top speed {top:.3g} m/s"
+        f"trace: {tr.count} node{'s' * (tr.count != 1)}, {len(tr.t):,} waypoints over "
+        f"{float(lo.min()):g}–{float(hi.max()):g} s, "
+        f"top speed {top:.3g} m/s during the run"
     )
     if parked:
         text += (

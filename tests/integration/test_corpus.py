@@ -14,13 +14,10 @@ asked to write.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
-import io
 import os
 import resource
 import shutil
-import signal
 import subprocess
 import sys
 import tomllib
@@ -29,6 +26,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+
+from tests.cli_helpers import netsim_here
 
 ROOT = Path(__file__).resolve().parents[2]
 CORPUS = ROOT / "tests" / "corpus"
@@ -97,28 +96,9 @@ def _run(case: dict, base: Path) -> Outcome:
 
 
 def _in_process(args: list[str], cwd: Path) -> tuple[int, str]:
-    """``netsim ARGS`` through :func:`netsim.cli.main`, in ``cwd``: (exit code, stderr). A
-    traceback would escape as an exception other than SystemExit and fail the test."""
-    from netsim.cli import main
-
-    err, out = io.StringIO(), io.StringIO()
-    here = os.getcwd()
-    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    unraisable = sys.unraisablehook
-    os.chdir(cwd)
-    try:
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
-            try:
-                main(args)
-                code = 0
-            except SystemExit as stop:
-                code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
-    finally:  # main() takes over SIGINT, SIGTERM and the unraisable hook: give them back
-        os.chdir(here)
-        for sig, handler in handlers.items():
-            signal.signal(sig, handler)
-        sys.unraisablehook = unraisable
-    return code, err.getvalue()
+    """``netsim ARGS`` through :func:`netsim.cli.main`, in ``cwd``: (exit code, stderr)."""
+    r = netsim_here(*args, cwd=cwd)
+    return r.returncode, r.stderr
 
 
 # one worker runs the whole corpus (its fixture runs every case once, two processes at a time)

@@ -190,3 +190,13 @@ def test_statistical_los_is_the_same_for_every_planner_on_one_seed(make_scenario
             assert np.array_equal(r.los, u < p)
             checked += len(r.ue)
         assert checked > 0
+
+
+def test_a_model_used_beyond_its_fitted_band_says_so_once():
+    from netsim.radio.channel import frequency_caveat
+
+    assert frequency_caveat(RadioSection(model="al_hourani", frequency_ghz=2.0)) is None
+    assert "fitted at 0.7–5.8 GHz" in frequency_caveat(RadioSection(model="al_hourani", frequency_ghz=73.0))
+    assert frequency_caveat(RadioSection(model="tr36777_uma", frequency_ghz=3.5)) is None
+    assert "below 6 GHz" in frequency_caveat(RadioSection(model="tr36777_umi", frequency_ghz=28.0))
+    assert frequency_caveat(RadioSection()) is None  # nyu73 at its own 73 GHz

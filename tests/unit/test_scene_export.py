@@ -16,7 +16,8 @@ from netsim.config import load_scenario
 from netsim.engine import build_world
 from netsim.world import line_of_sight
 from netsim.world.sionna import read_ply
-from tests.cli_helpers import ROOT, netsim
+from tests.cli_helpers import ROOT
+from tests.cli_helpers import netsim_here as netsim
 
 
 def export(tmp_path, scenario, *extra):
@@ -157,13 +158,13 @@ def test_positions_come_from_a_runs_log(tmp_path):
 
 
 def test_export_scene_never_replaces_a_folder_unless_forced(tmp_path):
-    out = tmp_path / "scene"
-    out.mkdir()
-    (out / "mine.txt").write_text("keep")
-    r = netsim("export-scene", str(ROOT / "scenarios/urban.toml"), "--sionna", str(out))
-    assert r.returncode == 2 and "--force" in r.stderr and (out / "mine.txt").exists()
-    r = netsim("export-scene", str(ROOT / "scenarios/urban.toml"), "--sionna", str(out), "--force")
-    assert r.returncode == 0 and not (out / "mine.txt").exists() and (out / "scene.xml").exists()
+    out = export(tmp_path, "urban.toml")
+    r = netsim("export-scene", str(ROOT / "scenarios/oldtown.toml"), "--sionna", str(out))
+    assert r.returncode == 2 and "--force" in r.stderr
+    assert "old town" not in (out / "positions.json").read_text()
+    r = netsim("export-scene", str(ROOT / "scenarios/oldtown.toml"), "--sionna", str(out), "--force")
+    assert r.returncode == 0, r.stderr  # an earlier export is replaced
+    assert "oldtown.toml" in json.loads((out / "positions.json").read_text())["source"]
     assert not list(tmp_path.glob(".scene.*"))  # no partial or old folder left behind
     # never a folder that holds an input
     sc = out / "s.toml"
@@ -192,3 +193,45 @@ def test_a_log_of_another_city_is_refused(tmp_path):
     )
     assert r.returncode == 2 and "the run's city is not urban.toml's" in r.stderr
     assert not (tmp_path / "s").exists()
+
+
+def test_force_never_replaces_a_folder_of_other_files_or_the_working_directory(tmp_path):
+    mine = tmp_path / "thesis"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("years of work")
+    r = netsim("export-scene", str(ROOT / "scenarios/urban.toml"), "--sionna", str(mine), "--force")
+    assert r.returncode == 2 and "holds files this command did not write (thesis.tex)" in r.stderr
+    assert (mine / "thesis.tex").read_text() == "years of work"
+    export(tmp_path, "urban.toml")  # tmp_path/scene: an export
+    r = netsim(
+        "export-scene", str(ROOT / "scenarios/urban.toml"), "--sionna", ".", "--force", cwd=tmp_path / "scene"
+    )
+    assert r.returncode == 2 and "is the working directory" in r.stderr
+    assert (tmp_path / "scene" / "scene.xml").exists()
+
+
+def test_the_trace_and_the_city_are_inputs_too(tmp_path):
+    (tmp_path / "tr").mkdir()
+    (tmp_path / "tr" / "t.csv").write_text("id,t,x,y\n0,0,10,10\n0,10,20,10\n")
+    sc = tmp_path / "s.toml"
+    sc.write_text(
+        "[users]\nmobility = 'trace'\n[users.trace]\nfile = 'tr/t.csv'\nformat = 'csv'\n"
+        "[buildings]\nkind = 'none'\n"
+    )
+    r = netsim("export-scene", str(sc), "--sionna", str(tmp_path / "tr"), "--force")
+    assert r.returncode == 2 and "holds an input" in r.stderr and (tmp_path / "tr" / "t.csv").exists()
+
+
+def test_a_frequency_sionna_cannot_evaluate_is_a_warning(tmp_path):
+    r = netsim(
+        "export-scene",
+        str(ROOT / "scenarios/urban.toml"),
+        "--sionna",
+        str(tmp_path / "s"),
+        "--set",
+        "radio.model=al_hourani",
+        "--set",
+        "radio.frequency_ghz=150",
+    )
+    assert r.returncode == 0, r.stderr
+    assert "defined at 1–100 GHz" in r.stderr

@@ -17,7 +17,8 @@ from netsim.engine import build_world
 from netsim.errors import ConfigError
 from netsim.log import open_log
 from netsim.world.traces import TraceMobility, read_trace
-from tests.cli_helpers import ROOT, netsim
+from tests.cli_helpers import ROOT
+from tests.cli_helpers import netsim_here as netsim
 
 
 def put(tmp_path, name, text):
@@ -165,6 +166,9 @@ def test_slot_radius_is_the_farthest_the_user_gets_not_where_it_ends(tmp_path):
 # --- bad traces: one line naming the file and the line ------------------------------------------
 
 BAD = [
+    ("csv", "id,t,x,y\n0,0,1_0,1\n", "line 2: x is not a number: '1_0'"),
+    ("csv", "id,t,x,y\n0,0,\u0661\u0660,1\n", "line 2: x is not a number"),
+    ("csv", "id,t,x,y,x\n0,0,1,1,2\n", "line 1: the header names column x twice"),
     ("csv", "id,t,x,y\n0,0,1,1\n0,5,2,2\n0,4,3,3\n", "line 4: time goes back for node 0"),
     ("csv", "id,t,x,y\n0,0,1,1\n0,0,2,2\n", "line 3: node 0 is at two places at 0 s"),
     ("csv", "id,t,x\n0,0,1\n", "line 1: the header has no column y"),
@@ -238,7 +242,7 @@ def test_the_cli_refuses_a_trace_outside_the_region_in_one_line(tmp_path):
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
     assert (
-        "t.csv: line 4: at trace time 10 s a node is at (900, 10) m, outside the 400 x 400 m region"
+        "t.csv: line 4: at trace time 10 s node 0 is at (900, 10) m, outside the 400 x 400 m region"
         in r.stderr
     )
     # the same path 500 m east, shifted back with users.trace.offset_m, runs
@@ -249,14 +253,30 @@ def test_the_cli_refuses_a_trace_outside_the_region_in_one_line(tmp_path):
     assert r.returncode == 0, r.stderr
 
 
-def test_a_count_or_speed_that_disagrees_with_the_trace_is_refused(tmp_path):
+def test_the_trace_decides_count_and_speed_and_says_when_it_overrides(tmp_path):
     (tmp_path / "t.csv").write_text("id,t,x,y\n0,0,10,10\n0,10,30,10\n1,0,5,5\n")
-    for extra, message in (
-        ("count = 3", "users.count: the trace has 2 nodes, not 3"),
-        ("speed_mps = 1.0", "users.speed_mps: the trace moves at up to 2 m/s"),
+    for extra, warning, count, speed in (
+        ("count = 3", "users.count = 3 is replaced by the 2 nodes of the trace t.csv", 2, 2.0),
+        ("speed_mps = 1.0", "users.speed_mps = 1 is below the trace's top speed, 2 m/s", 2, 2.0),
+        ("speed_mps = 5.0", None, 2, 5.0),  # a looser bound is kept
     ):
-        r = netsim("validate", str(scenario_with(tmp_path, "t.csv", "csv", extra)))
-        assert r.returncode == 2 and message in r.stderr, r.stderr
+        sc = scenario_with(tmp_path, "t.csv", "csv", extra)
+        r = netsim("validate", str(sc))
+        assert r.returncode == 0, r.stderr
+        assert (warning in r.stderr) if warning else ("warning" not in r.stderr), r.stderr
+        cfg = load_scenario(sc).config
+        assert (cfg.users.count, cfg.users.speed_mps) == (count, speed)
+
+
+def test_speed_counts_only_the_run_and_a_trace_faster_than_the_uavs_is_refused(tmp_path):
+    # 17.6 m/s before the run starts (trace time 50 s) and a teleport after it ends do not count
+    (tmp_path / "t.csv").write_text("id,t,x,y\na,0,900,10\na,50,20,10\na,100,30,10\na,101,300,10\n")
+    sc = scenario_with(tmp_path, "t.csv", "csv", trace_keys="start_s = 50.0")
+    assert load_scenario(sc).config.users.speed_mps == pytest.approx(0.2)
+    (tmp_path / "t.csv").write_text("id,t,x,y\na,0,10,10\na,10,300,10\n")  # 29 m/s, UAVs 10 m/s
+    r = netsim("validate", str(scenario_with(tmp_path, "t.csv", "csv")))
+    assert r.returncode == 2
+    assert "users.trace.file:" in r.stderr and "users move at up to 29 m/s during the run" in r.stderr
 
 
 # --- round trips: export → import → the same positions at every tick ---------------------------
@@ -383,7 +403,7 @@ def test_a_trace_named_by_set_is_relative_to_the_working_directory(tmp_path):
         cwd=tmp_path,
     )
     assert r.returncode == 0, r.stderr
-    assert "trace: 1 nodes, 2 waypoints" in r.stdout
+    assert "trace: 1 node, 2 waypoints" in r.stdout
 
 
 def test_a_sweep_over_a_trace_scenario_runs_every_point(tmp_path):
@@ -401,3 +421,53 @@ def test_a_sweep_over_a_trace_scenario_runs_every_point(tmp_path):
     with open(tmp_path / "out" / "results.csv") as f:
         statuses = [row["status"] for row in csv.DictReader(f)]
     assert statuses == ["ok"] * 4
+
+
+def test_a_byte_order_mark_is_skipped(tmp_path):
+    f = tmp_path / "t.csv"
+    f.write_bytes(b"\xef\xbb\xbfid,t,x,y\nw1,0,10,10\n")
+    assert read_trace(str(f), "csv").ids == ("w1",)
+    g = tmp_path / "t.ns2"
+    g.write_bytes(b"\xef\xbb\xbf$node_(0) set X_ 10\n$node_(0) set Y_ 5\n")
+    assert TraceMobility(read_trace(str(g), "ns2")).at(0.0).tolist() == [[10.0, 5.0]]
+
+
+def test_bonnmotion_params_must_say_2d_or_3d(tmp_path):
+    (tmp_path / "w.movements").write_text("0 0 0 10 10 0\n")
+    (tmp_path / "w.params").write_text("J=4D\n")
+    with pytest.raises(ConfigError, match="J=4D: BonnMotion's J is 2D or 3D"):
+        read_trace(str(tmp_path / "w.movements"), "bonnmotion")
+
+
+def test_dims_is_for_bonnmotion_only(tmp_path):
+    (tmp_path / "t.ns2").write_text("$node_(0) set X_ 10\n$node_(0) set Y_ 5\n")
+    r = netsim("validate", str(scenario_with(tmp_path, "t.ns2", "ns2", trace_keys="dims = 3")))
+    assert r.returncode == 2 and "users.trace.dims: applies to BonnMotion traces" in r.stderr
+
+
+def test_sumo_namespaces_and_separate_id_spaces(tmp_path):
+    f = put(
+        tmp_path,
+        "n.fcd.xml",
+        """
+        <s:fcd-export xmlns:s="http://sumo.dlr.de/xsd/fcd_file.xsd">
+            <s:timestep time="0"><s:vehicle id="a" x="1" y="1"/><s:person id="a" x="5" y="5"/></s:timestep>
+            <s:timestep time="2"><s:vehicle id="a" x="3" y="1"/><s:person id="a" x="5" y="7"/></s:timestep>
+        </s:fcd-export>
+        """,
+    )
+    tr = read_trace(f, "sumo_fcd")
+    assert tr.ids == ("person:a", "vehicle:a")
+    close(where(f, "sumo_fcd", [1.0]), [[[5, 6], [2, 1]]])
+
+
+def test_a_bonnmotion_export_is_a_whole_pair_and_a_gz_name_is_gzip(source_run, tmp_path):
+    out = tmp_path / "w.movements.gz"
+    assert (
+        netsim("export-trace", str(source_run), "--format", "bonnmotion", "--out", str(out)).returncode == 0
+    )
+    assert out.read_bytes()[:2] == b"\x1f\x8b" and (tmp_path / "w.params").read_text().endswith("J=2D\n")
+    assert read_trace(str(out), "bonnmotion").count == 35  # its .params is found: dims from J=2D
+    out.unlink()
+    r = netsim("export-trace", str(source_run), "--format", "bonnmotion", "--out", str(out))
+    assert r.returncode == 2 and "w.params: exists" in r.stderr and not out.exists()  # neither written
