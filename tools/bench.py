@@ -585,6 +585,85 @@ def bench_los() -> None:
     print(f"  netsim.world.line_of_sight, batches of {n:,}: {fast / 1e6:6.2f} M queries/s")
     print(f"  reference (tools/reference_los.py, one Python test per pair): {slow / 1e3:6.2f} k queries/s")
     print(f"  ratio x{fast / slow:,.0f}; same answers on {m} segments: {same}")
+    bench_los_embree()
+
+
+def box_triangles(boxes: np.ndarray) -> np.ndarray:
+    """The 12 triangles of each axis-aligned box [x0, y0, z0, x1, y1, z1]: (12·B, 3, 3)."""
+    x0, y0, z0, x1, y1, z1 = (boxes[:, i] for i in range(6))
+    corner = np.stack(
+        [
+            np.stack([np.where(c & 1, x1, x0), np.where(c & 2, y1, y0), np.where(c & 4, z1, z0)], axis=1)
+            for c in range(8)
+        ],
+        axis=1,
+    )  # (B, 8, 3): corner c has x1 if bit 0, y1 if bit 1, z1 if bit 2
+    faces = [
+        (0, 1, 3),
+        (0, 3, 2),
+        (4, 6, 7),
+        (4, 7, 5),
+        (0, 4, 5),
+        (0, 5, 1),
+        (2, 3, 7),
+        (2, 7, 6),
+        (0, 2, 6),
+        (0, 6, 4),
+        (1, 5, 7),
+        (1, 7, 3),
+    ]
+    return corner[:, faces].reshape(-1, 3, 3)
+
+
+def bench_los_embree() -> None:
+    """netsim's LoS against Embree's occlusion queries (embreex: `pip install '.[bench]'`), one
+    thread each, scene build excluded, on the cities of issue 22: 2 km × 2 km with 500 and with
+    2,000 box buildings, UAVs at 100 m, users within 60 m of them."""
+    try:
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+    except ImportError:
+        print("  (Embree: not installed; pip install '.[bench]' adds embreex for the side-by-side figure)")
+        return
+    from netsim.config.schema import BuildingsSection
+    from netsim.world import generate_buildings, line_of_sight
+
+    print("LoS against Embree (embreex occlusion rays against the boxes as triangles; one thread each;")
+    print("scene build excluded; 2 km x 2 km, UAVs at 100 m, users within 60 m; 7 interleaved runs, medians)")
+    print(f"  {'city':14s} {'netsim':>12s} {'Embree':>12s} {'netsim/Embree':>14s} {'agree':>16s}")
+    for count in (500, 2000):
+        _embree_city(count, generate_buildings, line_of_sight, BuildingsSection, rtcore_scene, TriangleMesh)
+
+
+def _embree_city(count, generate_buildings, line_of_sight, BuildingsSection, rtcore_scene, TriangleMesh):  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(count)
+    city = generate_buildings(
+        BuildingsSection(count=count, size_m=(10.0, 30.0), height_m=(10.0, 40.0)), (2000.0, 2000.0), rng
+    )
+    n = 200_000
+    ue = np.column_stack([rng.uniform(0, 2000, (n, 2)), np.full(n, 1.5)])
+    uav = np.column_stack([np.clip(ue[:, :2] + rng.uniform(-60, 60, (n, 2)), 0, 2000), np.full(n, 100.0)])
+    scene = rtcore_scene.EmbreeScene()
+    TriangleMesh(scene, box_triangles(np.asarray(city.boxes)).astype(np.float32))
+    origin = uav.astype(np.float32)
+    direction = (ue - uav).astype(np.float32)  # t in [0, 1] is the segment
+    far = np.ones(n, dtype=np.float32)
+    ours = line_of_sight(city, uav, ue)
+    theirs = scene.run(origin, direction, query="OCCLUDED", dists=far) < 0
+    t_ours, t_embree = [], []
+    for _ in range(7):  # interleaved, so that both see the same machine
+        t0 = time.perf_counter()
+        line_of_sight(city, uav, ue)
+        t1 = time.perf_counter()
+        scene.run(origin, direction, query="OCCLUDED", dists=far)
+        t2 = time.perf_counter()
+        t_ours.append(t1 - t0)
+        t_embree.append(t2 - t1)
+    mo, me = statistics.median(t_ours), statistics.median(t_embree)
+    ratio = statistics.median(e / o for o, e in zip(t_ours, t_embree, strict=True))
+    agree = int(np.count_nonzero(ours == theirs))
+    rates = f"{n / mo / 1e6:8.2f} M/s {n / me / 1e6:8.2f} M/s"
+    print(f"  {count:5d} boxes    {rates} {ratio:13.2f}x {agree:,} of {n:,}")
 
 
 SCALE_CHILD = """
