@@ -538,11 +538,16 @@ def bench_sweep() -> None:
 name = "bench"
 base = "BASE"
 seeds = 8
-duration_s = 60.0
+duration_s = 30.0
+[set]
+"scenario.warmup_s" = 9.0
 [grid]
 "planner.kind" = ["paper", "exact"]
 """.replace("BASE", str(ROOT / "scenarios" / "paper" / "base.toml"))
-    print("netsim sweep throughput: 16 runs of 60 simulated s of scenarios/paper/base.toml (median of 3)")
+    print(
+        "netsim sweep throughput: 16 runs of 30 simulated s of scenarios/paper/base.toml, 9 s of warm-up"
+        " (median of 3)"
+    )
     rates = {}
     for workers in (1, 2):
         walls = []

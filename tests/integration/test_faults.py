@@ -72,6 +72,31 @@ def test_signal_during_sweep_keeps_finished_rows_and_resumes(tmp_path, sig):
     assert len({r["run_id"] for r in rows(out / "results.csv")}) == 20
 
 
+def test_ctrl_c_to_a_terminal_during_a_dask_sweep_is_the_commands_alone(tmp_path):
+    """A terminal's Ctrl-C reaches the whole process group, the local cluster's workers too:
+    the command stops with 130 and its rows, and no worker prints a traceback."""
+    path, out = sweep_file(tmp_path, 40), tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "netsim", "sweep", str(path), "--workers", "2", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        start_new_session=True,  # its own process group, as a terminal's job is
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and (
+        not (out / "results.csv").exists() or len(rows(out / "results.csv")) < 2
+    ):
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "netsim: interrupted" in err
+    done = rows(out / "results.csv")
+    assert 2 <= len(done) < 80 and all(r["status"] == "ok" for r in done)
+
+
 def test_sigint_during_replay_leaves_a_readable_rrd(tmp_path):
     log = tmp_path / "run.mcap"
     assert (
@@ -129,10 +154,11 @@ def test_a_killed_sweep_worker_loses_no_row(tmp_path):
         not (out / "results.csv").exists() or len(rows(out / "results.csv")) < 1
     ):
         time.sleep(0.05)
+    # the workers: forked from this process (netsim's local clusters), or spawned
     workers = [
         p
         for p in psutil.Process().children(recursive=True)
-        if "spawn" in " ".join(p.cmdline()) or "multiprocessing" in " ".join(p.cmdline())
+        if "resource_tracker" not in " ".join(p.cmdline())
     ]
     assert workers, "no worker process found"
     os.kill(workers[-1].pid, signal.SIGKILL)
