@@ -109,34 +109,6 @@ def ignore() -> None:
         signal.signal(s, signal.SIG_IGN)
 
 
-_forking_workers = False
-
-
-def _after_fork_in_child() -> None:
-    """A sweep's worker, forked from the command: a Ctrl-C (sent to the whole terminal's
-    process group) is the command's to handle, which then closes the cluster, and the
-    cluster's SIGTERM ends the worker quietly, as it would a fresh Python process."""
-    if _forking_workers:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        sys.unraisablehook = _default_unraisable
-
-
-os.register_at_fork(after_in_child=_after_fork_in_child)
-
-
-@contextmanager
-def forking_workers() -> Iterator[None]:
-    """Processes forked in this block (a local Dask cluster's workers) leave SIGINT to this
-    one and die of SIGTERM (see :func:`_after_fork_in_child`)."""
-    global _forking_workers
-    _forking_workers = True
-    try:
-        yield
-    finally:
-        _forking_workers = False
-
-
 @contextmanager
 def interruptible() -> Iterator[None]:
     """Within the block, SIGINT and SIGTERM raise :class:`Interrupted` (handlers restored after)."""

@@ -194,28 +194,8 @@ def dask_results(
     tasks: list[Task], log_dir: str | None, workers: int, scheduler: str | None
 ) -> Generator[dict[str, Any], None, None]:
     """Run on a LocalCluster bound to 127.0.0.1 (or an existing scheduler); rows as they finish."""
-    import dask
     from distributed import Client, LocalCluster, as_completed
 
-    # local workers are forked from this process, which has netsim, numba and the kernels it
-    # has run loaded already: a worker starts in ~0.1 s and its first run loads nothing, where
-    # a spawned one imports everything again (~1.5 s each; docs/sweeps.md)
-    from netsim.signals import forking_workers
-
-    method = "fork" if sys.platform == "linux" else "spawn"  # fork is not safe on macOS
-    with dask.config.set({"distributed.worker.multiprocessing-method": method}), forking_workers():
-        yield from _dask_results(tasks, log_dir, workers, scheduler, Client, LocalCluster, as_completed)
-
-
-def _dask_results(
-    tasks: list[Task],
-    log_dir: str | None,
-    workers: int,
-    scheduler: str | None,
-    Client: Any,
-    LocalCluster: Any,
-    as_completed: Any,
-) -> Generator[dict[str, Any], None, None]:
     cluster = None
     if scheduler is None:
         # one run per worker process, one thread each: numpy/scipy must not oversubscribe the cores
