@@ -406,6 +406,31 @@ def random_fleet(rng: np.random.Generator):  # type: ignore[no-untyped-def]
     )
 
 
+def random_medium_fleet(rng: np.random.Generator):  # type: ignore[no-untyped-def]
+    """A larger random fleet problem, where the fast solver cannot take a whole group at once:
+    5–8 UAVs among 20–48 users in three crowds (σ 15 m) over 200 m × 200 m, the UAVs near the
+    crowds, 0–6 buildings, one or two antennas and a separation that binds."""
+    k, n = int(rng.integers(5, 9)), int(rng.integers(20, 49))
+    crowds = rng.uniform(50, 150, (3, 2))
+    users = np.clip(crowds[rng.integers(0, 3, n)] + rng.normal(0, 15, (n, 2)), 0, 200)
+    uavs = np.clip(crowds[rng.integers(0, 3, k)] + rng.normal(0, 20, (k, 2)), 0, 200)
+    boxes = []
+    for _ in range(int(rng.integers(0, 7))):
+        x, y = rng.uniform(20, 180, 2)
+        boxes.append([x, y, 0.0, x + 10, y + 10, rng.uniform(5, 30)])
+    return fleet_problem(
+        users,
+        uavs,
+        urllc=rng.random(n) < 0.4,
+        radius=rng.uniform(0, 4, n),
+        reach=float(rng.uniform(8, 20)),
+        antennas=int(rng.integers(1, 3)),
+        sep=float(rng.uniform(5, 25)),
+        boxes=boxes,
+        coverage=float(rng.uniform(15, 35)),
+    )
+
+
 def _run_snapshots(scenario: str, *overrides: str) -> list:  # type: ignore[type-arg]
     """The fleet snapshots of every epoch of a joint run of ``scenario``."""
     from netsim.config import load_scenario
@@ -439,6 +464,10 @@ def bench_joint() -> None:
     cases.append(
         ("200 random small fleets (K <= 3, <= 12 users)", [random_fleet(rng) for _ in range(200)], small)
     )
+    rng = np.random.default_rng(7)
+    cases.append(
+        ("20 random fleets of 5-8 UAVs, 20-48 users", [random_medium_fleet(rng) for _ in range(20)], small)
+    )
     for name, scen, over in (
         ("suburb.toml, every epoch", "suburb.toml", ()),
         ("Fig. 3 base l = 16, every epoch", "paper/base.toml", ("uavs.antennas=16",)),
@@ -471,7 +500,7 @@ def bench_joint() -> None:
             f" {fmt(statistics.median(t_e)):>9s} {fmt(statistics.median(t_f)):>9s}"
         )
     print("  (exact: tables with the arrangement's vertices + MILP; fast: lattice and nearest points +")
-    print("  greedy and local search; medians per epoch)")
+    print("  greedy, local search, pairs and groups of three; medians per epoch)")
 
 
 def bench_log() -> None:
@@ -685,8 +714,8 @@ print(wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
 """
 
 
-def _scale_run(overrides: list[str]) -> tuple[float, float]:
-    """One metro run in a fresh process (log written): (wall s of the run, peak RSS MiB)."""
+def _scale_run(overrides: list[str], scenario: str = "metro.toml") -> tuple[float, float]:
+    """One run of ``scenario`` in a fresh process (log written): (wall s of the run, peak RSS MiB)."""
     import tempfile
 
     with tempfile.TemporaryDirectory() as d:
@@ -695,7 +724,7 @@ def _scale_run(overrides: list[str]) -> tuple[float, float]:
                 sys.executable,
                 "-c",
                 SCALE_CHILD,
-                str(ROOT / "scenarios" / "metro.toml"),
+                str(ROOT / "scenarios" / scenario),
                 str(Path(d) / "m.mcap"),
                 *overrides,
             ],
@@ -706,8 +735,15 @@ def _scale_run(overrides: list[str]) -> tuple[float, float]:
     return float(out[0]), float(out[1])
 
 
-def plot_scaling(results: dict[str, tuple[list[int], list[float]]], growth_s: float) -> Path:
-    """The log-log plot of docs/performance/scaling.png: wall time against each factor."""
+def plot_scaling(
+    results: dict[str, tuple[list[int], list[float]]],
+    growth_s: float,
+    base: str = "metro.toml (1,000 users, 20 UAVs, 2,000 buildings)",
+    name: str = "scaling.png",
+    ref: int = 2,
+) -> Path:
+    """The log-log plot of docs/performance/<name>: wall time against each factor, sizes
+    relative to each axis's ``ref``-th (``base``'s)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -717,26 +753,52 @@ def plot_scaling(results: dict[str, tuple[list[int], list[float]]], growth_s: fl
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for label, (sizes, walls) in results.items():
         slope = float(np.polyfit(np.log(sizes), np.log(walls), 1)[0])
-        ax.loglog(np.array(sizes) / sizes[2], walls, "o-", label=f"{label} (exponent {slope:.2f})")
+        ax.loglog(np.array(sizes) / sizes[ref], walls, "o-", label=f"{label} (exponent {slope:.2f})")
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
         axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-    ax.set_xticks([0.25, 0.5, 1, 2])
+    first = next(iter(results.values()))[0]
+    ax.set_xticks([n / first[ref] for n in first])
     lo, hi = min(min(w) for _, w in results.values()), max(max(w) for _, w in results.values())
-    ax.set_yticks([t for t in (0.5, 1, 1.5, 2, 3, 4, 5, 7, 10, 15, 20, 30) if lo / 1.2 <= t <= hi * 1.2])
-    ax.set_xlabel("size relative to metro.toml (1,000 users, 20 UAVs, 2,000 buildings)")
+    ticks = (0.5, 1, 1.5, 2, 3, 4, 5, 7, 10, 15, 20, 30, 50, 70, 100, 150, 200, 300)
+    ax.set_yticks([t for t in ticks if lo / 1.2 <= t <= hi * 1.2])
+    ax.set_xlabel(f"size relative to {base}")
     ax.set_ylabel(f"wall time of {growth_s:.0f} simulated s (s)")
     ax.set_title("netsim run time against problem size (planner exact)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
-    out = ROOT / "docs" / "performance" / "scaling.png"
+    out = ROOT / "docs" / "performance" / name
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     return out
 
 
-def bench_scale(repeat: int = 3, growth_s: float = 30.0) -> None:
+def _axes(*sizes: list[int]) -> dict[str, tuple[str, list[int]]]:
+    """The growth axes: the sizes of users, UAVs and buildings, in that order."""
+    keys = (("users", "users.count"), ("UAVs", "uavs.count"), ("buildings", "buildings.count"))
+    return {label: (key, s) for (label, key), s in zip(keys, sizes, strict=True)}
+
+
+def _growth(
+    axes: dict[str, tuple[str, list[int]]], growth_s: float, repeat: int, scenario: str
+) -> dict[str, tuple[list[int], list[float]]]:
+    """Each axis's sizes run with the other factors as in ``scenario``; prints each fitted
+    exponent (the slope of log(wall) on log(size))."""
+    results: dict[str, tuple[list[int], list[float]]] = {}
+    for label, (key, sizes) in axes.items():
+        walls = []
+        for n in sizes:
+            over = [f"{key}={n}", f"scenario.duration_s={growth_s}", "scenario.warmup_s=0"]
+            walls.append(statistics.median(_scale_run(over, scenario)[0] for _ in range(repeat)))
+        slope = float(np.polyfit(np.log(sizes), np.log(walls), 1)[0])
+        row = ", ".join(f"{n}: {w:.2f} s" for n, w in zip(sizes, walls, strict=True))
+        print(f"  {label:10s} exponent {slope:4.2f}   ({row})")
+        results[label] = (sizes, walls)
+    return results
+
+
+def bench_scale(repeat: int = 3, growth_s: float = 30.0, mega_s: float = 9.0) -> None:
     print("metro (scenarios/metro.toml: 2 km x 2 km, 1,000 users, 20 UAVs x 16, 2,000 buildings,")
     print(f"planner exact), MCAP log written, each run in a fresh process; median of {repeat}")
     _scale_run(["scenario.duration_s=3"])  # compiles the kernels into the cache if an edit invalidated it
@@ -756,22 +818,15 @@ def bench_scale(repeat: int = 3, growth_s: float = 30.0) -> None:
     )
     print(f"growth of the run time ({growth_s:.0f} simulated s per run, one factor varied, the others as")
     print("in metro.toml; fitted exponent = slope of log(wall) on log(size))")
-    axes = {
-        "users": ("users.count", [250, 500, 1000, 2000]),
-        "UAVs": ("uavs.count", [5, 10, 20, 40]),
-        "buildings": ("buildings.count", [250, 500, 1000, 2000]),
-    }
-    results: dict[str, tuple[list[int], list[float]]] = {}
-    for label, (key, sizes) in axes.items():
-        walls = []
-        for n in sizes:
-            runs = [_scale_run([f"{key}={n}", f"scenario.duration_s={growth_s}"]) for _ in range(repeat)]
-            walls.append(statistics.median(r[0] for r in runs))
-        slope = float(np.polyfit(np.log(sizes), np.log(walls), 1)[0])
-        row = ", ".join(f"{n}: {w:.2f} s" for n, w in zip(sizes, walls, strict=True))
-        print(f"  {label:10s} exponent {slope:4.2f}   ({row})")
-        results[label] = (sizes, walls)
-    out = plot_scaling(results, growth_s)
+    axes = _axes([250, 500, 1000, 2000], [5, 10, 20, 40], [250, 500, 1000, 2000])
+    out = plot_scaling(_growth(axes, growth_s, repeat, "metro.toml"), growth_s)
+    print(f"  plot: {out.relative_to(ROOT)}")
+    print(f"growth up to the megacity's sizes ({mega_s:.0f} simulated s per run, log written, one factor")
+    print("varied from 1/8 of scenarios/megacity.toml's to all of it, the others as there; one run each)")
+    axes = _axes([2500, 5000, 10000, 20000], [25, 50, 100, 200], [2500, 5000, 10000, 20000])
+    base = "megacity.toml (20,000 users, 200 UAVs, 20,000 buildings)"
+    res = _growth(axes, mega_s, 1, "megacity.toml")
+    out = plot_scaling(res, mega_s, base, "scaling-megacity.png", ref=3)
     print(f"  plot: {out.relative_to(ROOT)}")
 
 

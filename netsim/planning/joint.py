@@ -30,8 +30,10 @@ Solvers (``planner.joint.solver``):
 * ``fast``: greedy on marginal gain (the UAV and candidate that add the most, its best l
   unclaimed users, repeated K times, separation kept), then local search (one UAV at a time to
   one of its LOCAL_WIDTH best candidates, judged by the exact association of the UAVs sharing
-  users with it), then pairs of neighbouring UAVs moving together, then the exact association
-  at the chosen targets. ``tools/bench.py plan`` measures its gap to ``exact``.
+  users with it), then pairs of neighbouring UAVs moving together, then groups of up to
+  GROUP_SIZE entangled UAVs re-placed by the exact MILP with the others held (groups of at
+  most GROUP_LINKS candidate-user links), then the exact association at the chosen targets.
+  ``tools/bench.py plan`` measures its gap to ``exact``.
 * ``auto``: ``fast`` with energy-aware planning (``planner.energy_weight`` > 0: the energy
   terms make the MILP slow, up to a minute an epoch in the Fig. 3 base); otherwise
   ``exact`` for fleets of at most ``planner.joint.exact_max_uavs`` UAVs none of which
@@ -46,6 +48,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,6 +81,8 @@ TIE = 1e-9  # relative: two eMBB throughputs this close are equal (then displace
 EPSILON = 1e-5  # the MILP's weight of tier 4, over K; tier 3's resolution there too
 LOCAL_WIDTH = 2  # candidates per UAV and free-set the local search judges exactly
 FAST_VERTEX_USERS = 24  # the fast solver adds the arrangement's vertices for UAVs reaching this many
+GROUP_SIZE = 3  # UAVs the fast solver's last step re-places together, exactly
+GROUP_LINKS = 2000  # the largest group (in candidate-user links) the fast solver re-places exactly
 PRUNE_MAX = 5e7  # dominance pruning of a UAV's candidates when C² · n is at most this
 
 
@@ -490,7 +495,81 @@ class Joint:
                 if best_pair is not None and all(allowed(j, best_pair)[best_pair[j]] for j in (a, b)):
                     choice = best_pair
                     assoc, value, _ = associate_at(fs, tabs, choice, details=False)
+        # last, groups: each UAV with the (up to) GROUP_SIZE − 1 most entangled with it (those its
+        # moves can conflict with first, then by users shared) re-placed together, exactly, the
+        # rest held where they are: the coordinated moves of three that no pair move finds
+        ties = reach_of.T.astype(np.int64) @ reach_of.astype(np.int64)  # (K, K): users shared
+        for a, b in conf:
+            ties[a, b] += fs.users + 1
+            ties[b, a] += fs.users + 1
+        seen: set[tuple[int, ...]] = set()
+        for j in range(k):
+            mates = [int(b) for b in np.argsort(-ties[j], kind="stable") if b != j and ties[j, b] > 0]
+            group = tuple(sorted([j, *mates[: GROUP_SIZE - 1]]))
+            if len(group) < 2 or group in seen:
+                continue
+            seen.add(group)
+            moved_to = self.regroup(fs, tabs, conf, choice, assoc, np.array(group), allowed)
+            if moved_to is None:
+                continue
+            trial = moved_to
+            near = np.unique(np.concatenate([hood[g] for g in group]))
+            users = reach_of[:, near].any(axis=1) & ((assoc < 0) | np.isin(assoc, near))
+            _, base, _ = associate_at(fs, tabs, choice, near, users, details=False)
+            _, v, _ = associate_at(fs, tabs, trial, near, users, details=False)
+            if v.better(base) and all(allowed(g, trial)[trial[g]] for g in range(k)):
+                choice = trial
+                assoc, value, _ = associate_at(fs, tabs, choice, details=False)
         return choice
+
+    def regroup(
+        self,
+        fs: FleetSnapshot,
+        tabs: list[UavTable],
+        conf: dict[tuple[int, int], BoolArray],
+        choice: IntArray,
+        assoc: IntArray,
+        group: IntArray,
+        allowed: Callable[[int, IntArray], BoolArray],
+    ) -> IntArray | None:
+        """The group's best joint placement, exactly (the MILP of :func:`solve_exact` over the
+        group's candidates that keep the separation from the others, and the users the others
+        do not serve), the others held where they are; None when the group's (candidate, user)
+        links exceed GROUP_LINKS (the MILP's time grows fast with them)."""
+        held = choice.copy()
+        held[group] = -1
+        free = ~np.isin(assoc, np.setdiff1d(np.arange(fs.uavs), group))  # the others keep theirs
+        if sum(int(tabs[int(g)].eligible[:, free[tabs[int(g)].users]].sum()) for g in group) > GROUP_LINKS:
+            return None
+        subs, picks = [], []
+        for g in group.tolist():
+            tab = tabs[g]
+            idx = np.flatnonzero(allowed(g, held))  # never empty: staying put is allowed
+            keep = free[tab.users]
+            picks.append(idx)
+            subs.append(
+                dataclasses.replace(
+                    tab,
+                    cells=tab.cells[idx],
+                    users=tab.users[keep],
+                    eligible=tab.eligible[np.ix_(idx, keep)],
+                    covered=tab.covered[np.ix_(idx, keep)],
+                    t=tab.t[np.ix_(idx, keep)],
+                    disp=tab.disp[idx],
+                    cost=tab.cost[idx],
+                )
+            )
+        pos = {int(g): i for i, g in enumerate(group)}
+        sub_conf = {
+            (pos[a], pos[b]): m[np.ix_(picks[pos[a]], picks[pos[b]])]
+            for (a, b), m in conf.items()
+            if a in pos and b in pos
+        }
+        local = milp_choice(fs, subs, sub_conf, int(free.sum()))
+        trial = choice.copy()
+        for i, g in enumerate(group.tolist()):
+            trial[g] = picks[i][local[i]]
+        return trial
 
 
 def horizon_goals(fs: FleetSnapshot, horizon: int) -> dict[int, FloatArray]:
@@ -593,7 +672,9 @@ def associate_at(
     return out, value, per_uav
 
 
-def link_weights(fs: FleetSnapshot, tabs: list[UavTable]) -> tuple[list[FloatArray], float]:
+def link_weights(
+    fs: FleetSnapshot, tabs: list[UavTable], users: int | None = None
+) -> tuple[list[FloatArray], float]:
     """Tiers 1–3 of each (candidate, user) link as one weight, B²·[covered] + B +
     T_iz/T_s where the user is within R (0 elsewhere), and T_s, the scale of tier 3: both
     solvers maximise sums of these less Σ_j cost_j/T_s (energy-aware planning). T_s is the
@@ -604,23 +685,28 @@ def link_weights(fs: FleetSnapshot, tabs: list[UavTable]) -> tuple[list[FloatArr
     tmax = max((float(t.t.max()) for t in tabs if t.t.size), default=0.0)
     spreads = [float(t.cost.max() - t.cost.min()) for t in tabs if t.cost.size]
     tscale = (max([tmax, *spreads]) or 1.0) * (1 + 1e-12)
-    big = float(fs.users + 1) + math.ceil(sum(spreads) / tscale)
+    big = float((fs.users if users is None else users) + 1) + math.ceil(sum(spreads) / tscale)
     weights = [np.where(t.eligible, big * big * t.covered + big + t.t / tscale, 0.0) for t in tabs]
     return weights, tscale
 
 
 def solve_exact(fs: FleetSnapshot, tabs: list[UavTable], conf: dict[tuple[int, int], BoolArray]) -> IntArray:
     """The candidate per UAV of the MILP's optimum (see the module doc)."""
-    k, cap = fs.uavs, fs.antennas
-    weights, tscale = link_weights(fs, tabs)
+    return milp_choice(fs, tabs, conf, fs.users)
+
+
+def milp_choice(
+    fs: FleetSnapshot, tabs: list[UavTable], conf: dict[tuple[int, int], BoolArray], users_n: int
+) -> IntArray:
+    """:func:`solve_exact` for the UAVs of ``tabs`` alone (``conf`` keyed by their positions in
+    it, their users among at most ``users_n``); tabs[i] is UAV tabs[i].uav's table."""
+    k, cap = len(tabs), fs.antennas
+    weights, tscale = link_weights(fs, tabs, users_n)
     eps = EPSILON / max(k, 1)
     x_off = np.cumsum([0] + [len(t.cells) for t in tabs])
     nx = int(x_off[-1])
     obj_x = np.concatenate(
-        [
-            eps * (1.0 - t.disp / max(float(fs.uav_reach[j]), 1e-9)) - t.cost / tscale
-            for j, t in enumerate(tabs)
-        ]
+        [eps * (1.0 - t.disp / max(float(fs.uav_reach[t.uav]), 1e-9)) - t.cost / tscale for t in tabs]
     )
     yc, yu, yw = [], [], []  # per y: its x index, its user, its weight
     for j, tab in enumerate(tabs):

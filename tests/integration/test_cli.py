@@ -19,8 +19,10 @@ from netsim.record import ALL_RECORDS
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
-# the metropolis takes about a minute even for 30 simulated seconds: a slow test
-RUNNABLE = [pytest.param(p, marks=pytest.mark.slow) if p.stem == "metro" else p for p in SCENARIOS]
+# the metropolis takes about a minute even for 30 simulated seconds, the megacity two: slow tests
+RUNNABLE = [
+    pytest.param(p, marks=pytest.mark.slow) if p.stem in ("metro", "megacity") else p for p in SCENARIOS
+]
 URBAN = ROOT / "scenarios" / "urban.toml"
 
 

@@ -17,7 +17,7 @@ from netsim.engine.simulation import Simulation
 from netsim.geometry.meb import min_enclosing_ball
 from netsim.planning import FleetPlan, PerUav, Plan, make_fleet_planner, make_planner
 from netsim.planning.bound import served_bound
-from netsim.planning.joint import EPSILON, Joint, associate_at, min_distance, solve_exact
+from netsim.planning.joint import EPSILON, Joint, associate_at, gap, min_distance, solve_exact
 from netsim.record.records import AssociationRecord, MetricsRecord
 from netsim.record.sink import MemorySink
 
@@ -154,8 +154,47 @@ def test_fast_solver_gap_is_small_and_never_above_exact():
         top = ve.covered + ve.served
         gaps.append((top - vf.covered - vf.served) / top if top else 0.0)
     # on these small, often adversarial problems (tight crowds, one antenna, binding separation)
-    # the fast solver usually finds the optimum: tools/bench.py plan prints the same figures
-    assert np.median(gaps) <= 0.02 and np.mean(np.array(gaps) > 0.1) <= 0.1
+    # the issue's bound holds on every one (without the group step one of the 40 is 50 %
+    # short): tools/bench.py plan prints the same figures on 200
+    assert np.median(gaps) <= 0.02 and max(gaps) <= 0.1
+
+
+def test_fast_solver_moves_three_uavs_together():
+    """A fleet where the optimum moves all three UAVs at once (fleet 7 of the 200 that
+    tools/bench.py plan draws): one antenna each, two URLLC users that two UAVs must share out,
+    and a separation (17 m) that makes the third fly out of their way. Greedy, single and pair
+    moves serve 2 users and cover none; the group step finds the 2 covered."""
+    rng = np.random.default_rng(2026)
+    fleets = [random_fleet(rng) for _ in range(8)]
+    fs = fleets[7]
+    assert (fs.uavs, fs.antennas, fs.users) == (3, 1, 4)
+    joint = Joint(PlannerSection(kind="joint", joint={"cell_m": 6.0, "horizon_slots": 0}))
+    tabs, conf = joint.tables(fs, vertices=False)
+    choice = joint.solve_fast(fs, tabs, conf)
+    _, v, _ = associate_at(fs, tabs, choice)
+    assert (v.covered, v.served) == (2, 2)
+    assert _separated(fs, tabs, choice)
+    assert np.all(choice != 0)  # every UAV left its position
+
+
+@pytest.mark.slow
+def test_fast_solver_gap_on_larger_fleets():
+    """5–8 UAVs among 20–48 users in crowds (tools/bench.py plan's medium fleets): groups of three
+    re-placed exactly with the others held; the bound of 10 % holds on each (without the group
+    step one of these 20 is 10.7 % short)."""
+    from bench import random_medium_fleet
+
+    rng = np.random.default_rng(7)
+    joint = Joint(PlannerSection(kind="joint", joint={"cell_m": 6.0, "horizon_slots": 0}))
+    for _ in range(20):
+        fs = random_medium_fleet(rng)
+        tabs, conf = joint.tables(fs)
+        _, ve, _ = associate_at(fs, tabs, solve_exact(fs, tabs, conf))
+        tf, cf = joint.tables(fs, vertices=False)
+        choice = joint.solve_fast(fs, tf, cf)
+        assert _separated(fs, tf, choice)
+        _, vf, _ = associate_at(fs, tf, choice)
+        assert gap(ve, vf) <= 0.1
 
 
 def test_joint_prefers_covering_urllc_then_serving_then_staying():
