@@ -708,14 +708,17 @@ from netsim.engine import Simulation, build_world
 from netsim.record.mcap_sink import McapSink
 loaded = load_scenario(sys.argv[1], sys.argv[3:])
 t0 = time.perf_counter()
-Simulation(build_world(loaded.config), McapSink.open(Path(sys.argv[2]), loaded, force=True)).run()
+world = build_world(loaded.config)
+built = time.perf_counter() - t0
+Simulation(world, McapSink.open(Path(sys.argv[2]), loaded, force=True)).run()
 wall = time.perf_counter() - t0
-print(wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+print(wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, built)
 """
 
 
-def _scale_run(overrides: list[str], scenario: str = "metro.toml") -> tuple[float, float]:
-    """One run of ``scenario`` in a fresh process (log written): (wall s of the run, peak RSS MiB)."""
+def _scale_run(overrides: list[str], scenario: str = "metro.toml") -> tuple[float, float, float]:
+    """One run of ``scenario`` in a fresh process (log written): (wall s of the world's build and
+    the run, peak RSS MiB, wall s of the build alone)."""
     import tempfile
 
     with tempfile.TemporaryDirectory() as d:
@@ -732,13 +735,13 @@ def _scale_run(overrides: list[str], scenario: str = "metro.toml") -> tuple[floa
             capture_output=True,
             text=True,
         ).stdout.split()
-    return float(out[0]), float(out[1])
+    return float(out[0]), float(out[1]), float(out[2])
 
 
 def plot_scaling(
     results: dict[str, tuple[list[int], list[float]]],
     growth_s: float,
-    base: str = "metro.toml (1,000 users, 20 UAVs, 2,000 buildings)",
+    base: str = "metro.toml: 1,000 users, 20 UAVs; 1,000 buildings (metro has 2,000)",
     name: str = "scaling.png",
     ref: int = 2,
 ) -> Path:
@@ -763,7 +766,7 @@ def plot_scaling(
     ticks = (0.5, 1, 1.5, 2, 3, 4, 5, 7, 10, 15, 20, 30, 50, 70, 100, 150, 200, 300)
     ax.set_yticks([t for t in ticks if lo / 1.2 <= t <= hi * 1.2])
     ax.set_xlabel(f"size relative to {base}")
-    ax.set_ylabel(f"wall time of {growth_s:.0f} simulated s (s)")
+    ax.set_ylabel(f"wall time of {growth_s:.0f} simulated s, the build left out (s)")
     ax.set_title("netsim run time against problem size (planner exact)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
@@ -783,17 +786,22 @@ def _axes(*sizes: list[int]) -> dict[str, tuple[str, list[int]]]:
 def _growth(
     axes: dict[str, tuple[str, list[int]]], growth_s: float, repeat: int, scenario: str
 ) -> dict[str, tuple[list[int], list[float]]]:
-    """Each axis's sizes run with the other factors as in ``scenario``; prints each fitted
-    exponent (the slope of log(wall) on log(size))."""
+    """Each axis's sizes run with the other factors as in ``scenario``: the wall time of the
+    simulation loop (the world's build, a fixed cost per run, left out; printed beside it).
+    Prints each fitted exponent (the slope of log(wall) on log(size)) and the slope of the
+    last doubling (where the growth is steepest)."""
     results: dict[str, tuple[list[int], list[float]]] = {}
     for label, (key, sizes) in axes.items():
-        walls = []
+        walls, builds = [], []
         for n in sizes:
             over = [f"{key}={n}", f"scenario.duration_s={growth_s}", "scenario.warmup_s=0"]
-            walls.append(statistics.median(_scale_run(over, scenario)[0] for _ in range(repeat)))
+            runs = [_scale_run(over, scenario) for _ in range(repeat)]
+            walls.append(statistics.median(r[0] - r[2] for r in runs))
+            builds.append(statistics.median(r[2] for r in runs))
         slope = float(np.polyfit(np.log(sizes), np.log(walls), 1)[0])
-        row = ", ".join(f"{n}: {w:.2f} s" for n, w in zip(sizes, walls, strict=True))
-        print(f"  {label:10s} exponent {slope:4.2f}   ({row})")
+        last = float(np.log(walls[-1] / walls[-2]) / np.log(sizes[-1] / sizes[-2]))
+        row = ", ".join(f"{n}: {w:.2f} s (+{b:.1f})" for n, w, b in zip(sizes, walls, builds, strict=True))
+        print(f"  {label:10s} exponent {slope:4.2f}, last doubling {last:4.2f}   ({row})")
         results[label] = (sizes, walls)
     return results
 
@@ -816,8 +824,9 @@ def bench_scale(repeat: int = 3, growth_s: float = 30.0, mega_s: float = 9.0) ->
         f"  600 simulated s, planner joint (fast solver), in {wall:6.1f} s: real-time factor"
         f" x{600 / wall:5.1f}, peak RSS {max(r[1] for r in runs):6.0f} MiB"
     )
-    print(f"growth of the run time ({growth_s:.0f} simulated s per run, one factor varied, the others as")
-    print("in metro.toml; fitted exponent = slope of log(wall) on log(size))")
+    print(f"growth of the run loop's time ({growth_s:.0f} simulated s per run, one factor varied, the others")
+    print("as in metro.toml; the world's build left out, its time in brackets; fitted exponent = slope of")
+    print("log(wall) on log(size))")
     axes = _axes([250, 500, 1000, 2000], [5, 10, 20, 40], [250, 500, 1000, 2000])
     out = plot_scaling(_growth(axes, growth_s, repeat, "metro.toml"), growth_s)
     print(f"  plot: {out.relative_to(ROOT)}")

@@ -211,6 +211,7 @@ def dask_results(
             worker_dashboard_address=None,
             protocol="tcp",
             env=single,
+            preload=["netsim.sweep.quiet"],  # the workers leave a terminal's Ctrl-C to the command
         )
         client = Client(cluster)
     else:

@@ -74,6 +74,37 @@ def test_signal_during_sweep_keeps_finished_rows_and_resumes(tmp_path, sig):
     assert len({r["run_id"] for r in rows(out / "results.csv")}) == 60
 
 
+@pytest.mark.parametrize("command", ["console script", "python -m"])
+def test_ctrl_c_to_the_group_during_a_dask_sweep_prints_no_worker_traceback(tmp_path, command):
+    """A terminal's Ctrl-C reaches the command and its Dask workers (one process group): the
+    command stops with 130 and its rows, and the workers, which ignore SIGINT once started
+    (netsim/sweep/quiet.py), print nothing. Before, each worker printed a traceback (netsim's
+    Interrupted through the console script, asyncio's KeyboardInterrupt through -m) and a
+    warning per cancelled run."""
+    path, out = sweep_file(tmp_path, 30), tmp_path / "out"
+    exe = str(Path(sys.executable).with_name("netsim"))
+    head = [exe] if command == "console script" else [sys.executable, "-m", "netsim"]
+    proc = subprocess.Popen(
+        [*head, "sweep", str(path), "--workers", "2", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        start_new_session=True,  # its own process group, as a terminal's job is
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and (
+        not (out / "results.csv").exists() or len(rows(out / "results.csv")) < 2
+    ):
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err
+    assert "Traceback" not in err and "CancelledError" not in err and "WARNING" not in err, err
+    assert 2 <= len(rows(out / "results.csv")) < 60
+
+
 def test_sigint_during_replay_leaves_a_readable_rrd(tmp_path):
     log = tmp_path / "run.mcap"
     assert (
@@ -131,7 +162,7 @@ def test_a_killed_sweep_worker_loses_no_row(tmp_path):
         not (out / "results.csv").exists() or len(rows(out / "results.csv")) < 1
     ):
         time.sleep(0.05)
-    # the workers: forked from this process (netsim's local clusters), or spawned
+    # the workers: spawned by the local cluster
     workers = [
         p
         for p in psutil.Process().children(recursive=True)

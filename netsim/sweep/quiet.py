@@ -1,0 +1,20 @@
+"""A Dask worker preload for the sweep's local cluster: the worker ignores SIGINT.
+
+A terminal's Ctrl-C goes to the whole process group, the workers too; the command handles it
+(it stops the cluster and keeps every finished row) and the workers die of the cluster's
+SIGTERM. Without this each worker also raised the interrupt in its own loop and printed a
+traceback, and warned of each run the closing cluster cancelled (those warnings are silenced
+too: a cancelled run is the interrupt's doing, and its row is simply not written). A Ctrl-C
+in the second or so before the preload runs (the worker importing) still reaches it.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+from typing import Any
+
+
+def dask_setup(worker: Any) -> None:  # the preload hook Dask calls in each worker process
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)
