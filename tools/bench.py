@@ -741,7 +741,7 @@ def _scale_run(overrides: list[str], scenario: str = "metro.toml") -> tuple[floa
 def plot_scaling(
     results: dict[str, tuple[list[int], list[float]]],
     growth_s: float,
-    base: str = "metro.toml: 1,000 users, 20 UAVs; 1,000 buildings (metro has 2,000)",
+    base: str = "metro.toml (1,000 users, 20 UAVs) and 1,000 buildings",
     name: str = "scaling.png",
     ref: int = 2,
 ) -> Path:

@@ -498,7 +498,9 @@ class Joint:
         # last, groups: each UAV with the (up to) GROUP_SIZE − 1 most entangled with it (those its
         # moves can conflict with first, then by users shared) re-placed together, exactly, the
         # rest held where they are: the coordinated moves of three that no pair move finds
-        ties = reach_of.T.astype(np.int64) @ reach_of.astype(np.int64)  # (K, K): users shared
+        # (K, K): users shared (a float product: numpy's integer matmul is unblocked, seconds at
+        # 20,000 users x 200 UAVs; the counts are exact in float64)
+        ties = reach_of.T.astype(np.float64) @ reach_of.astype(np.float64)
         for a, b in conf:
             ties[a, b] += fs.users + 1
             ties[b, a] += fs.users + 1
@@ -544,7 +546,7 @@ class Joint:
         subs, picks = [], []
         for g in group.tolist():
             tab = tabs[g]
-            idx = np.flatnonzero(allowed(g, held))  # never empty: staying put is allowed
+            idx = np.flatnonzero(allowed(g, held))  # never empty: its current candidate is allowed
             keep = free[tab.users]
             picks.append(idx)
             subs.append(

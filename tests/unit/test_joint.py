@@ -177,6 +177,73 @@ def test_fast_solver_moves_three_uavs_together():
     assert np.all(choice != 0)  # every UAV left its position
 
 
+def test_regroup_is_the_groups_optimum_with_the_others_held():
+    """regroup on three UAVs with a fourth held, against enumeration: every tuple of the
+    group's candidates that keeps the separation (within the group and from the held UAV),
+    judged by the exact association of the group over the users the held UAV does not serve.
+    The UAVs start close (a separation that binds against the held one too), so the
+    candidates the MILP sees are a subset whose indices must be mapped back."""
+    rng = np.random.default_rng(33)
+    joint = Joint(PlannerSection(kind="joint", joint={"cell_m": 6.0, "horizon_slots": 0}))
+    tried = 0
+    while tried < 6:
+        n = int(rng.integers(6, 14))
+        fs = fleet(
+            rng.normal(80, 10, (n, 2)),
+            80 + rng.uniform(-14, 14, (4, 2)),
+            urllc=rng.random(n) < 0.5,
+            radius=rng.uniform(0, 3, n),
+            reach=float(rng.uniform(5, 9)),
+            antennas=int(rng.integers(1, 3)),
+            sep=float(rng.uniform(8, 16)),
+            coverage=float(rng.uniform(10, 20)),
+        )
+        tabs, conf = joint.tables(fs, vertices=False)
+        choice = np.zeros(4, dtype=np.int64)
+        choice[3] = int(rng.integers(0, len(tabs[3].cells)))  # the held UAV somewhere in its reach
+        held = choice.copy()
+        held[:3] = -1
+        ok = [np.ones(len(t.cells), dtype=bool) for t in tabs]
+        for (a, b), m in conf.items():  # against the held UAV's target
+            if b == 3:
+                ok[a] &= ~m[:, choice[3]]
+            if a == 3:
+                ok[b] &= ~m[choice[3], :]
+        if not all(ok[g][0] for g in range(3)) or all(o.all() for o in ok[:3]):
+            continue  # staying must be allowed, and the held UAV must rule some candidate out
+        if np.prod([len(t.cells) for t in tabs[:3]]) > 30_000:
+            continue
+        tried += 1
+        assoc, _, _ = associate_at(fs, tabs, choice)
+        group = np.array([0, 1, 2])
+
+        def allowed(j, ch, tabs=tabs, conf=conf):
+            out = np.ones(len(tabs[j].cells), dtype=bool)
+            for (a, b), m in conf.items():
+                if a == j and ch[b] >= 0:
+                    out &= ~m[:, ch[b]]
+                elif b == j and ch[a] >= 0:
+                    out &= ~m[ch[a], :]
+            return out
+
+        got = joint.regroup(fs, tabs, conf, choice, assoc, group, allowed)
+        assert got is not None and got[3] == choice[3]
+        assert _separated(fs, tabs, got)
+        free = assoc != 3
+        _, v_got, _ = associate_at(fs, tabs, got, group, free, details=False)
+        best = None
+        for c in product(*(np.flatnonzero(ok[g]) for g in range(3))):
+            trial = choice.copy()
+            trial[:3] = c
+            if not _separated(fs, tabs, trial):
+                continue
+            _, v, _ = associate_at(fs, tabs, trial, group, free, details=False)
+            if best is None or v.better(best):
+                best = v
+        assert (v_got.covered, v_got.served) == (best.covered, best.served)
+        assert v_got.embb_bps >= best.embb_bps * (1 - 1e-4) - 1e-6
+
+
 @pytest.mark.slow
 def test_fast_solver_gap_on_larger_fleets():
     """5–8 UAVs among 20–48 users in crowds (tools/bench.py plan's medium fleets): groups of three
