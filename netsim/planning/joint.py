@@ -386,13 +386,7 @@ class Joint:
             return float(score[c]), c
 
         def allowed(j: int, choice: IntArray) -> BoolArray:
-            ok = np.ones(len(tabs[j].cells), dtype=bool)
-            for (a, b), m in conf.items():
-                if a == j and choice[b] >= 0:
-                    ok &= ~m[:, choice[b]]
-                elif b == j and choice[a] >= 0:
-                    ok &= ~m[choice[a], :]
-            return ok
+            return allowed_cells(tabs, conf, j, choice)
 
         choice = np.full(k, -1, dtype=np.int64)
         free = np.ones(fs.users, dtype=bool)
@@ -572,6 +566,20 @@ class Joint:
         for i, g in enumerate(group.tolist()):
             trial[g] = picks[i][local[i]]
         return trial
+
+
+def allowed_cells(
+    tabs: list[UavTable], conf: dict[tuple[int, int], BoolArray], j: int, choice: IntArray
+) -> BoolArray:
+    """Which candidates of UAV j keep the separation from every UAV placed in ``choice``
+    (choice[b] ≥ 0; −1: not placed)."""
+    ok = np.ones(len(tabs[j].cells), dtype=bool)
+    for (a, b), m in conf.items():
+        if a == j and choice[b] >= 0:
+            ok &= ~m[:, choice[b]]
+        elif b == j and choice[a] >= 0:
+            ok &= ~m[choice[a], :]
+    return ok
 
 
 def horizon_goals(fs: FleetSnapshot, horizon: int) -> dict[int, FloatArray]:

@@ -17,7 +17,15 @@ from netsim.engine.simulation import Simulation
 from netsim.geometry.meb import min_enclosing_ball
 from netsim.planning import FleetPlan, PerUav, Plan, make_fleet_planner, make_planner
 from netsim.planning.bound import served_bound
-from netsim.planning.joint import EPSILON, Joint, associate_at, gap, min_distance, solve_exact
+from netsim.planning.joint import (
+    EPSILON,
+    Joint,
+    allowed_cells,
+    associate_at,
+    gap,
+    min_distance,
+    solve_exact,
+)
 from netsim.record.records import AssociationRecord, MetricsRecord
 from netsim.record.sink import MemorySink
 
@@ -217,16 +225,11 @@ def test_regroup_is_the_groups_optimum_with_the_others_held():
         assoc, _, _ = associate_at(fs, tabs, choice)
         group = np.array([0, 1, 2])
 
-        def allowed(j, ch, tabs=tabs, conf=conf):
-            out = np.ones(len(tabs[j].cells), dtype=bool)
-            for (a, b), m in conf.items():
-                if a == j and ch[b] >= 0:
-                    out &= ~m[:, ch[b]]
-                elif b == j and ch[a] >= 0:
-                    out &= ~m[ch[a], :]
-            return out
-
-        got = joint.regroup(fs, tabs, conf, choice, assoc, group, allowed)
+        # the separation filter regroup is given (the fast solver's); the enumeration below
+        # checks separation by its own closed form
+        got = joint.regroup(
+            fs, tabs, conf, choice, assoc, group, lambda j, ch, t=tabs, c=conf: allowed_cells(t, c, j, ch)
+        )
         assert got is not None and got[3] == choice[3]
         assert _separated(fs, tabs, got)
         free = assoc != 3
