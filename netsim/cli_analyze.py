@@ -22,7 +22,7 @@ from rich.console import Console
 from rich.table import Table
 
 from netsim.analysis.entities import Breakdown
-from netsim.analysis.report import breakdown_of, output_stems, summarize_log, write_csv, write_plots
+from netsim.analysis.report import output_stems, summary_and_breakdown, write_csv, write_plots
 from netsim.cli_run import format_value, results_table
 from netsim.errors import NetsimError, OutputError
 from netsim.log import open_log
@@ -120,11 +120,14 @@ def analyze_command(
     per_user: bool,
     force: bool,
 ) -> None:
-    runs = [open_log(p) for p in logs]
+    # streamed: the summary and the breakdown read each log once, a chunk at a time (the CSV
+    # tables and the plots read it again, holding what they draw)
+    runs = [open_log(p, stream=True) for p in logs]
     stems = output_stems(runs)
     names = [runs[0].planner] if len(runs) == 1 else stems
-    summaries = {name: summarize_log(run) for name, run in zip(names, runs, strict=True)}
-    parts: list[Breakdown] = [breakdown_of(run) for run in runs]
+    both = [summary_and_breakdown(run) for run in runs]
+    summaries = {name: s for name, (s, _) in zip(names, both, strict=True)}
+    parts: list[Breakdown] = [part for _, part in both]
     if as_json:
         doc = {
             name: {

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
+
+import numpy as np
 
 
 def rewrite_log(src: Path, dst: Path, tamper) -> None:
@@ -38,3 +41,40 @@ def rewrite_log(src: Path, dst: Path, tamper) -> None:
                     channels[channel.id], message.log_time, _json.dumps(msg).encode(), message.publish_time
                 )
             w.finish()
+
+
+def same_record(a, b) -> bool:
+    """Equal records: the same type and every field equal (arrays by value and dtype)."""
+    if type(a) is not type(b):
+        return False
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray):
+            if not (isinstance(y, np.ndarray) and x.dtype == y.dtype and np.array_equal(x, y)):
+                return False
+        elif isinstance(x, tuple) and x and isinstance(x[0], np.ndarray):
+            if len(x) != len(y) or not all(np.array_equal(p, q) for p, q in zip(x, y, strict=True)):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+def streamed_agrees(path: Path) -> None:
+    """Reading ``path`` streamed gives what reading it whole gives: the same one-line error, or
+    the same records and the same incomplete-log flag."""
+    from netsim.log import LogFormatError, open_log
+
+    def read(stream: bool):
+        try:
+            run = open_log(path, stream=stream)
+            return run, list(run.records()), None
+        except LogFormatError as exc:
+            return None, [], str(exc)
+
+    whole, want, err = read(False)
+    streamed, got, err_streamed = read(True)
+    assert err_streamed == err
+    if whole is not None and streamed is not None:
+        assert streamed.truncated == whole.truncated and not streamed.loaded
+        assert len(got) == len(want) and all(same_record(a, b) for a, b in zip(got, want, strict=True))

@@ -12,12 +12,13 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from netsim.analysis.summary import NAN, Episodes, percentiles, ratio
 from netsim.record.records import (
+    EMBB_STATE,
     URLLC_STATES,
     AssociationRecord,
     LinkState,
@@ -28,6 +29,7 @@ from netsim.record.records import (
 )
 
 STATE_CODE = {s: k for k, s in enumerate(URLLC_STATES)}  # ok 0, unserved 1, nlos 2, rate 3
+_CODE_OF = {**STATE_CODE, EMBB_STATE: -1}
 
 
 @dataclass(frozen=True)
@@ -58,7 +60,14 @@ class Breakdown:
 
 
 class BreakdownBuilder:
-    """Accumulates a :class:`Breakdown` from a run's records, in emission order."""
+    """Accumulates a :class:`Breakdown` from a run's records, in emission order. It keeps
+    three small numbers per user per measured tick (the 5th-percentile rates need them all):
+    6 bytes, 144 MB for 20,000 users over 600 s at 0.5 s ticks."""
+
+    # the topics it reads (a streamed log decodes only these)
+    topics: ClassVar[frozenset[str]] = frozenset(
+        c.topic for c in (AssociationRecord, UeState, LinkState, UavState, PlanRecord)
+    )
 
     def __init__(self, tick_s: float, warmup_s: float = 0.0) -> None:
         self.tick_s = tick_s
@@ -85,7 +94,7 @@ class BreakdownBuilder:
         if isinstance(rec, UeState):
             self.n = len(rec.id)
             self.kind = rec.kind
-            self.states.append(np.array([STATE_CODE.get(s, -1) for s in rec.outage], dtype=np.int8))
+            self.states.append(np.fromiter(map(_CODE_OF.__getitem__, rec.outage), np.int8, len(rec.outage)))
         elif isinstance(rec, LinkState):
             rate = np.zeros(self.n)
             los = np.full(self.n, -1, dtype=np.int8)

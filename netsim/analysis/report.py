@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from netsim.analysis.entities import Breakdown, breakdown
+from netsim.analysis.entities import Breakdown, BreakdownBuilder, breakdown
 from netsim.analysis.summary import RunSummary, Summarizer
 from netsim.log.reader import RunLog
 from netsim.outputs import check_output, write_atomic
@@ -22,9 +22,21 @@ from netsim.record.records import URLLC_STATES
 def summarize_log(run: RunLog) -> RunSummary:
     """The run's summary recomputed from its records (equal to what ``netsim run`` printed)."""
     s = Summarizer(run.scenario.scenario.tick_s, run.scenario.scenario.warmup_s)
-    for rec in run.records():
+    for rec in run.records(Summarizer.topics):
         s.emit(rec)
     return s.summary()
+
+
+def summary_and_breakdown(run: RunLog) -> tuple[RunSummary, Breakdown]:
+    """:func:`summarize_log` and :func:`breakdown_of` in one read of the log (each record
+    built once, for both)."""
+    sc = run.scenario.scenario
+    s = Summarizer(sc.tick_s, sc.warmup_s)
+    b = BreakdownBuilder(sc.tick_s, sc.warmup_s)
+    for rec in run.records(Summarizer.topics | BreakdownBuilder.topics):
+        s.emit(rec)
+        b.emit(rec)
+    return s.summary(), b.result()
 
 
 def _write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
@@ -138,7 +150,7 @@ def csv_tables(run: RunLog, parts: Breakdown | None = None) -> Iterator[tuple[st
 
 def breakdown_of(run: RunLog) -> Breakdown:
     sc = run.scenario.scenario
-    return breakdown(run.records(), sc.tick_s, sc.warmup_s)
+    return breakdown(run.records(BreakdownBuilder.topics), sc.tick_s, sc.warmup_s)
 
 
 def write_csv(

@@ -7,11 +7,13 @@ running, and ``netsim analyze`` can feed it the records read back from a log.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from netsim.record.records import (
     EMBB_STATE,
+    URLLC_STATES,
     AssociationRecord,
     LinkState,
     MetricsRecord,
@@ -19,6 +21,8 @@ from netsim.record.records import (
     UavState,
     UeState,
 )
+
+_IN_OUTAGE = {**{s: s != "ok" for s in URLLC_STATES}, EMBB_STATE: False}  # per /ue/state.outage word
 
 
 @dataclass(frozen=True)
@@ -140,6 +144,11 @@ class Episodes:
 class Summarizer:
     """Accumulates a :class:`RunSummary` from a stream of records, in O(users) memory."""
 
+    # the topics it reads (a streamed log decodes only these)
+    topics: ClassVar[frozenset[str]] = frozenset(
+        c.topic for c in (MetricsRecord, UeState, LinkState, AssociationRecord, UavState)
+    )
+
     def __init__(self, tick_s: float, warmup_s: float = 0.0) -> None:
         self.tick_s = tick_s
         self.warmup_s = warmup_s
@@ -191,7 +200,9 @@ class Summarizer:
                 self.outage = Episodes(len(record.id))
             assert self.outage is not None
             self.ue_ticks += 1
-            self.outage.step(np.array([s not in ("ok", EMBB_STATE) for s in record.outage], dtype=bool))
+            self.outage.step(
+                np.fromiter(map(_IN_OUTAGE.__getitem__, record.outage), bool, len(record.outage))
+            )
             self.user_ticks += len(record.id)
         elif isinstance(record, LinkState):
             if self.per_user is not None and len(record.ue):

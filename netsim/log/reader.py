@@ -1,19 +1,27 @@
 """Reading a netsim MCAP log back: messages, records and columnar tables, from the log alone.
 
-The reader streams the file once (``mcap.stream_reader.StreamReader``), taking
-every chunk whole or not at all, with chunk CRCs checked. A file cut short by a
-killed run, or damaged part-way, is read up to its last complete chunk with a
-warning; a file that is not a netsim log at all is a :class:`LogFormatError`
-(one line, exit code 2 at the CLI).
+The reader streams the file (``mcap.stream_reader.StreamReader``), taking every
+chunk whole or not at all, with chunk CRCs checked. A file cut short by a killed
+run, or damaged part-way, is read up to its last complete chunk with a warning; a
+file that is not a netsim log at all is a :class:`LogFormatError` (one line, exit
+code 2 at the CLI).
+
+``open_log(path)`` reads every message into memory (``RunLog.messages``);
+``open_log(path, stream=True)`` reads only the header and the metadata, and each
+``RunLog.records``, ``stream`` or ``table`` call then reads the file again, one
+chunk at a time, decoding only the topics asked for: memory is a chunk's plus
+what the caller keeps (a megacity log of 1.8 GB is analysed in a few hundred MB).
+Every message read is checked the same way in both modes.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import os
 import struct
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import IO, Any, cast
@@ -50,16 +58,18 @@ class LogFormatError(NetsimError):
 
 @dataclass
 class RunLog:
-    """A netsim log in memory: metadata, the scenario, and every message by topic."""
+    """A netsim log: its metadata and scenario, and its messages by topic, read into memory
+    at once (``open_log(path)``) or streamed from the file on each call (``stream=True``)."""
 
     path: Path
     metadata: dict[str, str]
     scenario: Scenario
     attachments: dict[str, bytes]
-    messages: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
-    order: list[tuple[str, dict[str, Any]]] = field(default_factory=list)  # file order
     truncated: bool = False
     problem: str = ""
+    _messages: dict[str, list[dict[str, Any]]] | None = field(default=None, repr=False)
+    _order: list[tuple[str, dict[str, Any]]] | None = field(default=None, repr=False)
+    _warned: bool = field(default=False, repr=False)
 
     @property
     def seed(self) -> int:
@@ -69,41 +79,202 @@ class RunLog:
     def planner(self) -> str:
         return self.metadata["planner"]
 
-    def records(self) -> Iterator[Record]:
-        """Every message as its typed record, in the order the engine emitted them."""
-        for topic, msg in self.order:
-            cls = _BY_TOPIC.get(topic)
-            if cls is not None:
-                yield to_record(cls, msg)
+    @property
+    def loaded(self) -> bool:
+        """Whether every message is in memory (``messages``, ``order``)."""
+        return self._messages is not None
+
+    @property
+    def messages(self) -> dict[str, list[dict[str, Any]]]:
+        """Every message of a known topic, by topic, as decoded JSON (read into memory on
+        first use; a streamed log then holds the whole of it)."""
+        return self.load()._messages  # type: ignore[return-value]
+
+    @property
+    def order(self) -> list[tuple[str, dict[str, Any]]]:
+        """Every message of a known topic as (topic, message), in file order."""
+        return self.load()._order  # type: ignore[return-value]
+
+    def load(self) -> RunLog:
+        """Read every message into memory (once)."""
+        if self._messages is None:
+            messages: dict[str, list[dict[str, Any]]] = {}
+            order: list[tuple[str, dict[str, Any]]] = []
+            for topic, msg, _ in self._scan(None):
+                messages.setdefault(topic, []).append(msg)
+                order.append((topic, msg))
+            self._messages, self._order = messages, order
+        return self
+
+    def with_messages(
+        self, messages: dict[str, list[dict[str, Any]]], order: list[tuple[str, dict[str, Any]]] | None = None
+    ) -> RunLog:
+        """A copy of this log holding other messages (a filter's, a test's): ``messages`` by
+        topic, which ``stream``, ``first`` and ``table`` of one topic read, and ``order``, the
+        file order that ``records`` and ``stream`` of several topics follow (this log's by
+        default)."""
+        return dataclasses.replace(self, _messages=messages, _order=self.order if order is None else order)
+
+    def stream(self, topics: Collection[str] | None = None) -> Iterator[tuple[str, dict[str, Any]]]:
+        """(topic, message) of the given topics (all known ones by default), in file order."""
+        if self._messages is not None and topics is not None and len(topics) == 1:
+            (topic,) = topics
+            return ((topic, m) for m in self._messages.get(topic, []))
+        if self._order is not None:
+            return ((t, m) for t, m in self._order if topics is None or t in topics)
+        return ((t, m) for t, m, _ in self._scan(topics))
+
+    def records(self, topics: Collection[str] | None = None) -> Iterator[Record]:
+        """Every message (of the given topics) as its typed record, in the order the engine
+        emitted them."""
+        if self._order is not None:
+            for topic, msg in self._order:
+                if topics is None or topic in topics:
+                    yield to_record(_BY_TOPIC[topic], msg)
+            return
+        for topic, msg, arrays in self._scan(topics):
+            yield to_record(_BY_TOPIC[topic], msg, arrays)
+
+    def first(self, topic: str) -> dict[str, Any] | None:
+        """A topic's first message, or None (a streamed log reads only up to it)."""
+        if self._messages is not None:
+            msgs = self._messages.get(topic)
+            return msgs[0] if msgs else None
+        return next((m for _, m in self.stream((topic,))), None)
 
     def table(self, topic: str) -> dict[str, np.ndarray]:
         """A topic as columns. Array fields are flattened to one row per entity per message,
-        with ``time_s`` repeated; scalar fields give one row per message."""
-        msgs = self.messages.get(topic, [])
-        if not msgs:
-            return {}
-        keys = [k for k in msgs[0] if k != "time_ns"]
-        arrays = [k for k in keys if isinstance(msgs[0][k], list)]
-        out: dict[str, np.ndarray] = {}
-        if arrays:
-            lengths = np.array([len(m[arrays[0]]) for m in msgs])
-            out["time_s"] = np.repeat(np.array([m["time_ns"] for m in msgs]) / 1e9, lengths)
-            for k in arrays:
-                flat = [v for m in msgs for v in m[k]]
-                out[k] = (
-                    np.array(flat, dtype=object) if flat and isinstance(flat[0], list) else np.array(flat)
-                )
+        with ``time_s`` repeated; scalar fields give one row per message. A streamed log
+        builds the columns chunk by chunk, never holding the topic's messages."""
+        cols: dict[str, list[Any]] = {}
+        keys: list[str] = []
+        arrays: list[str] = []
+        nested: set[str] = set()
+        times: list[int] = []
+        lengths: list[int] = []
+        for _, msg in self.stream((topic,)):
+            if not keys:
+                keys = [k for k in msg if k != "time_ns"]
+                arrays = [k for k in keys if isinstance(msg[k], list)]
+                cols = {k: [] for k in keys}
+            times.append(msg["time_ns"])
+            if arrays:
+                lengths.append(len(msg[arrays[0]]))
+                for k in arrays:
+                    v = msg[k]
+                    if not v:  # no rows (an empty array would change the column's dtype)
+                        continue
+                    if isinstance(v[0], list):  # lists of lists: an object column
+                        nested.add(k)
+                        cols[k].extend(v)
+                    else:
+                        cols[k].append(np.asarray(v))
             for k in keys:
                 if k not in arrays:
-                    out[k] = np.repeat(np.array([m[k] for m in msgs]), lengths)
-        else:
-            out["time_s"] = np.array([m["time_ns"] for m in msgs]) / 1e9
+                    cols[k].append(msg[k])
+        if not times:
+            return {}
+        t = np.array(times) / 1e9
+        out: dict[str, np.ndarray] = {}
+        if arrays:
+            n = np.array(lengths)
+            out["time_s"] = np.repeat(t, n)
+            for k in arrays:
+                if k in nested:
+                    col = np.empty(len(cols[k]), dtype=object)
+                    col[:] = cols[k]
+                    out[k] = col
+                else:
+                    out[k] = np.concatenate(cols[k]) if cols[k] else np.array([])
             for k in keys:
-                out[k] = np.array([m[k] for m in msgs])
+                if k not in arrays:
+                    out[k] = np.repeat(np.array(cols[k]), n)
+        else:
+            out["time_s"] = t
+            for k in keys:
+                out[k] = np.array(cols[k])
         return out
+
+    # -- reading ------------------------------------------------------------------------------
+    def _scan(
+        self, topics: Collection[str] | None
+    ) -> Iterator[tuple[str, dict[str, Any], dict[str, np.ndarray]]]:
+        """Stream the file: every message of the wanted topics, checked, with its arrays."""
+        p = self.path
+        wanted = set(_BY_TOPIC) if topics is None else set(topics) & set(_BY_TOPIC)
+        counts = {"users": self.scenario.users.count, "uavs": self.scenario.uavs.count}
+        seen: dict[str, int] = {}
+        try:
+            f = open(p, "rb")
+        except OSError as exc:
+            raise LogFormatError(f"{p}: cannot read: {exc.strerror}") from None
+        truncated, problem = False, ""
+        with f:
+            channels: dict[int, str] = {}
+            try:
+                for rec in _records(f):
+                    if isinstance(rec, Chunk):
+                        _check_chunk(rec)
+                        decoded = []
+                        for r in breakup_chunk(rec, validate_crc=True):  # whole chunk or nothing
+                            if isinstance(r, Channel):
+                                channels[r.id] = r.topic
+                            elif isinstance(r, Message) and channels.get(r.channel_id) in wanted:
+                                decoded.append((channels[r.channel_id], orjson.loads(r.data)))
+                    elif isinstance(rec, Channel):
+                        channels[rec.id] = rec.topic
+                        continue
+                    elif isinstance(rec, Message) and channels.get(rec.channel_id) in wanted:
+                        decoded = [(channels[rec.channel_id], orjson.loads(rec.data))]
+                    else:
+                        continue
+                    for topic, msg in decoded:
+                        arrays: dict[str, np.ndarray] = {}
+                        i = seen.get(topic, 0)
+                        seen[topic] = i + 1
+                        self._check(topic, i, msg, counts, arrays)
+                        yield topic, msg, arrays
+            except DAMAGE as exc:
+                # A cut or a flipped bit surfaces as one of these (mcap's EndOfFile and CRC
+                # errors, struct.error, zstandard.ZstdError, JSON and UTF-8 errors); all mean
+                # the same here: what was read before it is whole, the rest is lost. Any
+                # other exception is a bug of netsim's and propagates.
+                truncated, problem = True, _damage(exc)
+        if truncated:
+            self.truncated, self.problem = True, problem
+            if not self._warned:
+                self._warned = True
+                n = sum(seen.values())
+                log.warning(
+                    "%s: incomplete log (%s), read %d messages up to its last whole chunk", p, problem, n
+                )
+
+    def _check(
+        self, topic: str, i: int, msg: Any, counts: dict[str, int], arrays: dict[str, np.ndarray]
+    ) -> None:
+        cls = _BY_TOPIC[topic]
+        if i == 0 and isinstance(msg, dict):
+            missing = [f.name for f in fields(cls) if f.name not in msg]
+            if missing:
+                raise LogFormatError(
+                    f"{self.path}: {topic} lacks {', '.join(missing)}: a log of netsim "
+                    f"{self.metadata['version']} in an older format; rerun the scenario to read it "
+                    "with this version"
+                )
+        bad = _message_problem(topic, cls, msg, counts, arrays)
+        if bad:
+            raise LogFormatError(
+                f"{self.path}: {topic} message {i}: {bad}: not a log netsim wrote (tampered or "
+                "damaged inside a valid chunk)"
+            )
+
+
+def _damage(exc: BaseException) -> str:
+    return (f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)[:200]
 
 
 _KINDS = {"FloatArray": "f", "IntArray": "i", "BoolArray": "b", "tuple[str, ...]": "U"}
+_DTYPES = {"FloatArray": np.float64, "IntArray": np.int64, "BoolArray": np.bool_}
 _ID_RANGES = {  # (topic, field) -> the ids' range: users or UAVs, and whether -1 (none) is allowed
     ("/ue/state", "id"): ("users", False),
     ("/uav/state", "id"): ("uavs", False),
@@ -124,27 +295,57 @@ _WORDS = {  # (topic, field) -> the only strings netsim writes there
 }
 
 
-def _array_kind(v: Any, kind: str) -> bool:
-    """A JSON list whose items are all of one kind: numbers ("f"), integers, booleans, strings."""
+def _as_array(v: Any, kind: str) -> np.ndarray | None:
+    """A JSON list whose items are all of one kind (numbers "f", integers, booleans, strings)
+    as an array, or None."""
     try:
         a = np.asarray(v)
     except (ValueError, TypeError, OverflowError):
-        return False
+        return None
     if a.ndim != 1:  # nested lists ([[]] too) are not an array of numbers
-        return False
+        return None
     if a.size == 0:
-        return True
-    if kind == "f":
-        return a.dtype.kind in "if"
-    return a.dtype.kind == kind
+        return a
+    if a.dtype.kind in ("if" if kind == "f" else kind):
+        return a
+    return None
+
+
+def _only(words: frozenset[str], v: Any) -> bool:
+    """A JSON list of these words only."""
+    try:
+        return isinstance(v, list) and words.issuperset(v)
+    except TypeError:  # an unhashable item (a list, an object)
+        return False
+
+
+def _array_kind(v: Any, kind: str) -> bool:
+    return _as_array(v, kind) is not None
 
 
 def _pairs(v: Any) -> bool:
-    return isinstance(v, list) and all(isinstance(q, list) and len(q) == 2 and _array_kind(q, "f") for q in v)
+    """A JSON list of [x, y] number pairs (an (n, 2) array)."""
+    if not isinstance(v, list):
+        return False
+    if not v:
+        return True
+    try:
+        a = np.asarray(v)
+    except (ValueError, TypeError, OverflowError):  # ragged
+        return False
+    return a.ndim == 2 and a.shape[1] == 2 and a.dtype.kind in "if"
 
 
-def _message_problem(topic: str, cls: type[Record], msg: Any, counts: dict[str, int]) -> str | None:
-    """What is wrong with one decoded message, or None: types, equal lengths, ids in range."""
+def _message_problem(
+    topic: str,
+    cls: type[Record],
+    msg: Any,
+    counts: dict[str, int],
+    arrays: dict[str, np.ndarray] | None = None,
+) -> str | None:
+    """What is wrong with one decoded message, or None: types, equal lengths, ids in range.
+    The number, boolean and string arrays it checks are kept in ``arrays`` (for
+    :func:`to_record`, which then need not build them again)."""
     if not isinstance(msg, dict):
         return "not an object"
     t = msg.get("time_ns")
@@ -158,6 +359,7 @@ def _message_problem(topic: str, cls: type[Record], msg: Any, counts: dict[str, 
         if f.name == "time_ns":
             continue
         v, ann = msg.get(f.name), str(f.type)
+        words = _WORDS.get((topic, f.name))
         if ann == "int":
             ok = type(v) is int and v >= 0
         elif ann == "float":
@@ -167,8 +369,13 @@ def _message_problem(topic: str, cls: type[Record], msg: Any, counts: dict[str, 
                 isinstance(r, list) and len(r) == 6 and all(x is None or type(x) in (int, float) for x in r)
                 for r in v
             )
+        elif ann == "tuple[str, ...]" and words is not None and _only(words, v):
+            ok = True  # netsim's own words, so all strings (a string array costs more to build)
         elif ann in _KINDS:
-            ok = isinstance(v, list) and _array_kind(v, _KINDS[ann])
+            a = _as_array(v, _KINDS[ann]) if isinstance(v, list) else None
+            ok = a is not None
+            if a is not None and arrays is not None:
+                arrays[f.name] = a
         elif ann == "tuple[tuple[int, ...], ...]":
             ok = isinstance(v, list) and all(isinstance(x, list) and _array_kind(x, "i") for x in v)
         elif ann == "tuple[tuple[FloatArray, ...], ...]":
@@ -185,14 +392,13 @@ def _message_problem(topic: str, cls: type[Record], msg: Any, counts: dict[str, 
             return f"{f.name}: not the type its schema says"
         if isinstance(v, list):
             lengths.add(len(v))
-        words = _WORDS.get((topic, f.name))
-        if words is not None and isinstance(v, list):
+        if words is not None and isinstance(v, list) and not words.issuperset(v):
             odd = next((x for x in v if x not in words), None)
             if odd is not None:
                 return f"{f.name}: {printable(str(odd), 40)!r} is none of {', '.join(sorted(words))}"
         rng = _ID_RANGES.get((topic, f.name))
         if rng is not None and v:
-            a = np.asarray(v, dtype=np.int64)
+            a = np.asarray(v, dtype=np.int64) if arrays is None or f.name not in arrays else arrays[f.name]
             lo = -1 if rng[1] else 0
             if a.min() < lo or a.max() >= counts[rng[0]]:
                 return f"{f.name}: an id outside 0..{counts[rng[0]] - 1} ({rng[0]} of the scenario)"
@@ -201,27 +407,16 @@ def _message_problem(topic: str, cls: type[Record], msg: Any, counts: dict[str, 
     return None
 
 
-def _check_payloads(messages: dict[str, list[Any]], scenario: Scenario) -> str | None:
-    """The first malformed message of a known topic, as 'topic message i: what', or None."""
-    counts = {"users": scenario.users.count, "uavs": scenario.uavs.count}
-    for topic, msgs in messages.items():
-        cls = _BY_TOPIC.get(topic)
-        if cls is None:
-            continue
-        for i, msg in enumerate(msgs):
-            problem = _message_problem(topic, cls, msg, counts)
-            if problem:
-                return f"{topic} message {i}: {problem}"
-    return None
-
-
-def to_record(cls: type[Record], msg: dict[str, Any]) -> Record:
-    """Rebuild a typed record from its decoded JSON (lists become numpy arrays)."""
+def to_record(cls: type[Record], msg: dict[str, Any], arrays: dict[str, np.ndarray] | None = None) -> Record:
+    """Rebuild a typed record from its decoded JSON (lists become numpy arrays; ``arrays``,
+    those :func:`_message_problem` built, are used as they are)."""
     kwargs: dict[str, Any] = {}
     for f in fields(cls):
         v = msg[f.name]
         ann = str(f.type)
-        if f.name == "boxes":  # JSON has no infinity: null is an infinitely tall building
+        if arrays and f.name in arrays and ann in _DTYPES:
+            kwargs[f.name] = arrays[f.name].astype(_DTYPES[ann], copy=False)
+        elif f.name == "boxes":  # JSON has no infinity: null is an infinitely tall building
             rows = [[np.inf if x is None else x for x in row] for row in v]
             kwargs[f.name] = np.array(rows, dtype=np.float64).reshape(-1, 6)
         elif ann == "FloatArray":
@@ -278,8 +473,10 @@ def _check_chunk(chunk: Chunk) -> None:
             raise ChunkTooLarge(f"a chunk's zstd frame declares {framed} bytes, the chunk {declared}")
 
 
-def open_log(path: str | Path) -> RunLog:
-    """Read a netsim log. Raises :class:`LogFormatError` when it cannot be one."""
+def open_log(path: str | Path, stream: bool = False) -> RunLog:
+    """Read a netsim log. Raises :class:`LogFormatError` when it cannot be one. With
+    ``stream``, only the header and the metadata are read now (the messages on each call of
+    ``records``, ``stream`` or ``table``, where a malformed one raises the same error)."""
     p = Path(path)
     if p.is_dir():
         raise LogFormatError(f"{p}: is a directory, not a log")
@@ -292,67 +489,42 @@ def open_log(path: str | Path) -> RunLog:
     except OSError as exc:
         raise LogFormatError(f"{p}: cannot read: {exc.strerror}") from None
     with f:
-        return _read(p, f)
+        run = _head(p, f)
+    return run if stream else run.load()
 
 
-def _read(p: Path, f: Any) -> RunLog:
+def _records(f: Any) -> Iterator[Any]:
+    """The file's records, chunks whole; no record, and no field in one, can be longer than the
+    file, so a corrupt length never makes us allocate more."""
+    size = os.fstat(f.fileno()).st_size
+    reader = StreamReader(
+        cast(IO[bytes], _Capped(f, size)),
+        emit_chunks=True,
+        validate_crcs=True,
+        record_size_limit=min(RECORD_LIMIT, size),
+    )
+    return iter(reader.records)
+
+
+def _head(p: Path, f: Any) -> RunLog:
+    """The header, the metadata and the attachments (netsim writes them before its first
+    chunk; a file that has them elsewhere is read to its end for them), checked."""
     header: Header | None = None
     metadata: dict[str, str] | None = None
     attachments: dict[str, bytes] = {}
-    channels: dict[int, str] = {}
-    messages: dict[str, list[dict[str, Any]]] = {}
-    order: list[tuple[str, dict[str, Any]]] = []
     truncated, problem = False, ""
-
-    def keep(topic: str, msg: dict[str, Any]) -> None:
-        messages.setdefault(topic, []).append(msg)
-        order.append((topic, msg))
-
-    def take(rec: Any) -> None:
-        nonlocal header, metadata
-        if isinstance(rec, Header):
-            header = rec
-        elif isinstance(rec, Metadata) and rec.name == "netsim":
-            metadata = dict(rec.metadata)
-        elif isinstance(rec, Attachment):
-            attachments[rec.name] = bytes(rec.data)
-        elif isinstance(rec, Channel):
-            channels[rec.id] = rec.topic
-        elif isinstance(rec, Message):
-            topic = channels.get(rec.channel_id)
-            if topic in _BY_TOPIC:
-                keep(topic, orjson.loads(rec.data))
-
     try:
-        # no record, and no field in one, can be longer than the file: a corrupt length never
-        # makes us allocate more
-        size = os.fstat(f.fileno()).st_size
-        reader = StreamReader(
-            cast(IO[bytes], _Capped(f, size)),
-            emit_chunks=True,
-            validate_crcs=True,
-            record_size_limit=min(RECORD_LIMIT, size),
-        )
-        for rec in reader.records:
-            if isinstance(rec, Chunk):
-                _check_chunk(rec)
-                inner = breakup_chunk(rec, validate_crc=True)  # whole chunk or nothing
-                decoded = []
-                for r in inner:
-                    if isinstance(r, Channel):
-                        channels[r.id] = r.topic
-                    elif isinstance(r, Message) and channels.get(r.channel_id) in _BY_TOPIC:
-                        decoded.append((channels[r.channel_id], orjson.loads(r.data)))
-                for topic, msg in decoded:
-                    keep(topic, msg)
-            else:
-                take(rec)
+        for rec in _records(f):
+            if isinstance(rec, Header):
+                header = rec
+            elif isinstance(rec, Metadata) and rec.name == "netsim":
+                metadata = dict(rec.metadata)
+            elif isinstance(rec, Attachment):
+                attachments[rec.name] = bytes(rec.data)
+            elif isinstance(rec, (Chunk, Message)) and header is not None and metadata is not None:
+                break
     except DAMAGE as exc:
-        # A cut or a flipped bit surfaces as one of these (mcap's EndOfFile and CRC errors,
-        # struct.error, zstandard.ZstdError, JSON and UTF-8 errors); all mean the same thing
-        # here: what was read before it is whole, the rest is lost. Any other exception is a
-        # bug of netsim's and propagates.
-        truncated, problem = True, (f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)[:200]
+        truncated, problem = True, _damage(exc)
     if header is None:
         raise LogFormatError(f"{p}: not an MCAP file")
     if header.profile != "netsim" or metadata is None:
@@ -374,21 +546,4 @@ def _read(p: Path, f: Any) -> RunLog:
     except (NetsimError, json.JSONDecodeError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise LogFormatError(f"{p}: the scenario in the metadata is not valid ({first})") from None
-    for topic, msgs in messages.items():
-        cls = _BY_TOPIC.get(topic)
-        head: Any = msgs[0] if msgs else None  # not an object: the payload check below says so
-        missing: list[str] = (
-            [f.name for f in fields(cls) if f.name not in head] if cls and isinstance(head, dict) else []
-        )
-        if missing:
-            raise LogFormatError(
-                f"{p}: {topic} lacks {', '.join(missing)}: a log of netsim {metadata['version']} "
-                "in an older format; rerun the scenario to read it with this version"
-            )
-    bad = _check_payloads(messages, scenario)
-    if bad:
-        raise LogFormatError(f"{p}: {bad}: not a log netsim wrote (tampered or damaged inside a valid chunk)")
-    if truncated:
-        n = sum(len(v) for v in messages.values())
-        log.warning("%s: incomplete log (%s), read %d messages up to its last whole chunk", p, problem, n)
-    return RunLog(p, metadata, scenario, attachments, messages, order, truncated, problem)
+    return RunLog(p, metadata, scenario, attachments, truncated, problem)

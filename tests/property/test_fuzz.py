@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from log_helpers import streamed_agrees
 
 from netsim.config import load_scenario
 from netsim.errors import ConfigError
@@ -243,6 +244,7 @@ def test_damaged_logs_read_partially_or_fail_cleanly(tmp_path, real_log, data):
     assert isinstance(run.messages, dict)
     for rec in run.records():  # every message that was read decodes into its typed record
         assert rec.time_ns >= 0
+    streamed_agrees(path)
 
 
 def test_a_corrupt_length_inside_a_record_allocates_nothing(tmp_path, real_log):
@@ -336,7 +338,7 @@ def real_log_path(tmp_path_factory, real_log) -> Path:
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_mutated_payloads_are_refused_in_one_line_or_read_whole(tmp_path, real_log_path, data):
-    from log_helpers import rewrite_log
+    from log_helpers import rewrite_log, streamed_agrees
 
     from netsim.analysis.report import figures, summarize_log, user_table
 
@@ -348,6 +350,7 @@ def test_mutated_payloads_are_refused_in_one_line_or_read_whole(tmp_path, real_l
 
     bad = tmp_path / "bad.mcap"
     rewrite_log(real_log_path, bad, tamper)
+    streamed_agrees(bad)
     try:
         run = open_log(bad)
     except LogFormatError as exc:

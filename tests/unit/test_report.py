@@ -315,9 +315,7 @@ def with_scenario(run, **scenario_keys):
 def without(run, *topics):
     """The same log without the messages of ``topics``."""
     messages = {t: m for t, m in run.messages.items() if t not in topics}
-    return dataclasses.replace(
-        run, messages=messages, order=[(t, m) for t, m in run.order if t not in topics]
-    )
+    return run.with_messages(messages, [(t, m) for t, m in run.order if t not in topics])
 
 
 def test_user_table_types_and_a_link_without_its_tick(logged, tmp_path):
@@ -334,7 +332,7 @@ def test_user_table_types_and_a_link_without_its_tick(logged, tmp_path):
     assert {r["outage"] for r in rows} <= {"ok", "unserved", "nlos", "rate", "embb"}
     # a link message whose tick has no user state is skipped; the later ones are kept
     states = run.messages["/ue/state"][1:]
-    cut = dataclasses.replace(run, messages={**run.messages, "/ue/state": states})
+    cut = run.with_messages({**run.messages, "/ue/state": states})
     table = user_table(cut)
     links = mem.topic(LinkState.topic)[1:]
     assert len(table["ue"]) == 20 * len(links)
@@ -346,7 +344,7 @@ def test_user_table_types_and_a_link_without_its_tick(logged, tmp_path):
 
 
 def empty_log(run):
-    return dataclasses.replace(run, messages={}, order=[])
+    return run.with_messages({}, [])
 
 
 def test_an_empty_log_gives_empty_tables_and_plots(logged, tmp_path):
@@ -392,7 +390,7 @@ def test_one_measured_tick_and_one_urllc_user(logged):
     everything = with_scenario(run, warmup_s=24.0)  # no tick measured: every mean is 0
     assert per_user_mean_bps(everything).tolist() == [0.0] * 20
     one = [{**m, "urllc_total": 1, "urllc_satisfied": 1} for m in run.messages["/metrics"]]
-    single = dataclasses.replace(run, messages={**run.messages, "/metrics": one})
+    single = run.with_messages({**run.messages, "/metrics": one})
     ax = dict(figures([single]))["urllc_satisfaction.png"].axes[0]
     assert ax.get_lines()[0].get_ydata().tolist() == [1.0] * len(one)
 
@@ -468,6 +466,6 @@ def test_no_users_and_one_user_one_tick(tmp_path):
     assert len(table["ue"]) == 0 and per_user_mean_bps(run).shape == (0,)
     run, mem, _ = simulate(tmp_path / "one.mcap", "users.count=1")
     first = {t: m[:1] for t, m in run.messages.items()}  # the first tick only, measured
-    one = with_scenario(dataclasses.replace(run, messages=first), warmup_s=0.0)
+    one = with_scenario(run.with_messages(first), warmup_s=0.0)
     (link,) = mem.topic(LinkState.topic)[:1]
     assert per_user_mean_bps(one).tolist() == [float(link.rate_bps[0]) if len(link.ue) else 0.0]
