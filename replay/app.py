@@ -78,7 +78,9 @@ def replay_command(
 ) -> int:
     """Convert ``log`` and act on it; returns the exit code. The recording never replaces
     the log, nor an existing file unless ``force``; it appears under its name only when whole."""
-    run = open_log(log)  # an incomplete log is replayed up to its last whole chunk (a warning says so)
+    # streamed, a batch of ticks at a time; an incomplete log is replayed up to its last whole
+    # chunk (a warning says so)
+    run = open_log(log, stream=True)
     t0 = time.perf_counter()
     scratch: Path | None = None  # a folder of ours, removed when the server stops
     if save is not None:
@@ -100,6 +102,9 @@ def replay_command(
     except OSError as exc:
         out.abandon()
         raise ReplayError(f"{target}: cannot write the recording: {exc.strerror or exc}") from None
+    except NetsimError:  # a malformed message, found as the log is streamed: no recording
+        out.abandon().unlink(missing_ok=True)
+        raise
     took = time.perf_counter() - t0
     if save is not None or not (serve or spawn or has_display()):
         if save is None:

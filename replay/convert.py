@@ -1,20 +1,25 @@
 """A netsim log → a Rerun recording: one timeline of trajectories, coverage and throughput.
 
-Everything is logged in columns (``send_columns``), one call per entity for the
-whole run, never one call per entity per tick. Entity paths and colours are
+Everything is logged in columns (``send_columns``), one call per entity per batch of
+ticks (the log is streamed a batch at a time, :data:`BATCH_USER_TICKS`; the time
+series, a few numbers per tick, are sent whole at the end), never one call per
+entity per tick. Entity paths and colours are
 documented in ``docs/replay.md``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
+from rerun.components import LineStrip3DBatch
 
 from netsim.log.reader import RunLog
 
@@ -36,10 +41,11 @@ class Timeline:
     """The two timelines of every per-tick column: ``sim_time`` (duration) and ``tick``."""
 
     time_ns: np.ndarray
+    first_tick: int = 0  # the tick number of time_ns[0]
 
     def indexes(self, rows: np.ndarray | None = None) -> list[rr.TimeColumn]:
         t = self.time_ns if rows is None else self.time_ns[rows]
-        ticks = np.searchsorted(self.time_ns, t)
+        ticks = self.first_tick + np.searchsorted(self.time_ns, t)
         return [
             rr.TimeColumn("sim_time", duration=t.astype("timedelta64[ns]")),
             rr.TimeColumn("tick", sequence=ticks),
@@ -87,66 +93,160 @@ def charge_colors(fraction: np.ndarray, mode: np.ndarray) -> np.ndarray:
     return np.asarray(np.round(rgb), np.uint8)
 
 
-def _circles(cx: np.ndarray, cy: np.ndarray, r: np.ndarray, z: float) -> list[np.ndarray]:
-    return [
-        np.column_stack([x + rad * np.cos(CIRCLE), y + rad * np.sin(CIRCLE), np.full(len(CIRCLE), z)])
-        for x, y, rad in zip(cx, cy, r, strict=True)
-    ]
+def _circles(cx: np.ndarray, cy: np.ndarray, r: np.ndarray, z: float) -> np.ndarray:
+    """(n, 49, 3): a closed circle of radius r[i] about (cx[i], cy[i]) at height z, per i."""
+    cx, cy, r = (np.asarray(a, float)[:, None] for a in (cx, cy, r))
+    x, y = cx + r * np.cos(CIRCLE), cy + r * np.sin(CIRCLE)
+    return np.stack([x, y, np.full_like(x, z)], axis=-1)
 
 
-def _strip_columns(strips_per_row: list[list[np.ndarray]]) -> Any:
-    flat = [s for row in strips_per_row for s in row]
-    return rr.LineStrips3D.columns(strips=flat).partition([len(row) for row in strips_per_row])
+def _segments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n, 2, 3): the segments a[i] to b[i] (each (n, 3))."""
+    return np.stack([a, b], axis=1).reshape(-1, 2, 3)
 
 
-def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
-    """Log the whole run into ``rec`` (a stream already connected to a sink)."""
+def strip_array(points: np.ndarray, counts: np.ndarray) -> pa.Array:
+    """Line strips as Rerun's Arrow array, built at once: ``points`` (N, 3), strip i its next
+    ``counts[i]`` points (Rerun's own conversion takes one small array per strip)."""
+    kind = LineStrip3DBatch(np.zeros((0, 2, 3), np.float32)).as_arrow_array().type
+    xyz = pa.array(np.ascontiguousarray(points, np.float32).reshape(-1), pa.float32())
+    values = pa.FixedSizeListArray.from_arrays(xyz, type=kind.value_type)
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+    return pa.ListArray.from_arrays(pa.array(offsets), values, type=kind)
+
+
+def _strip_columns(rows: list[np.ndarray]) -> Any:
+    """LineStrips3D columns, one row per item of ``rows``, each an (n, P, 3) array of n strips
+    of P points (P may differ between rows)."""
+    full = [r for r in rows if len(r)]
+    points = np.concatenate([r.reshape(-1, 3) for r in full]) if full else np.zeros((0, 3))
+    counts = np.concatenate([np.full(len(r), r.shape[1]) for r in full]) if full else np.zeros(0, int)
+    return rr.LineStrips3D.columns(strips=strip_array(points, counts)).partition([len(r) for r in rows])
+
+
+# a batch of ticks is logged at a time (one send_columns call per entity per batch): the
+# replay holds a batch's messages, about this many user-ticks, never the whole log's
+BATCH_USER_TICKS = 200_000
+SERIES_KEYS = (  # the /metrics fields the time series show
+    "sum_bps",
+    "urllc_bps",
+    "embb_bps",
+    "urllc_satisfied",
+    "urllc_total",
+    "min_uav_distance_m",
+    "served_bound",
+    "served",
+)
+TOPICS = ("/ue/state", "/uav/state", "/link/state", "/metrics", "/plan", "/association", "/uav/event")
+
+
+@dataclass
+class Batch:
+    """Consecutive ticks' messages: ``ue`` and ``uav`` one per tick (``times``), the others
+    as they came; a message belongs to the first tick at or after its time."""
+
+    times: list[int] = field(default_factory=list)
+    by_topic: dict[str, list[dict[str, Any]]] = field(default_factory=lambda: {t: [] for t in TOPICS})
+
+    def split(self, after: int) -> Batch:
+        """Move the messages later than ``after`` (a tick's time) into a new batch."""
+        rest = Batch()
+        for topic, msgs in self.by_topic.items():
+            rest.by_topic[topic] = [m for m in msgs if m["time_ns"] > after]
+            self.by_topic[topic] = [m for m in msgs if m["time_ns"] <= after]
+        return rest
+
+
+def batches(run: RunLog, ticks: int) -> Iterator[Batch]:
+    """The log's messages of :data:`TOPICS` in batches of ``ticks`` ticks, in file order."""
+    cur = Batch()
+    for topic, msg in run.stream(TOPICS, arrays=True):
+        if topic == "/ue/state" and len(cur.times) == ticks:
+            rest = cur.split(cur.times[-1])
+            yield cur
+            cur = rest
+        if topic == "/ue/state":
+            cur.times.append(msg["time_ns"])
+        cur.by_topic[topic].append(msg)
+    yield cur
+
+
+@dataclass
+class Carry:
+    """What one batch leaves the next: the series (small: a number per tick, or per UAV per
+    tick), the trails' recent epochs, the last association and URLLC state."""
+
+    first_tick: int = 0  # the batch's first tick, counted from the run's first
+    tick_times: list[int] = field(default_factory=list)  # every tick's time so far
+    kinds: np.ndarray | None = None
+    intent_styled: bool = False
+    trail: dict[int, np.ndarray] = field(default_factory=dict)  # epoch tick -> (K, 3)
+    previous_uav: np.ndarray | None = None
+    previous_ok: np.ndarray | None = None
+    metric_rows: list[int] = field(default_factory=list)  # the tick of each /metrics message
+    metrics: list[tuple[float, ...]] = field(default_factory=list)  # its SERIES_KEYS
+    uav_ticks: list[np.ndarray] = field(default_factory=list)  # per tick: (served, power, charge) x K
+
+
+def write_recording(run: RunLog, rec: rr.RecordingStream, batch_ticks: int | None = None) -> None:
+    """Log the whole run into ``rec`` (a stream already connected to a sink), a batch of
+    ticks at a time (``batch_ticks``; by default about :data:`BATCH_USER_TICKS` user-ticks)."""
     sc = run.scenario
     w, h = sc.region.size_m
-    ue_msgs = run.messages.get("/ue/state", [])
-    uav_msgs = run.messages.get("/uav/state", [])
-    link_msgs = run.messages.get("/link/state", [])
-    met = run.messages.get("/metrics", [])
-    times = np.array([m["time_ns"] for m in ue_msgs], dtype=np.int64)
-    tl = Timeline(times)
-    n_ticks = len(times)
-
-    # -- static layers -----------------------------------------------------------------------
     outline = np.array([[0, 0, 0], [w, 0, 0], [w, h, 0], [0, h, 0], [0, 0, 0]], dtype=float)
     rec.log("world/region", rr.LineStrips3D([outline], colors=[GREY]), static=True)
-    blds = run.messages.get("/world/buildings", [])
-    if blds:
-        boxes = np.array([[np.nan if v is None else v for v in b] for b in blds[0]["boxes"]], dtype=float)
-        boxes = boxes.reshape(-1, 6)
-        top = np.where(np.isfinite(boxes[:, 5]), boxes[:, 5], sc.uavs.altitude_m * 1.5)
-        lo, hi = boxes[:, :3], np.column_stack([boxes[:, 3:5], top])
-        rec.log(
-            "world/buildings",
-            rr.Boxes3D(mins=lo, sizes=hi - lo, colors=[(120, 120, 130, 200)], fill_mode="solid"),
-            static=True,
-        )
-        rec.log(
-            "world/footprints",
-            rr.LineStrips3D(
-                [np.column_stack([np.array(f), np.full(len(f), 0.05)]) for f in blds[0]["footprints"]],
-                colors=[(80, 80, 80)],
-            ),
-            static=True,
-        )
-    if n_ticks == 0:
+    _buildings(run, rec)
+    size = batch_ticks or max(1, BATCH_USER_TICKS // max(sc.users.count, 1))
+    carry = Carry()
+    for batch in batches(run, size):
+        if batch.times:
+            _write_batch(run, rec, batch, carry)
+            carry.first_tick += len(batch.times)
+            carry.tick_times += batch.times
+    if carry.tick_times:
+        _write_series(run, rec, carry)
+
+
+def _buildings(run: RunLog, rec: rr.RecordingStream) -> None:
+    first = run.first("/world/buildings")
+    if first is None:
         return
+    boxes = np.array([[np.nan if v is None else v for v in b] for b in first["boxes"]], dtype=float)
+    boxes = boxes.reshape(-1, 6)
+    top = np.where(np.isfinite(boxes[:, 5]), boxes[:, 5], run.scenario.uavs.altitude_m * 1.5)
+    lo, hi = boxes[:, :3], np.column_stack([boxes[:, 3:5], top])
+    rec.log(
+        "world/buildings",
+        rr.Boxes3D(mins=lo, sizes=hi - lo, colors=[(120, 120, 130, 200)], fill_mode="solid"),
+        static=True,
+    )
+    rings = [np.asarray(f, float).reshape(-1, 2) for f in first["footprints"]]
+    flat = np.concatenate(rings) if rings else np.zeros((0, 2))
+    points = np.column_stack([flat, np.full(len(flat), 0.05)])
+    strips = strip_array(points, np.array([len(r) for r in rings], int))
+    rec.log("world/footprints", rr.LineStrips3D(strips, colors=[(80, 80, 80)]), static=True)
+
+
+def _write_batch(run: RunLog, rec: rr.RecordingStream, batch: Batch, carry: Carry) -> None:
+    sc = run.scenario
+    msgs = batch.by_topic
+    ue_msgs, uav_msgs, link_msgs = msgs["/ue/state"], msgs["/uav/state"], msgs["/link/state"]
+    times = np.array(batch.times, dtype=np.int64)
+    tl = Timeline(times, carry.first_tick)
+    n_ticks = len(times)
+    k0 = carry.first_tick
 
     # -- users: positions coloured by class and state ----------------------------------------
     n_users = len(ue_msgs[0]["id"])
-    kinds = np.array(ue_msgs[0]["kind"])
+    if carry.kinds is None:
+        carry.kinds = np.array(ue_msgs[0]["kind"])
+    kinds = carry.kinds
     ok = np.zeros((n_ticks, n_users), dtype=bool)
-    served_by = np.full((n_ticks, n_users), -1)
-    tick_of = {t: k for k, t in enumerate(times)}
+    tick_of = {t: k for k, t in enumerate(times.tolist())}
     for m in link_msgs:
         k = tick_of.get(m["time_ns"])
-        if k is not None and m["ue"]:
+        if k is not None and len(m["ue"]):
             ok[k, m["ue"]] = m["urllc_ok"]
-            served_by[k, m["ue"]] = m["uav"]
     ux = np.array([m["x"] for m in ue_msgs])
     uy = np.array([m["y"] for m in ue_msgs])
     uz = np.array([m["z"] for m in ue_msgs])
@@ -166,8 +266,7 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
     upos = np.stack([ax, ay, az], axis=-1).reshape(-1, 3)
     charge = np.array([m["battery_fraction"] for m in uav_msgs], float).reshape(n_ticks, k_uav)
     mode = np.array([m["mode"] for m in uav_msgs]).reshape(n_ticks, k_uav)
-    battery = math.isfinite(sc.uavs.battery_wh)
-    if battery:  # coloured by charge, labelled with it; grey on the ground
+    if math.isfinite(sc.uavs.battery_wh):  # coloured by charge, labelled with it; grey on the ground
         labels = [f"UAV {j} {100 * charge[k, j]:.0f}%" for k in range(n_ticks) for j in range(k_uav)]
         ucolors = charge_colors(charge.reshape(-1), mode.reshape(-1))
     else:
@@ -183,12 +282,19 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
             labels=labels,
         ).partition([k_uav] * n_ticks),
     )
+    carry.uav_ticks += [np.array([m["served"], m["power_w"], m["battery_fraction"]], float) for m in uav_msgs]
     per_epoch = max(1, round(sc.scenario.epoch_s / sc.scenario.tick_s))
     trails = []
     for k in range(n_ticks):  # the last TRAIL_EPOCHS epochs: the recording stays linear in ticks
-        first = max(0, (k // per_epoch - TRAIL_EPOCHS) * per_epoch)
-        keep = np.r_[np.arange(first, k, per_epoch), k]
-        trails.append([np.column_stack([ax[keep, j], ay[keep, j], az[keep, j]]) for j in range(k_uav)])
+        tick = k0 + k
+        first = max(0, (tick // per_epoch - TRAIL_EPOCHS) * per_epoch)
+        here = np.column_stack([ax[k], ay[k], az[k]])
+        past = [carry.trail[t] for t in range(first, tick, per_epoch)]
+        trails.append(np.stack([*past, here], axis=1))  # (K, points, 3)
+        if tick % per_epoch == 0:
+            carry.trail[tick] = here
+        for t in [t for t in carry.trail if t < first]:
+            del carry.trail[t]
     rec.send_columns("world/trails", indexes=tl.indexes(), columns=_strip_columns(trails))
     radius = np.full(k_uav, sc.uavs.coverage_radius_m)
     discs = [_circles(ax[k], ay[k], radius, 0.1) for k in range(n_ticks)]
@@ -200,15 +306,17 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
         k = tick_of.get(m["time_ns"])
         if k is None:
             continue
-        strips = [
-            np.array([[ax[k, j], ay[k, j], az[k, j]], [ux[k, i], uy[k, i], uz[k, i]]])
-            for i, j in zip(m["ue"], m["uav"], strict=True)
-        ]
+        ue, uav = np.asarray(m["ue"], np.int64), np.asarray(m["uav"], np.int64)
+        strips = _segments(
+            np.column_stack([ax[k, uav], ay[k, uav], az[k, uav]]),
+            np.column_stack([ux[k, ue], uy[k, ue], uz[k, ue]]),
+        )
         link_rows.append(k)
         link_strips.append(strips)
         link_colors += [LOS_GREEN if v else NLOS_ORANGE for v in m["los"]]
     if link_rows:
-        flat = [s for row in link_strips for s in row]
+        segs = np.concatenate(link_strips)
+        flat = strip_array(segs.reshape(-1, 3), np.full(len(segs), 2))
         cols = rr.LineStrips3D.columns(strips=flat, colors=np.array(link_colors, np.uint8).reshape(-1, 3))
         rec.send_columns(
             "world/links",
@@ -217,18 +325,16 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
         )
 
     # -- per epoch: URLLC uncertainty discs, targets, the zone Z_u and its stage --------------
-    epochs = np.array([m["time_ns"] for m in run.messages.get("/plan", [])], dtype=np.int64)
-    if len(epochs):
-        rows = np.searchsorted(times, epochs)
-        rows = rows[rows < n_ticks]
-        epochs = times[rows]
+    rows = np.searchsorted(times, np.array([m["time_ns"] for m in msgs["/plan"]], dtype=np.int64))
+    rows = rows[rows < n_ticks]
+    if len(rows):
         urllc = kinds == "urllc"
         vx = np.array([m["vx"] for m in ue_msgs])
         vy = np.array([m["vy"] for m in ue_msgs])
         r_i = np.hypot(vx, vy) * sc.scenario.epoch_s
         unc = [_circles(ux[k, urllc], uy[k, urllc], np.maximum(r_i[k, urllc], 0.3), 0.15) for k in rows]
         rec.send_columns("world/uncertainty", indexes=tl.indexes(rows), columns=_strip_columns(unc))
-        plans = run.messages["/plan"][: len(rows)]
+        plans = msgs["/plan"][: len(rows)]
         tpos = np.concatenate(
             [
                 np.column_stack([p["target_x"], p["target_y"], np.full(len(p["uav"]), sc.uavs.altitude_m)])
@@ -259,16 +365,21 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
             ).partition([len(p["uav"]) for p in plans]),
         )
         # the association each plan is for (joint: the one it intends), target to user
-        intent = [
-            [
-                np.array([[tx, ty, sc.uavs.altitude_m], [ux[k, i], uy[k, i], 0.3]])
-                for tx, ty, users in zip(p["target_x"], p["target_y"], p["planned_users"], strict=True)
-                for i in users
-            ]
-            for k, p in zip(rows, plans, strict=True)
-        ]
+        intent = []
+        for k, p in zip(rows, plans, strict=True):
+            per = [len(users) for users in p["planned_users"]]
+            them = np.array([u for users in p["planned_users"] for u in users], np.int64)
+            tx, ty = np.repeat(p["target_x"], per), np.repeat(p["target_y"], per)
+            intent.append(
+                _segments(
+                    np.column_stack([tx, ty, np.full(len(them), sc.uavs.altitude_m)]),
+                    np.column_stack([ux[k, them], uy[k, them], np.full(len(them), 0.3)]),
+                )
+            )
         rec.send_columns("world/plan/intent", indexes=tl.indexes(rows), columns=_strip_columns(intent))
-        rec.log("world/plan/intent", rr.LineStrips3D.from_fields(colors=[INTENT]), static=True)
+        if not carry.intent_styled:
+            carry.intent_styled = True
+            rec.log("world/plan/intent", rr.LineStrips3D.from_fields(colors=[INTENT]), static=True)
         zone_pts = [
             np.concatenate([np.array(c, dtype=float).reshape(-1, 2) for c in p["candidates"]]) for p in plans
         ]
@@ -283,60 +394,15 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
             ).partition([len(z) for z in zone_pts]),
         )
 
-    # -- time series ---------------------------------------------------------------------------
-    mt = np.array([m["time_ns"] for m in met], dtype=np.int64)
-    mrows = np.searchsorted(times, mt)
-    names = {"sum": "sum_bps", "urllc": "urllc_bps", "embb": "embb_bps"}
-    colors = {"sum": (30, 30, 30), "urllc": GREEN, "embb": BLUE}
-    for name, key in names.items():
-        path = f"metrics/throughput/{name}"
-        rec.log(path, rr.SeriesLines(names=name, colors=[colors[name]]), static=True)
-        rec.send_columns(
-            path,
-            indexes=tl.indexes(mrows),
-            columns=rr.Scalars.columns(scalars=np.array([m[key] for m in met]) / 1e6),
-        )
-    sat = np.array([m["urllc_satisfied"] / m["urllc_total"] if m["urllc_total"] else 1.0 for m in met])
-    rec.log(
-        "metrics/urllc_satisfaction", rr.SeriesLines(names="URLLC satisfied", colors=[GREEN]), static=True
-    )
-    rec.send_columns(
-        "metrics/urllc_satisfaction", indexes=tl.indexes(mrows), columns=rr.Scalars.columns(scalars=sat)
-    )
-    sep = np.array([m["min_uav_distance_m"] for m in met])
-    if np.any(sep >= 0):
-        rec.log("metrics/separation/least", rr.SeriesLines(names="least UAV distance (m)"), static=True)
-        rec.send_columns(
-            "metrics/separation/least", indexes=tl.indexes(mrows), columns=rr.Scalars.columns(scalars=sep)
-        )
-        floor = np.full(len(met), sc.uavs.min_separation_m)
-        rec.log("metrics/separation/required", rr.SeriesLines(names="uavs.min_separation_m"), static=True)
-        rec.send_columns(
-            "metrics/separation/required",
-            indexes=tl.indexes(mrows),
-            columns=rr.Scalars.columns(scalars=floor),
-        )
-    bound = np.array([m["served_bound"] for m in met])
-    if np.any(bound >= 0):
-        for name, vals in (("served", np.array([m["served"] for m in met], float)), ("upper bound", bound)):
-            path = f"metrics/bound/{name.replace(' ', '_')}"
-            rec.log(path, rr.SeriesLines(names=name), static=True)
-            rec.send_columns(path, indexes=tl.indexes(mrows), columns=rr.Scalars.columns(scalars=vals))
-    served = np.array([m["served"] for m in uav_msgs])
-    power = np.array([m["power_w"] for m in uav_msgs], float)
-    series = [("served", served), ("power", power)] + ([("battery", charge)] if battery else [])
-    for j in range(k_uav):
-        for name, table in series:
-            vals = table[:, j].astype(float)
-            rec.log(f"metrics/{name}/uav_{j}", rr.SeriesLines(names=f"UAV {j}"), static=True)
-            rec.send_columns(
-                f"metrics/{name}/uav_{j}", indexes=tl.indexes(), columns=rr.Scalars.columns(scalars=vals)
-            )
+    # -- the series' values: sent whole at the end (a few numbers per tick) --------------------
+    met = msgs["/metrics"]
+    carry.metric_rows += (k0 + np.searchsorted(times, [m["time_ns"] for m in met])).tolist()
+    carry.metrics += [tuple(float(m[k]) for k in SERIES_KEYS) for m in met]
 
     # -- events: handovers, URLLC outages, the end of the warm-up -----------------------------------
     ev_rows, ev_text, ev_level = [], [], []
-    prev: np.ndarray | None = None
-    for m in run.messages.get("/association", []):
+    prev = carry.previous_uav
+    for m in msgs["/association"]:
         uav = np.array(m["uav"])
         k = tick_of.get(m["time_ns"])
         if prev is not None and k is not None:
@@ -349,7 +415,8 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
             ev_text.append("the plan's association was infeasible from its targets: the engine's own instead")
             ev_level.append("WARN")
         prev = uav
-    for m in run.messages.get("/uav/event", []):
+    carry.previous_uav = prev
+    for m in msgs["/uav/event"]:
         k = tick_of.get(m["time_ns"])
         if k is None:
             continue
@@ -359,12 +426,16 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
             ev_text.append(text.format(j=j, pct=100 * frac))
             ev_level.append(level)
     urllc_ids = np.flatnonzero(kinds == "urllc")
-    for k in range(1, n_ticks):
-        for i in urllc_ids[ok[k - 1, urllc_ids] & ~ok[k, urllc_ids]]:
-            ev_rows.append(k)
-            ev_text.append(f"outage: URLLC user {i} lost its guarantee")
-            ev_level.append("WARN")
-    warmup = run.scenario.scenario.warmup_s
+    before = carry.previous_ok
+    for k in range(n_ticks):
+        if before is not None:
+            for i in urllc_ids[before[urllc_ids] & ~ok[k, urllc_ids]]:
+                ev_rows.append(k)
+                ev_text.append(f"outage: URLLC user {i} lost its guarantee")
+                ev_level.append("WARN")
+        before = ok[k]
+    carry.previous_ok = before
+    warmup = sc.scenario.warmup_s
     k_measure = tick_of.get(round(warmup * 1e9))
     if warmup > 0 and k_measure is not None:
         ev_rows.append(k_measure)
@@ -380,11 +451,65 @@ def write_recording(run: RunLog, rec: rr.RecordingStream) -> None:
         )
 
 
-def save_rrd(run: RunLog, out: Path) -> Path:
+def _write_series(run: RunLog, rec: rr.RecordingStream, carry: Carry) -> None:
+    """The time series, whole: throughput, URLLC satisfaction, separation, the bound, and per
+    UAV its users, power and charge."""
+    sc = run.scenario
+    tl = Timeline(np.array(carry.tick_times, dtype=np.int64))
+    mrows = np.array(carry.metric_rows, dtype=np.int64)
+    met = {k: np.array([m[c] for m in carry.metrics]) for c, k in enumerate(SERIES_KEYS)}
+    names = {"sum": "sum_bps", "urllc": "urllc_bps", "embb": "embb_bps"}
+    colors = {"sum": (30, 30, 30), "urllc": GREEN, "embb": BLUE}
+    for name, key in names.items():
+        path = f"metrics/throughput/{name}"
+        rec.log(path, rr.SeriesLines(names=name, colors=[colors[name]]), static=True)
+        rec.send_columns(path, indexes=tl.indexes(mrows), columns=rr.Scalars.columns(scalars=met[key] / 1e6))
+    total = met["urllc_total"]
+    sat = np.divide(met["urllc_satisfied"], total, out=np.ones(len(total)), where=total > 0)
+    rec.log(
+        "metrics/urllc_satisfaction", rr.SeriesLines(names="URLLC satisfied", colors=[GREEN]), static=True
+    )
+    rec.send_columns(
+        "metrics/urllc_satisfaction", indexes=tl.indexes(mrows), columns=rr.Scalars.columns(scalars=sat)
+    )
+    sep = met["min_uav_distance_m"]
+    if np.any(sep >= 0):
+        rec.log("metrics/separation/least", rr.SeriesLines(names="least UAV distance (m)"), static=True)
+        rec.send_columns(
+            "metrics/separation/least", indexes=tl.indexes(mrows), columns=rr.Scalars.columns(scalars=sep)
+        )
+        floor = np.full(len(sep), sc.uavs.min_separation_m)
+        rec.log("metrics/separation/required", rr.SeriesLines(names="uavs.min_separation_m"), static=True)
+        rec.send_columns(
+            "metrics/separation/required",
+            indexes=tl.indexes(mrows),
+            columns=rr.Scalars.columns(scalars=floor),
+        )
+    bound = met["served_bound"]
+    if np.any(bound >= 0):
+        for name, vals in (("served", met["served"]), ("upper bound", bound)):
+            path = f"metrics/bound/{name.replace(' ', '_')}"
+            rec.log(path, rr.SeriesLines(names=name), static=True)
+            rec.send_columns(path, indexes=tl.indexes(mrows), columns=rr.Scalars.columns(scalars=vals))
+    per_uav = np.stack(carry.uav_ticks)  # (ticks, 3, K)
+    series = [("served", per_uav[:, 0]), ("power", per_uav[:, 1])]
+    if math.isfinite(sc.uavs.battery_wh):
+        series.append(("battery", per_uav[:, 2]))
+    for j in range(per_uav.shape[2]):
+        for name, table in series:
+            rec.log(f"metrics/{name}/uav_{j}", rr.SeriesLines(names=f"UAV {j}"), static=True)
+            rec.send_columns(
+                f"metrics/{name}/uav_{j}",
+                indexes=tl.indexes(),
+                columns=rr.Scalars.columns(scalars=table[:, j]),
+            )
+
+
+def save_rrd(run: RunLog, out: Path, batch_ticks: int | None = None) -> Path:
     """Write the run's recording, with its default blueprint, to an .rrd file."""
     out.parent.mkdir(parents=True, exist_ok=True)
     rec_id = f"{run.path.stem}-{run.seed}"
     with rr.RecordingStream(APP_ID, recording_id=rec_id) as rec:
         rec.save(str(out), default_blueprint=blueprint())
-        write_recording(run, rec)
+        write_recording(run, rec, batch_ticks)
     return out

@@ -115,8 +115,14 @@ class RunLog:
         default)."""
         return dataclasses.replace(self, _messages=messages, _order=self.order if order is None else order)
 
-    def stream(self, topics: Collection[str] | None = None) -> Iterator[tuple[str, dict[str, Any]]]:
-        """(topic, message) of the given topics (all known ones by default), in file order."""
+    def stream(
+        self, topics: Collection[str] | None = None, arrays: bool = False
+    ) -> Iterator[tuple[str, dict[str, Any]]]:
+        """(topic, message) of the given topics (all known ones by default), in file order.
+        With ``arrays``, a streamed log's number, boolean and string lists come as the numpy
+        arrays its check built (a log in memory gives its lists as they are)."""
+        if arrays and self._order is None:
+            return ((t, {**m, **a}) for t, m, a in self._scan(topics))
         if self._messages is not None and topics is not None and len(topics) == 1:
             (topic,) = topics
             return ((topic, m) for m in self._messages.get(topic, []))

@@ -302,3 +302,47 @@ def test_spawn_without_a_display_fails_in_one_line(replayed, tmp_path):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("netsim: the Rerun viewer did not start (exit ")
     assert "opened" not in r.stdout and "Traceback" not in r.stderr
+
+
+def _content(path: Path) -> dict:
+    """A recording's rows per entity, whatever its chunking: each row's columns (its times
+    and components, Rerun's row ids left out), sorted; a static entity's last row."""
+    out: dict = {}
+    for c in RrdReader(str(path)).stream().to_chunks():
+        if c.entity_path == "/__properties":  # the recording's own properties (its start time)
+            continue
+        rb = c.to_record_batch()
+        cols = {n: rb.column(i).to_pylist() for i, n in enumerate(rb.schema.names) if "RowId" not in n}
+        rows = [
+            repr(sorted((k, v[r]) for k, v in cols.items() if v[r] is not None)) for r in range(rb.num_rows)
+        ]
+        key = (c.entity_path, c.is_static)
+        out[key] = rows[-1:] if c.is_static else sorted(out.get(key, []) + rows)
+    return out
+
+
+def test_a_recording_is_the_same_whatever_its_batches(tmp_path):
+    """The log is streamed a batch of ticks at a time: batches of 1 and of 7 ticks give the
+    recording one batch gives, trails past their window, outages, handovers, battery events
+    and the warm-up's end included (a state carried wrongly from batch to batch differs)."""
+    from netsim.config import load_scenario
+    from netsim.engine import Simulation, build_world
+    from netsim.record.mcap_sink import McapSink
+    from replay.convert import save_rrd
+
+    sets = ["scenario.duration_s=60.0", "scenario.epoch_s=1.0", "scenario.warmup_s=5.0", "users.count=30"]
+    sets += [
+        "uavs.battery_wh=1.5",
+        "uavs.reserve_fraction=0.4",
+        "uavs.base=[200.0, 200.0]",
+        "uavs.swap_s=1.5",
+    ]
+    loaded = load_scenario(URBAN, sets)
+    log = tmp_path / "b.mcap"
+    Simulation(build_world(loaded.config), McapSink.open(log, loaded)).run()
+    whole = _content(save_rrd(open_log(log, stream=True), tmp_path / "whole.rrd", 10_000))
+    texts = " ".join(r for (e, _), rows in whole.items() if e == "/events" for r in rows)
+    assert "outage" in texts and "handover" in texts and "landed" in texts and "measurement starts" in texts
+    assert len([r for (e, _), rows in whole.items() if e == "/world/trails" for r in rows]) == 120
+    for size in (1, 7):
+        assert _content(save_rrd(open_log(log, stream=True), tmp_path / f"b{size}.rrd", size)) == whole, size
