@@ -73,6 +73,7 @@ def main(argv: list[str] | None = None) -> None:
         click.echo("netsim: aborted", err=True)
         sys.exit(1)
     except signals.Interrupted as stop:
+        signals.acknowledge()
         click.echo("netsim: interrupted", err=True)
         sys.exit(stop.code)
     except MemoryError:  # a limit below the estimate (ulimit, a container) or a full machine

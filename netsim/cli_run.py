@@ -17,7 +17,7 @@ from netsim.engine import RunResult, Simulation, World, build_world
 from netsim.errors import ConfigError, OutputError
 from netsim.outputs import free_name
 from netsim.record.sink import NullSink, Sink
-from netsim.signals import Interrupted, interruptible, interruption, shielded
+from netsim.signals import Interrupted, acknowledge, interruptible, interruption, shielded
 
 
 def default_log_path(loaded: LoadedScenario) -> Path:
@@ -134,6 +134,7 @@ def run_command(
                         raise
                     raise stop from None
             except Interrupted as stop:
+                acknowledge()
                 with shielded():  # a second Ctrl-C must not cut the close
                     sink.close()
                 where = f"; log finished up to the interruption: {log_path}" if log_path else ""

@@ -18,7 +18,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from netsim.signals import Interrupted, interruptible
+from netsim.signals import Interrupted, acknowledge, interruptible
 from netsim.sweep import Sweep, load_sweep, run_sweep
 from netsim.sweep.runner import claim_folder, point_summaries, read_rows, scheduler_address
 
@@ -79,6 +79,7 @@ def sweep_command(
         with interruptible():
             ran, skipped, failed = _run(sw, out, workers, scheduler, keep_logs, serial, err, t0, force_new)
     except Interrupted as stop:
+        acknowledge()
         err.print(
             f"netsim: interrupted; finished runs are in {out / 'results.csv'} "
             f"(and results.parquet); run the same command again to resume"

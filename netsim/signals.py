@@ -26,6 +26,7 @@ class Interrupted(BaseException):
         self.code = code
 
 
+REDELIVER_S = 10.0  # an Interrupted nobody acknowledged by then is delivered again
 _depth = 0  # nesting of critical / shielded sections
 _pending: int | None = None  # a signal held while in one
 _stopping = False  # Interrupted was raised: later signals are held (the command is finishing up)
@@ -39,7 +40,54 @@ def _raise(signum: int, frame: FrameType | None) -> None:
     if _in_hook(frame):  # raised here it would be dropped too; the hook delivers one again
         return
     _stopping = True
+    _watchdog.arm(signum)
     raise Interrupted(128 + signum)
+
+
+class _Watchdog:
+    """Delivers a signal again when the :class:`Interrupted` it raised was swallowed: C code
+    that clears a pending exception (an error path that calls ``PyErr_Clear``) would leave the
+    command running on with every later signal held, a Ctrl-C that does nothing. A command
+    that catches its Interrupted calls :func:`acknowledge`; leaving :func:`interruptible`
+    counts too. One thread, started once: a thread is never started from a signal handler
+    (that could deadlock on the threading module's own locks)."""
+
+    def __init__(self) -> None:
+        self.armed = threading.Event()
+        self.done = threading.Event()
+        self.signum = 0
+        self.thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        if self.thread is None:
+            self.thread = threading.Thread(target=self._run, name="netsim-signal-watchdog", daemon=True)
+            self.thread.start()
+
+    def arm(self, signum: int) -> None:
+        self.signum = signum
+        self.done.clear()
+        self.armed.set()
+
+    def disarm(self) -> None:
+        self.done.set()
+
+    def _run(self) -> None:
+        global _stopping
+        while True:
+            self.armed.wait()
+            self.armed.clear()
+            if not self.done.wait(REDELIVER_S) and _stopping:
+                _stopping = False  # the held state it left behind: let the signal raise again
+                os.kill(os.getpid(), self.signum)
+
+
+_watchdog = _Watchdog()
+
+
+def acknowledge() -> None:
+    """The command has caught its :class:`Interrupted` and is finishing up: the signal need
+    not be delivered again."""
+    _watchdog.disarm()
 
 
 def _unraisable(info: sys.UnraisableHookArgs) -> None:
@@ -93,11 +141,13 @@ def interruption(exc: BaseException) -> Interrupted | None:
 def _reset() -> None:
     global _pending, _stopping
     _pending, _stopping = None, False
+    _watchdog.disarm()
 
 
 def install() -> None:
     """From now on SIGINT and SIGTERM raise :class:`Interrupted` (the CLI's first act)."""
     _reset()
+    _watchdog.start()
     sys.unraisablehook = _unraisable
     for s in SIGNALS:
         signal.signal(s, _raise)
@@ -105,6 +155,7 @@ def install() -> None:
 
 def ignore() -> None:
     """SIGINT and SIGTERM are ignored from now on (a command on its way out)."""
+    _watchdog.disarm()
     for s in SIGNALS:
         signal.signal(s, signal.SIG_IGN)
 
@@ -113,10 +164,12 @@ def ignore() -> None:
 def interruptible() -> Iterator[None]:
     """Within the block, SIGINT and SIGTERM raise :class:`Interrupted` (handlers restored after)."""
     _reset()
+    _watchdog.start()
     old = {s: signal.signal(s, _raise) for s in SIGNALS}
     try:
         yield
     finally:
+        _watchdog.disarm()  # an Interrupted that leaves the block was not swallowed
         for s, h in old.items():
             signal.signal(s, h)
 

@@ -22,7 +22,7 @@ from typing import Any
 from netsim.errors import NetsimError, printable
 from netsim.log.reader import open_log
 from netsim.outputs import AtomicFile, free_name
-from netsim.signals import Interrupted, interruptible
+from netsim.signals import Interrupted, acknowledge, interruptible
 from replay.convert import save_rrd
 
 
@@ -97,6 +97,7 @@ def replay_command(
             save_rrd(run, out.partial)
             out.commit()
     except Interrupted as stop:
+        acknowledge()
         print(f"netsim: interrupted; the recording so far is in {out.abandon()}", file=sys.stderr)
         return stop.code
     except OSError as exc:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import statistics
 import subprocess
 import sys
@@ -205,6 +206,23 @@ def bench_run() -> None:
                 walls.append(time.perf_counter() - t0)
         wall = statistics.median(walls)
         print(f"  {kind:10s} {wall:7.2f}s {sim_s / wall:6.0f}x")
+
+
+def bench_megacity(sim_s: float = 30.0) -> None:
+    """Where the megacity's wall time goes, log and Foxglove scene written (one run)."""
+    import tempfile
+
+    from netsim.config import load_scenario
+
+    loaded = load_scenario(ROOT / "scenarios" / "megacity.toml", [f"scenario.duration_s={sim_s}"])
+    names = ("plan", "associate", "move", "measure", "collect", "log writing")
+    print(f"netsim run scenarios/megacity.toml, {sim_s:.0f} simulated s, log and scene written (one run)")
+    print(f"  {'wall':>8s} {'RTF':>6s}  " + " ".join(f"{n:>11s}" for n in names))
+    with tempfile.TemporaryDirectory() as d:
+        wall, parts = _timed_run(loaded.config, loaded, Path(d) / "megacity.mcap")
+        size = (Path(d) / "megacity.mcap").stat().st_size / 1e6
+    cols = " ".join(f"{parts.get(n, 0.0) / wall:>11.1%}" for n in names)
+    print(f"  {wall:7.2f}s {sim_s / wall:5.2f}x  {cols}   ({size:.0f} MB log)")
 
 
 def plan_snapshot(served: int, reach: float | None = None, seed: int = 0):
@@ -551,10 +569,61 @@ def bench_replay() -> None:
         log = Path(d) / "urban.mcap"
         netsim_run(log, "planner.kind=exact")
         t_read = median_time(lambda: open_log(log), repeat=5, number=1)
-        run = open_log(log)
+        run = open_log(log, stream=True)  # as netsim replay reads it: streamed, so the conversion reads too
         t_conv = median_time(lambda: save_rrd(run, Path(d) / "urban.rrd"), repeat=5, number=1)
         size = (Path(d) / "urban.rrd").stat().st_size / 1e6
-    print(f"  read the log {fmt(t_read)}, convert and write {fmt(t_conv)} ({size:.1f} MB .rrd)")
+    print(f"  read the whole log {fmt(t_read)}; stream, convert and write {fmt(t_conv)} ({size:.1f} MB .rrd)")
+
+
+def _child(cmd: list[str]) -> tuple[float, float]:
+    """Run ``cmd`` (quietly); its wall time (s) and its own peak RSS (MiB, from wait4)."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode:
+        raise SystemExit(f"{' '.join(cmd)}: exit {proc.returncode}")
+    return wall, usage.ru_maxrss / 1024
+
+
+def bench_logs() -> None:
+    """``netsim analyze`` and ``netsim replay --save`` of a big log, each in a fresh process.
+    $NETSIM_BENCH_LOG names the log (docs/performance.md: the megacity's 600 s); without it,
+    30 simulated s of scenarios/megacity.toml are run first."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        given = os.environ.get("NETSIM_BENCH_LOG")
+        log = Path(given) if given else Path(d) / "megacity.mcap"
+        if not given:
+            print(
+                "running 30 simulated s of scenarios/megacity.toml for its log"
+                " ($NETSIM_BENCH_LOG names another)"
+            )
+            megacity = str(ROOT / "scenarios" / "megacity.toml")
+            cmd = [
+                sys.executable,
+                "-m",
+                "netsim",
+                "run",
+                megacity,
+                "-q",
+                "--duration",
+                "30",
+                "--out",
+                str(log),
+            ]
+            subprocess.run(cmd, check=True)
+        size = log.stat().st_size / 1e9
+        print(f"reading a {size:.2f} GB log ({log.name}), each command in a fresh process, once")
+        net = [sys.executable, "-m", "netsim"]
+        for name, cmd in (
+            ("netsim analyze", [*net, "analyze", str(log)]),
+            ("netsim replay --save", [*net, "replay", str(log), "--save", str(Path(d) / "out.rrd")]),
+        ):
+            wall, peak = _child(cmd)
+            print(f"  {name:22s} {wall:7.1f} s, peak RSS {peak:6.0f} MiB")
 
 
 def bench_sweep() -> None:
@@ -881,6 +950,8 @@ BENCHES: dict[str, Callable[[], None]] = {
     "log": bench_log,
     "sweep": bench_sweep,
     "replay": bench_replay,
+    "logs": bench_logs,
+    "megacity": bench_megacity,
     "geometry": bench_geometry,
     "plan": bench_plan,
     "run": bench_run,

@@ -17,6 +17,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import orjson
 
 from netsim.record.records import BuildingsRecord, LinkState, UavState, UeState
 
@@ -172,13 +173,18 @@ USER_SIZE = {"x": 3.0, "y": 3.0, "z": 3.0}
 UAV_SIZE = {"x": 8.0, "y": 8.0, "z": 2.0}
 _IDENTITY = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
 _ORIGIN = {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": _IDENTITY}
+# a user's colour as JSON, by code: a URLLC state's index, or -2 (eMBB, unserved), -1 (served)
+_COLOR_CODE = {**{state: k for k, state in enumerate(URLLC_COLORS)}, "embb": -2}
+_COLOR_BY_CODE = np.array(
+    [orjson.dumps(c) for c in (*URLLC_COLORS.values(), EMBB_UNSERVED, EMBB_SERVED)], dtype=object
+)
 
 
 def _time(t_ns: int) -> dict[str, int]:
     return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
 
 
-def _entity(t_ns: int, ident: str, **primitives: list[Any]) -> dict[str, Any]:
+def _entity(t_ns: int, ident: str, **primitives: list[Any] | orjson.Fragment) -> dict[str, Any]:
     out: dict[str, Any] = {
         "timestamp": _time(t_ns),
         "frame_id": FRAME,
@@ -196,8 +202,48 @@ def _pose(x: float, y: float, z: float) -> dict[str, Any]:
     return {"position": {"x": x, "y": y, "z": z}, "orientation": _IDENTITY}
 
 
-def _points(xyz: np.ndarray) -> list[dict[str, float]]:
-    return [{"x": x, "y": y, "z": z} for x, y, z in xyz.tolist()]
+def _numbers(values: np.ndarray) -> list[bytes]:
+    """Each number as orjson writes it (the bytes a dict holding it would get)."""
+    return orjson.dumps(values.tolist())[1:-1].split(b",") if len(values) else []
+
+
+BLOCK = 50_000  # objects whose text is built at a time (the city's 2 million corners too)
+
+
+def _objects(parts: list[bytes | np.ndarray]) -> orjson.Fragment:
+    """A JSON array of n objects, each the concatenation of ``parts``: a constant piece of
+    text, n numbers (each as orjson writes it) or n pieces of text (an object array). The same
+    bytes as orjson's for the list of dicts, at a fraction of the cost of building those dicts
+    (20,000 users a tick); built BLOCK objects at a time, so the pieces never outweigh the text."""
+    n = next((len(p) for p in parts if isinstance(p, np.ndarray)), 0)
+    if n == 0:
+        return orjson.Fragment(b"[]")
+    width = len(parts) + 1
+    blocks = []
+    for lo in range(0, n, BLOCK):
+        m = min(n, lo + BLOCK) - lo
+        pieces: list[bytes] = [b","] * (width * m)
+        for k, part in enumerate(parts):
+            if isinstance(part, bytes):
+                pieces[k::width] = [part] * m
+            elif part.dtype == object:
+                pieces[k::width] = part[lo : lo + m].tolist()
+            else:
+                pieces[k::width] = _numbers(part[lo : lo + m])
+        blocks.append(b"".join(pieces[:-1]))
+    return orjson.Fragment(b"[" + b",".join(blocks) + b"]")
+
+
+def _points(xyz: np.ndarray) -> orjson.Fragment:
+    """foxglove.Point3 for each row of ``xyz`` (n, 3), as JSON."""
+    p = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
+    return _objects([b'{"x":', p[:, 0], b',"y":', p[:, 1], b',"z":', p[:, 2], b"}"])
+
+
+def _colors(rgba: np.ndarray) -> orjson.Fragment:
+    """foxglove.Color for each row of ``rgba`` (n, 4), as JSON."""
+    c = np.asarray(rgba, dtype=np.float64).reshape(-1, 4)
+    return _objects([b'{"r":', c[:, 0], b',"g":', c[:, 1], b',"b":', c[:, 2], b',"a":', c[:, 3], b"}"])
 
 
 def buildings_update(rec: BuildingsRecord, cap_m: float) -> dict[str, Any]:
@@ -233,7 +279,7 @@ def buildings_update(rec: BuildingsRecord, cap_m: float) -> dict[str, Any]:
         "pose": _ORIGIN,
         "points": _points(points),
         "color": _color(0.6, 0.6, 0.65),
-        "colors": [{"r": r, "g": g, "b": b, "a": a} for r, g, b, a in colors.tolist()],
+        "colors": _colors(colors),
         "indices": [],
     }
     return {"deletions": [], "entities": [_entity(rec.time_ns, "buildings", triangles=[tri])]}
@@ -246,16 +292,27 @@ def scene_update(ue: UeState, uav: UavState, link: LinkState, radius_m: float) -
     t = ue.time_ns
     served = np.zeros(len(ue.id), dtype=bool)
     served[link.ue] = True
-    users = [
-        {
-            "pose": _pose(x, y, z),
-            "size": USER_SIZE,
-            "color": URLLC_COLORS.get(state) or (EMBB_SERVED if on else EMBB_UNSERVED),
-        }
-        for x, y, z, state, on in zip(
-            ue.x.tolist(), ue.y.tolist(), ue.z.tolist(), ue.outage, served.tolist(), strict=True
-        )
-    ]
+    # each user's SpherePrimitive: {"pose": _pose(x, y, z), "size": USER_SIZE, "color": ...}
+    code = np.fromiter(map(_COLOR_CODE.__getitem__, ue.outage), np.int64, len(ue.outage))
+    embb = code < 0
+    code[embb] += served[embb]  # an eMBB user: -2 unserved, -1 served
+    users = _objects(
+        [
+            b'{"pose":{"position":{"x":',
+            ue.x,
+            b',"y":',
+            ue.y,
+            b',"z":',
+            ue.z,
+            b'},"orientation":'
+            + orjson.dumps(_IDENTITY)
+            + b'},"size":'
+            + orjson.dumps(USER_SIZE)
+            + b',"color":',
+            _COLOR_BY_CODE[code],
+            b"}",
+        ]
+    )
     ground = float(ue.z[0]) if len(ue.z) else 0.0
     disk = {"x": 2.0 * radius_m, "y": 2.0 * radius_m, "z": 0.2}
     cubes, texts, disks = [], [], []
@@ -295,7 +352,8 @@ def scene_update(ue: UeState, uav: UavState, link: LinkState, radius_m: float) -
     ends = np.empty((2 * len(link.ue), 3))
     ends[0::2] = np.column_stack([uav.x[row], uav.y[row], uav.z[row]])
     ends[1::2] = np.column_stack([ue.x[link.ue], ue.y[link.ue], ue.z[link.ue]])
-    colors = [c for v in link.los.tolist() for c in ((LOS_LINK,) * 2 if v else (NLOS_LINK,) * 2)]
+    los_rgba = np.array([[LOS_LINK[c] for c in "rgba"], [NLOS_LINK[c] for c in "rgba"]])
+    colors = _colors(np.repeat(np.where(link.los[:, None], los_rgba[0], los_rgba[1]), 2, axis=0))
     lines = [
         {
             "type": 2,  # LINE_LIST: one segment per served user

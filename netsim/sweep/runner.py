@@ -25,6 +25,7 @@ from typing import Any
 
 from netsim.analysis.summary import RunSummary
 from netsim.errors import NetsimError, OutputError, printable
+from netsim.signals import Interrupted, acknowledge
 from netsim.sweep.spec import Sweep, Task, point_identity
 
 METRICS = tuple(RunSummary.__dataclass_fields__)
@@ -235,6 +236,9 @@ def dask_results(
                     **{m: math.nan for m in METRICS},
                 }
                 yield row
+    except Interrupted:
+        acknowledge()  # caught: the cluster's close below may take seconds
+        raise
     finally:
         client.close()
         if cluster is not None:

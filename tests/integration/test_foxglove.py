@@ -117,10 +117,20 @@ def test_the_scene_shows_what_the_records_say(campus_log):
         assert ents["users"]["timestamp"] == {"sec": ue["time_ns"] // 10**9, "nsec": ue["time_ns"] % 10**9}
         spheres = ents["users"]["spheres"]
         assert [s["pose"]["position"]["x"] for s in spheres] == ue["x"]
-        for s, state in zip(spheres, ue["outage"], strict=True):
+        served = set(link["ue"])
+        for i, (s, state) in enumerate(zip(spheres, ue["outage"], strict=True)):
             c = s["color"]
             if state in colors:  # URLLC: by state; eMBB: blue served, grey not
                 assert (c["r"], c["g"], c["b"]) == colors[state]
+            else:
+                assert (c["r"], c["g"], c["b"]) == ((0.15, 0.40, 0.95) if i in served else (0.55, 0.55, 0.60))
+            assert s["size"] == {"x": 3.0, "y": 3.0, "z": 3.0}
+            assert s["pose"]["orientation"] == {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+        line = ents["links"]["lines"][0]
+        want = [
+            (0.20, 0.85, 0.30, 0.9) if v else (0.60, 0.60, 0.60, 0.9) for v in link["los"] for _ in (0, 1)
+        ]
+        assert [(c["r"], c["g"], c["b"], c["a"]) for c in line["colors"]] == want
         segs = ents["links"]["lines"][0]["points"]
         assert len(segs) == 2 * len(link["ue"])
         for k, (i, j) in enumerate(zip(link["ue"], link["uav"], strict=True)):

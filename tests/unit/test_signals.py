@@ -158,3 +158,38 @@ def test_a_signal_inside_a_compiled_kernel_is_still_a_signal():
     loop = ValueError("x")
     loop.__context__ = loop  # a cycle does not hang
     assert interruption(loop) is None
+
+
+_SWALLOWED = """
+import os, signal, sys, threading, time
+from netsim import signals
+
+signals.REDELIVER_S = 0.5
+signals.install()
+threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()
+try:
+    time.sleep(5)
+except signals.Interrupted:
+    if sys.argv[1] == "acknowledge":
+        signals.acknowledge()
+    # else: swallowed, as C code that clears the error would
+t0 = time.monotonic()
+try:
+    while time.monotonic() - t0 < 3:
+        time.sleep(0.01)
+    print("ran on")
+except signals.Interrupted as stop:
+    print("delivered again", stop.code)
+"""
+
+
+@pytest.mark.parametrize(("mode", "want"), [("swallow", "delivered again 130"), ("acknowledge", "ran on")])
+def test_a_swallowed_interruption_is_delivered_again(mode, want):
+    """An Interrupted that C code swallowed would leave the command running with every later
+    signal held (a Ctrl-C that does nothing): unacknowledged, the signal comes again; a command
+    that caught it (and acknowledged) finishes up in peace."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _SWALLOWED, mode], capture_output=True, text=True, timeout=30)
+    assert out.stdout.strip() == want, out.stderr

@@ -1,0 +1,94 @@
+"""The Foxglove scene's JSON, built as text (``netsim.record.foxglove``), against the same
+message built as plain dicts here: equal bytes, on a tick small enough to write out."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import orjson
+
+from netsim.record import foxglove
+from netsim.record.records import LinkState, UavState, UeState
+
+Q = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+
+
+def pose(x, y, z):
+    return {"position": {"x": x, "y": y, "z": z}, "orientation": Q}
+
+
+def rgba(r, g, b, a=1.0):
+    return {"r": r, "g": g, "b": b, "a": a}
+
+
+def tick():
+    t = 1_500_000_000
+    ue = UeState(
+        t,
+        np.arange(4),
+        ("urllc", "embb", "embb", "urllc"),
+        np.array([1.25, 2.0, 3.1, 1e-7]),
+        np.array([10.0, 20.5, 30.0, 40.0]),
+        np.full(4, 1.5),
+        np.zeros(4),
+        np.zeros(4),
+        ("rate", "embb", "embb", "unserved"),
+    )
+    ones = np.ones(2)
+    uav = UavState(
+        t, np.arange(2), np.array([5.0, 6.0]), np.array([7.0, 8.0]), np.full(2, 40.0), ones, ones,
+        ones, ones, np.array([8, 8]), np.array([2, 0]), ones, ones, ones, ("air", "returning"),
+    )  # fmt: skip
+    link = LinkState(
+        t, np.array([0, 1]), np.array([0, 0]), np.array([True, False]), ones, ones, ones,
+        np.array([False, False]), ones, ones,
+    )  # fmt: skip
+    return ue, uav, link
+
+
+def test_the_users_and_links_are_the_dicts_they_stand_for():
+    ue, uav, link = tick()
+    got = orjson.dumps(foxglove.scene_update(ue, uav, link, 60.0))
+    size = {"x": 3.0, "y": 3.0, "z": 3.0}
+    users = [
+        {"pose": pose(1.25, 10.0, 1.5), "size": size, "color": rgba(0.85, 0.20, 0.75)},  # URLLC, rate
+        {"pose": pose(2.0, 20.5, 1.5), "size": size, "color": rgba(0.15, 0.40, 0.95)},  # eMBB, served
+        {"pose": pose(3.1, 30.0, 1.5), "size": size, "color": rgba(0.55, 0.55, 0.60)},  # eMBB, not
+        {"pose": pose(1e-7, 40.0, 1.5), "size": size, "color": rgba(0.90, 0.10, 0.10)},  # unserved
+    ]
+    los, nlos = rgba(0.20, 0.85, 0.30, 0.9), rgba(0.60, 0.60, 0.60, 0.9)
+    points = [
+        {"x": 5.0, "y": 7.0, "z": 40.0},  # UAV 0 to user 0, LoS
+        {"x": 1.25, "y": 10.0, "z": 1.5},
+        {"x": 5.0, "y": 7.0, "z": 40.0},  # UAV 0 to user 1, NLoS
+        {"x": 2.0, "y": 20.5, "z": 1.5},
+    ]
+    doc = json.loads(got)
+    ents = {e["id"]: e for e in doc["entities"]}
+    assert ents["users"]["spheres"] == users
+    assert ents["links"]["lines"][0]["points"] == points
+    assert ents["links"]["lines"][0]["colors"] == [los, los, nlos, nlos]
+    # the same bytes orjson writes for those dicts (numbers formatted alike)
+    want = orjson.dumps({**doc, "entities": [{**e} for e in doc["entities"]]})
+    assert got == want
+    assert b'"x":1e-7' in got
+
+
+def test_no_users_no_links():
+    ue, uav, link = tick()
+    none = UeState(
+        ue.time_ns, *(np.zeros(0, int) if k == 0 else () if k in (1, 7) else np.zeros(0) for k in range(8))
+    )
+    empty = LinkState(link.time_ns, *(np.zeros(0, int) if k < 2 else np.zeros(0) for k in range(9)))
+    doc = json.loads(orjson.dumps(foxglove.scene_update(none, uav, empty, 60.0)))
+    ents = {e["id"]: e for e in doc["entities"]}
+    assert ents["users"]["spheres"] == [] and ents["links"]["lines"][0]["points"] == []
+    assert ents["links"]["lines"][0]["colors"] == []
+
+
+def test_the_text_is_the_same_built_a_block_at_a_time(monkeypatch):
+    ue, uav, link = tick()
+    whole = orjson.dumps(foxglove.scene_update(ue, uav, link, 60.0))
+    monkeypatch.setattr(foxglove, "BLOCK", 3)  # 4 users and 4 link ends: two blocks each
+    assert orjson.dumps(foxglove.scene_update(ue, uav, link, 60.0)) == whole
