@@ -123,7 +123,12 @@ def hit_box(px, py, pz, qx, qy, qz, boxes, j, use_z):
     """Closed test of the segment against box ``boxes[j]``; ``use_z = False`` is the
     footprint-only (2-D) test."""
     px, py, pz, qx, qy, qz = _canonical(px, py, pz, qx, qy, qz, use_z)
-    dx, dy, dz = qx - px, qy - py, qz - pz
+    return _hit_box_canonical(px, py, pz, qx - px, qy - py, qz - pz, boxes, j, use_z)
+
+
+@_inline
+def _hit_box_canonical(px, py, pz, dx, dy, dz, boxes, j, use_z):
+    """:func:`hit_box` for a segment already in canonical order, from p along d = q − p."""
     if dx != 0.0 and dy != 0.0 and (dz != 0.0 or not use_z):
         # no axis-parallel component (the common case): branch-free min/max, as numpy's fast path
         a, b = (boxes[j, 0] - px) / dx, (boxes[j, 3] - px) / dx
@@ -177,18 +182,52 @@ def _cell_range(lo, hi, cell_m, n):
 
 
 @_jit
-def _hits_any(px, py, pz, qx, qy, qz, use_z, obs):
-    """Does the segment touch any obstacle in the index cells of its bounding box?
+def _below(px, py, pz, qx, qy, qz, top):
+    """The x and y ranges of the part of the segment at or below height ``top`` (nothing
+    above it can touch a building no taller), widened by a margin far above rounding;
+    (inf, -inf, ...) when the whole segment is above."""
+    dz = qz - pz
+    t0, t1 = 0.0, 1.0
+    if dz > 0.0:
+        t1 = min(1.0, (top - pz) / dz)
+    elif dz < 0.0:
+        t0 = max(0.0, (top - pz) / dz)
+    elif pz > top:
+        t1 = -1.0
+    if t0 > t1 + 1e-12:
+        return np.inf, -np.inf, np.inf, -np.inf
+    t0, t1 = max(0.0, t0 - 1e-9), min(1.0, t1 + 1e-9)
+    ax, bx = px + t0 * (qx - px), px + t1 * (qx - px)
+    ay, by = py + t0 * (qy - py), py + t1 * (qy - py)
+    ex = 1e-9 * (1.0 + abs(px) + abs(qx))
+    ey = 1e-9 * (1.0 + abs(py) + abs(qy))
+    return min(ax, bx) - ex, max(ax, bx) + ex, min(ay, by) - ey, max(ay, by) + ey
+
+
+@_inline
+def _hits_any(px, py, pz, qx, qy, qz, use_z, obs, box_top):
+    """Does the segment touch any obstacle in the index cells of its bounding box? (With
+    heights, of the bounding box of its part at or below ``box_top``, the tallest box.)
 
     (Boxes and prisms have a loop each: one loop over both kinds measured ~15 % slower.)"""
     boxes, cm, nx, ny, start, items, tri, height, _b, pcm, pnx, pny, pstart, pitems = obs
     if len(boxes):
-        ix0, ix1 = _cell_range(min(px, qx), max(px, qx), cm, nx)
-        iy0, iy1 = _cell_range(min(py, qy), max(py, qy), cm, ny)
+        if use_z:
+            x0, x1, y0, y1 = _below(px, py, pz, qx, qy, qz, box_top)
+        else:
+            x0, x1, y0, y1 = min(px, qx), max(px, qx), min(py, qy), max(py, qy)
+        if x0 > x1:  # above every box
+            ix0, ix1, iy0, iy1 = 0, -1, 0, -1
+        else:
+            ix0, ix1 = _cell_range(x0, x1, cm, nx)
+            iy0, iy1 = _cell_range(y0, y1, cm, ny)
+        # canonical order once for all the boxes (hit_box's arithmetic, per box the same)
+        cx, cy, cz, ux, uy, uz = _canonical(px, py, pz, qx, qy, qz, use_z)
+        ux, uy, uz = ux - cx, uy - cy, uz - cz
         for ix in range(ix0, ix1 + 1):
             for iy in range(iy0, iy1 + 1):
                 for k in range(start[ix * ny + iy], start[ix * ny + iy + 1]):
-                    if hit_box(px, py, pz, qx, qy, qz, boxes, items[k], use_z):
+                    if _hit_box_canonical(cx, cy, cz, ux, uy, uz, boxes, items[k], use_z):
                         return True
     if len(tri):
         ix0, ix1 = _cell_range(min(px, qx), max(px, qx), pcm, pnx)
@@ -207,10 +246,14 @@ def blocked_segments(p, q, obs):
     m = p.shape[0]
     use_z = p.shape[1] == 3
     out = np.zeros(m, dtype=np.bool_)
+    boxes = obs[0]
+    box_top = -np.inf
+    for j in range(len(boxes)):
+        box_top = max(box_top, boxes[j, 5])
     for k in range(m):
         pz = p[k, 2] if use_z else 0.0
         qz = q[k, 2] if use_z else 0.0
-        out[k] = _hits_any(p[k, 0], p[k, 1], pz, q[k, 0], q[k, 1], qz, use_z, obs)
+        out[k] = _hits_any(p[k, 0], p[k, 1], pz, q[k, 0], q[k, 1], qz, use_z, obs, box_top)
     return out
 
 
