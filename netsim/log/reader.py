@@ -215,6 +215,7 @@ class RunLog:
         except OSError as exc:
             raise LogFormatError(f"{p}: cannot read: {exc.strerror}") from None
         truncated, problem = False, ""
+        known = 0  # messages of netsim's topics in the whole chunks (read or not)
         with f:
             channels: dict[int, str] = {}
             try:
@@ -225,12 +226,17 @@ class RunLog:
                         for r in breakup_chunk(rec, validate_crc=True):  # whole chunk or nothing
                             if isinstance(r, Channel):
                                 channels[r.id] = r.topic
-                            elif isinstance(r, Message) and channels.get(r.channel_id) in wanted:
-                                decoded.append((channels[r.channel_id], orjson.loads(r.data)))
+                            elif isinstance(r, Message) and channels.get(r.channel_id) in _BY_TOPIC:
+                                known += 1
+                                if channels[r.channel_id] in wanted:
+                                    decoded.append((channels[r.channel_id], orjson.loads(r.data)))
                     elif isinstance(rec, Channel):
                         channels[rec.id] = rec.topic
                         continue
-                    elif isinstance(rec, Message) and channels.get(rec.channel_id) in wanted:
+                    elif isinstance(rec, Message) and channels.get(rec.channel_id) in _BY_TOPIC:
+                        known += 1
+                        if channels[rec.channel_id] not in wanted:
+                            continue
                         decoded = [(channels[rec.channel_id], orjson.loads(rec.data))]
                     else:
                         continue
@@ -250,9 +256,8 @@ class RunLog:
             self.truncated, self.problem = True, problem
             if not self._warned:
                 self._warned = True
-                n = sum(seen.values())
                 log.warning(
-                    "%s: incomplete log (%s), read %d messages up to its last whole chunk", p, problem, n
+                    "%s: incomplete log (%s), read %d messages up to its last whole chunk", p, problem, known
                 )
 
     def _check(

@@ -145,3 +145,22 @@ def test_whole_numbers_in_a_float_field_are_read_as_floats(logged, tmp_path):
         states = list(open_log(out, stream=stream).records({UeState.topic}))
         assert states and all(s.x.dtype == np.float64 and s.z.dtype == np.float64 for s in states)
         assert states[0].x.tolist() == [float(round(v)) for v in logged[1].topic(UeState.topic)[0].x]
+
+
+def test_a_cut_log_warns_once_with_the_same_count_whatever_is_read(logged, tmp_path, caplog):
+    path = logged[0]
+    cut = tmp_path / "cut.mcap"
+    blob = path.read_bytes()
+    cut.write_bytes(blob[: len(blob) * 2 // 3])
+
+    def warnings(read) -> list[str]:
+        caplog.clear()
+        with caplog.at_level("WARNING", logger="netsim"):
+            read()
+        return [r.getMessage() for r in caplog.records if "incomplete log" in r.getMessage()]
+
+    (whole,) = warnings(lambda: open_log(cut))
+    streamed = open_log(cut, stream=True)
+    assert warnings(lambda: list(streamed.records({MetricsRecord.topic}))) == [whole]  # a topic only
+    assert warnings(lambda: list(streamed.records())) == []  # once per log
+    assert streamed.truncated
