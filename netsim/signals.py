@@ -56,6 +56,7 @@ class _Watchdog:
         self.armed = threading.Event()
         self.done = threading.Event()
         self.signum = 0
+        self.again = False  # the signal in flight is its own: not a new interruption
         self.thread: threading.Thread | None = None
 
     def start(self) -> None:
@@ -64,6 +65,9 @@ class _Watchdog:
             self.thread.start()
 
     def arm(self, signum: int) -> None:
+        if self.again:  # the one delivery again: once per interruption
+            self.again = False
+            return
         self.signum = signum
         self.done.clear()
         self.armed.set()
@@ -76,7 +80,11 @@ class _Watchdog:
         while True:
             self.armed.wait()
             self.armed.clear()
-            if not self.done.wait(REDELIVER_S) and _stopping:
+            if self.done.wait(REDELIVER_S) or self.armed.is_set():
+                continue  # acknowledged, or a new interruption: its own wait
+            # still held, and still ours to raise (not after the command's scope ended)
+            if _stopping and signal.getsignal(self.signum) is _raise:
+                self.again = True
                 _stopping = False  # the held state it left behind: let the signal raise again
                 os.kill(os.getpid(), self.signum)
 
@@ -141,6 +149,7 @@ def interruption(exc: BaseException) -> Interrupted | None:
 def _reset() -> None:
     global _pending, _stopping
     _pending, _stopping = None, False
+    _watchdog.again = False
     _watchdog.disarm()
 
 
@@ -185,6 +194,7 @@ def critical() -> Iterator[None]:
         _depth -= 1
     if _depth == 0 and _pending is not None and not _stopping:
         signum, _pending, _stopping = _pending, None, True
+        _watchdog.arm(signum)
         raise Interrupted(128 + signum)
 
 

@@ -105,6 +105,8 @@ def replay_command(
         raise ReplayError(f"{target}: cannot write the recording: {exc.strerror or exc}") from None
     except NetsimError:  # a malformed message, found as the log is streamed: no recording
         out.abandon().unlink(missing_ok=True)
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
         raise
     took = time.perf_counter() - t0
     if save is not None or not (serve or spawn or has_display()):

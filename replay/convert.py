@@ -199,12 +199,23 @@ def write_recording(run: RunLog, rec: rr.RecordingStream, batch_ticks: int | Non
     size = batch_ticks or max(1, BATCH_USER_TICKS // max(sc.users.count, 1))
     carry = Carry()
     for batch in batches(run, size):
+        _whole_ticks(batch)
         if batch.times:
             _write_batch(run, rec, batch, carry)
             carry.first_tick += len(batch.times)
             carry.tick_times += batch.times
     if carry.tick_times:
         _write_series(run, rec, carry)
+
+
+def _whole_ticks(batch: Batch) -> None:
+    """Keep the ticks that have both their users' and their UAVs' state (a log cut between
+    the two, as a killed run's often is, ends with a tick that has only the first)."""
+    uav_at = {m["time_ns"]: m for m in batch.by_topic["/uav/state"]}
+    ue = [m for m in batch.by_topic["/ue/state"] if m["time_ns"] in uav_at]
+    batch.by_topic["/ue/state"] = ue
+    batch.by_topic["/uav/state"] = [uav_at[m["time_ns"]] for m in ue]
+    batch.times = [m["time_ns"] for m in ue]
 
 
 def _buildings(run: RunLog, rec: rr.RecordingStream) -> None:
@@ -395,8 +406,11 @@ def _write_batch(run: RunLog, rec: rr.RecordingStream, batch: Batch, carry: Carr
         )
 
     # -- the series' values: sent whole at the end (a few numbers per tick) --------------------
-    met = msgs["/metrics"]
-    carry.metric_rows += (k0 + np.searchsorted(times, [m["time_ns"] for m in met])).tolist()
+    rows_m = np.searchsorted(times, np.array([m["time_ns"] for m in msgs["/metrics"]], dtype=np.int64))
+    met = [
+        m for m, r in zip(msgs["/metrics"], rows_m.tolist(), strict=True) if r < n_ticks
+    ]  # not after the last
+    carry.metric_rows += (k0 + rows_m[rows_m < n_ticks]).tolist()
     carry.metrics += [tuple(float(m[k]) for k in SERIES_KEYS) for m in met]
 
     # -- events: handovers, URLLC outages, the end of the warm-up -----------------------------------

@@ -89,11 +89,12 @@ class BreakdownBuilder:
     def emit(self, rec: Record) -> None:
         if isinstance(rec, AssociationRecord):  # handovers count from the first epoch on
             self._associate(rec)
+        if isinstance(rec, UeState):  # who the users are, even if no tick is measured
+            self.n = len(rec.id)
+            self.kind = rec.kind
         if rec.time_ns < self.warmup_ns:
             return
         if isinstance(rec, UeState):
-            self.n = len(rec.id)
-            self.kind = rec.kind
             self.states.append(np.fromiter(map(_CODE_OF.__getitem__, rec.outage), np.int8, len(rec.outage)))
         elif isinstance(rec, LinkState):
             rate = np.zeros(self.n)

@@ -70,6 +70,7 @@ class RunLog:
     _messages: dict[str, list[dict[str, Any]]] | None = field(default=None, repr=False)
     _order: list[tuple[str, dict[str, Any]]] | None = field(default=None, repr=False)
     _warned: bool = field(default=False, repr=False)
+    _identity: tuple[int, ...] = field(default=(), repr=False)  # the file's at open (a streamed log)
 
     @property
     def seed(self) -> int:
@@ -121,6 +122,7 @@ class RunLog:
         """(topic, message) of the given topics (all known ones by default), in file order.
         With ``arrays``, a streamed log's number, boolean and string lists come as the numpy
         arrays its check built (a log in memory gives its lists as they are)."""
+        topics = _topic_set(topics)
         if arrays and self._order is None:
             return ((t, {**m, **a}) for t, m, a in self._scan(topics))
         if self._messages is not None and topics is not None and len(topics) == 1:
@@ -133,6 +135,7 @@ class RunLog:
     def records(self, topics: Collection[str] | None = None) -> Iterator[Record]:
         """Every message (of the given topics) as its typed record, in the order the engine
         emitted them."""
+        topics = _topic_set(topics)
         if self._order is not None:
             for topic, msg in self._order:
                 if topics is None or topic in topics:
@@ -146,6 +149,8 @@ class RunLog:
         if self._messages is not None:
             msgs = self._messages.get(topic)
             return msgs[0] if msgs else None
+        if topic not in _BY_TOPIC:  # never in the log: no need to read it through
+            return None
         return next((m for _, m in self.stream((topic,))), None)
 
     def table(self, topic: str) -> dict[str, np.ndarray]:
@@ -205,18 +210,26 @@ class RunLog:
     def _scan(
         self, topics: Collection[str] | None
     ) -> Iterator[tuple[str, dict[str, Any], dict[str, np.ndarray]]]:
-        """Stream the file: every message of the wanted topics, checked, with its arrays."""
+        """Stream the file: every message of the wanted topics, checked, with its arrays.
+
+        Every message of netsim's topics is decoded and checked on every pass, whatever is
+        asked for, so that a log reads the same (the same error, the same cut) whoever reads
+        it; only the wanted ones are yielded (and built into records by the caller)."""
         p = self.path
+        topics = _topic_set(topics)
         wanted = set(_BY_TOPIC) if topics is None else set(topics) & set(_BY_TOPIC)
         counts = {"users": self.scenario.users.count, "uavs": self.scenario.uavs.count}
         seen: dict[str, int] = {}
+        last: dict[str, int] = {}  # each topic's latest time
         try:
             f = open(p, "rb")
         except OSError as exc:
             raise LogFormatError(f"{p}: cannot read: {exc.strerror}") from None
         truncated, problem = False, ""
-        known = 0  # messages of netsim's topics in the whole chunks (read or not)
+        known = 0  # messages of netsim's topics in the whole chunks
         with f:
+            if self._identity and _identity(f) != self._identity:
+                raise LogFormatError(f"{p}: the file changed since it was opened (replaced or rewritten)")
             channels: dict[int, str] = {}
             try:
                 for rec in _records(f):
@@ -227,25 +240,22 @@ class RunLog:
                             if isinstance(r, Channel):
                                 channels[r.id] = r.topic
                             elif isinstance(r, Message) and channels.get(r.channel_id) in _BY_TOPIC:
-                                known += 1
-                                if channels[r.channel_id] in wanted:
-                                    decoded.append((channels[r.channel_id], orjson.loads(r.data)))
+                                decoded.append((channels[r.channel_id], orjson.loads(r.data)))
                     elif isinstance(rec, Channel):
                         channels[rec.id] = rec.topic
                         continue
                     elif isinstance(rec, Message) and channels.get(rec.channel_id) in _BY_TOPIC:
-                        known += 1
-                        if channels[rec.channel_id] not in wanted:
-                            continue
                         decoded = [(channels[rec.channel_id], orjson.loads(rec.data))]
                     else:
                         continue
+                    known += len(decoded)  # the chunk decoded whole
                     for topic, msg in decoded:
                         arrays: dict[str, np.ndarray] = {}
                         i = seen.get(topic, 0)
                         seen[topic] = i + 1
-                        self._check(topic, i, msg, counts, arrays)
-                        yield topic, msg, arrays
+                        self._check(topic, i, msg, counts, arrays, last)
+                        if topic in wanted:
+                            yield topic, msg, arrays
             except DAMAGE as exc:
                 # A cut or a flipped bit surfaces as one of these (mcap's EndOfFile and CRC
                 # errors, struct.error, zstandard.ZstdError, JSON and UTF-8 errors); all mean
@@ -261,7 +271,13 @@ class RunLog:
                 )
 
     def _check(
-        self, topic: str, i: int, msg: Any, counts: dict[str, int], arrays: dict[str, np.ndarray]
+        self,
+        topic: str,
+        i: int,
+        msg: Any,
+        counts: dict[str, int],
+        arrays: dict[str, np.ndarray],
+        last: dict[str, int],
     ) -> None:
         cls = _BY_TOPIC[topic]
         if i == 0 and isinstance(msg, dict):
@@ -273,6 +289,11 @@ class RunLog:
                     "with this version"
                 )
         bad = _message_problem(topic, cls, msg, counts, arrays)
+        if bad is None:
+            t, before = msg["time_ns"], last.get(topic, -1)
+            if t < before or (t == before and topic in _PER_TICK):
+                bad = f"time_ns {t} does not follow the previous message's {before} (times only increase)"
+            last[topic] = t
         if bad:
             raise LogFormatError(
                 f"{self.path}: {topic} message {i}: {bad}: not a log netsim wrote (tampered or "
@@ -280,10 +301,20 @@ class RunLog:
             )
 
 
+def _topic_set(topics: Collection[str] | str | None) -> frozenset[str] | None:
+    """Topics as a set; one topic given as a string is that topic (not its letters)."""
+    if topics is None:
+        return None
+    return frozenset((topics,) if isinstance(topics, str) else topics)
+
+
 def _damage(exc: BaseException) -> str:
     return (f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)[:200]
 
 
+_PER_TICK = ("/ue/state", "/uav/state", "/link/state", "/metrics")  # one message per tick
+# topics with one row per entity, ids 0..n-1 in order: (topic, field) -> users or UAVs
+_EVERY = {("/ue/state", "id"): "users", ("/uav/state", "id"): "uavs", ("/association", "ue"): "users"}
 _KINDS = {"FloatArray": "f", "IntArray": "i", "BoolArray": "b", "tuple[str, ...]": "U"}
 _DTYPES = {"FloatArray": np.float64, "IntArray": np.int64, "BoolArray": np.bool_}
 _ID_RANGES = {  # (topic, field) -> the ids' range: users or UAVs, and whether -1 (none) is allowed
@@ -407,6 +438,12 @@ def _message_problem(
             odd = next((x for x in v if x not in words), None)
             if odd is not None:
                 return f"{f.name}: {printable(str(odd), 40)!r} is none of {', '.join(sorted(words))}"
+        every = _EVERY.get((topic, f.name))
+        if every is not None and isinstance(v, list):
+            a = arrays[f.name] if arrays is not None and f.name in arrays else np.asarray(v)
+            if len(a) != counts[every] or (len(a) and not np.array_equal(a, np.arange(len(a)))):
+                n = counts[every]
+                return f"{f.name}: not the ids 0..{n - 1}, one each, in order ({every} of the scenario)"
         rng = _ID_RANGES.get((topic, f.name))
         if rng is not None and v:
             a = np.asarray(v, dtype=np.int64) if arrays is None or f.name not in arrays else arrays[f.name]
@@ -501,7 +538,14 @@ def open_log(path: str | Path, stream: bool = False) -> RunLog:
         raise LogFormatError(f"{p}: cannot read: {exc.strerror}") from None
     with f:
         run = _head(p, f)
+        run._identity = _identity(f)
     return run if stream else run.load()
+
+
+def _identity(f: Any) -> tuple[int, ...]:
+    """What tells a file from another put in its place: device, inode, size, change time."""
+    st = os.fstat(f.fileno())
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
 
 
 def _records(f: Any) -> Iterator[Any]:
@@ -518,8 +562,9 @@ def _records(f: Any) -> Iterator[Any]:
 
 
 def _head(p: Path, f: Any) -> RunLog:
-    """The header, the metadata and the attachments (netsim writes them before its first
-    chunk; a file that has them elsewhere is read to its end for them), checked."""
+    """The header and the metadata, checked, and the attachments that come before the first
+    chunk (netsim writes them all there; a file whose metadata is elsewhere is read to its
+    end for it)."""
     header: Header | None = None
     metadata: dict[str, str] | None = None
     attachments: dict[str, bytes] = {}

@@ -25,7 +25,7 @@ from typing import Any
 
 from netsim.analysis.summary import RunSummary
 from netsim.errors import NetsimError, OutputError, printable
-from netsim.signals import Interrupted, acknowledge
+from netsim.signals import acknowledge
 from netsim.sweep.spec import Sweep, Task, point_identity
 
 METRICS = tuple(RunSummary.__dataclass_fields__)
@@ -236,10 +236,8 @@ def dask_results(
                     **{m: math.nan for m in METRICS},
                 }
                 yield row
-    except Interrupted:
-        acknowledge()  # caught: the cluster's close below may take seconds
-        raise
-    finally:
+    finally:  # also when closed after an interruption outside it: the close may take seconds
+        acknowledge()
         client.close()
         if cluster is not None:
             cluster.close()
@@ -374,6 +372,7 @@ def run_sweep(
                 results.write_parquet()
                 last_parquet = time.monotonic()
     finally:  # also on SIGINT / SIGTERM: stop the cluster, keep every finished row
+        acknowledge()  # a slow close is the command finishing, not a swallowed signal
         source.close()
         results.write_parquet()
     sys.stdout.flush()

@@ -216,13 +216,13 @@ def test_words_netsim_never_writes_are_refused(topic, msg, expected):
 
     if msg is None:
         msg = {"id": [0], "kind": ["drone"], "x": [0.0], "y": [0.0], "z": [1.5], "vx": [0.0], "vy": [0.0]}
-    got = _message_problem(topic, _BY_TOPIC[topic], {"time_ns": 0, **msg}, {"users": 3, "uavs": 3})
+    got = _message_problem(topic, _BY_TOPIC[topic], {"time_ns": 0, **msg}, {"users": 1, "uavs": 1})
     assert got is not None and got.startswith(expected), got
     modes = {"id": [0], "x": [0.0], "y": [0.0], "z": [1.0], "vx": [0.0], "vy": [0.0], "target_x": [0.0]}
     modes |= {"target_y": [0.0], "capacity": [8], "served": [0], "power_w": [1.0], "energy_j": [1.0]}
     modes |= {"battery_fraction": [1.0], "mode": ["flying"]}
     got = _message_problem(
-        "/uav/state", _BY_TOPIC["/uav/state"], {"time_ns": 0, **modes}, {"users": 3, "uavs": 3}
+        "/uav/state", _BY_TOPIC["/uav/state"], {"time_ns": 0, **modes}, {"users": 1, "uavs": 1}
     )
     assert got is not None and got.startswith(
         "mode: 'flying' is none of air, landed, lost, outbound, returning"
@@ -230,7 +230,7 @@ def test_words_netsim_never_writes_are_refused(topic, msg, expected):
     modes["mode"] = ["outbound"]
     assert (
         _message_problem(
-            "/uav/state", _BY_TOPIC["/uav/state"], {"time_ns": 0, **modes}, {"users": 3, "uavs": 3}
+            "/uav/state", _BY_TOPIC["/uav/state"], {"time_ns": 0, **modes}, {"users": 1, "uavs": 1}
         )
         is None
     )

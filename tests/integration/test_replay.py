@@ -346,3 +346,26 @@ def test_a_recording_is_the_same_whatever_its_batches(tmp_path):
     assert len([r for (e, _), rows in whole.items() if e == "/world/trails" for r in rows]) == 120
     for size in (1, 7):
         assert _content(save_rrd(open_log(log, stream=True), tmp_path / f"b{size}.rrd", size)) == whole, size
+
+
+def test_a_log_cut_between_a_ticks_users_and_its_uavs_replays(tmp_path):
+    """A killed run's log often ends inside a tick (its /ue/state written, not its /uav/state):
+    the replay keeps the whole ticks and says the log is incomplete, no traceback."""
+    from log_helpers import rewrite_log
+
+    src = tmp_path / "run.mcap"
+    assert netsim("run", str(URBAN), "--duration", "6", "--out", str(src), "-q").returncode == 0
+    cut = tmp_path / "cut.mcap"
+    ticks = {"n": 0}
+
+    def tamper(meta=None, topic_=None, index_=None, msg=None):  # the last tick loses its UAVs
+        if topic_ == "/uav/state" and index_ == 11:
+            ticks["n"] += 1
+            return {**msg, "time_ns": msg["time_ns"] + 1}  # not the users' tick any more
+        return msg
+
+    rewrite_log(src, cut, tamper)
+    r = netsim("replay", str(cut), "--save", str(tmp_path / "cut.rrd"))
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    rows = sum(c.num_rows for c in chunks(RrdReader(str(tmp_path / "cut.rrd")), "/world/users"))
+    assert ticks["n"] == 1 and rows == 11  # 12 ticks, the last without its UAVs' state

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from netsim.analysis.report import (
+    csv_tables,
     figures,
     in_warmup,
     los_coverage,
@@ -469,3 +470,17 @@ def test_no_users_and_one_user_one_tick(tmp_path):
     one = with_scenario(run.with_messages(first), warmup_s=0.0)
     (link,) = mem.topic(LinkState.topic)[:1]
     assert per_user_mean_bps(one).tolist() == [float(link.rate_bps[0]) if len(link.ue) else 0.0]
+
+
+def test_a_log_cut_in_its_warm_up_gives_empty_measured_tables(tmp_path):
+    """No tick measured (the log was cut before its warm-up ended): every user is still a row
+    of the per-user table, with its handovers, and the CSVs are written."""
+    simulate(tmp_path / "run.mcap", "scenario.warmup_s=12.0")
+    cut = tmp_path / "cut.mcap"
+    blob = (tmp_path / "run.mcap").read_bytes()
+    cut.write_bytes(blob[: len(blob) // 4])
+    short = open_log(cut, stream=True)
+    paths = write_csv(short, tmp_path / "csv")
+    assert short.truncated and paths
+    users = next(t for name, t in csv_tables(short) if name == "per-user")
+    assert len(users["ue"]) == len(users["handovers"]) == 20

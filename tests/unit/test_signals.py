@@ -165,29 +165,47 @@ import os, signal, sys, threading, time
 from netsim import signals
 
 signals.REDELIVER_S = 0.5
-signals.install()
-threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()
-try:
-    time.sleep(5)
-except signals.Interrupted:
-    if sys.argv[1] == "acknowledge":
-        signals.acknowledge()
-    # else: swallowed, as C code that clears the error would
-t0 = time.monotonic()
-try:
-    while time.monotonic() - t0 < 3:
+mode = sys.argv[1]
+
+def spin(seconds):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < seconds:
         time.sleep(0.01)
+
+def swallowed():
+    try:
+        spin(5)
+    except signals.Interrupted:
+        if mode == "acknowledge":
+            signals.acknowledge()
+        # else: swallowed, as C code that clears the error would
+
+threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()
+if mode == "scope":  # the interruption ends with its scope: nothing comes after it
+    with signals.interruptible():
+        swallowed()
+else:
+    signals.install()
+    swallowed()
+    if mode == "twice":  # the signal came again, and was swallowed again: no third time
+        swallowed()
+try:
+    spin(3)
     print("ran on")
-except signals.Interrupted as stop:
-    print("delivered again", stop.code)
+except (signals.Interrupted, KeyboardInterrupt) as stop:
+    print("delivered again", getattr(stop, "code", "KeyboardInterrupt"))
 """
 
 
-@pytest.mark.parametrize(("mode", "want"), [("swallow", "delivered again 130"), ("acknowledge", "ran on")])
+@pytest.mark.parametrize(
+    ("mode", "want"),
+    [("swallow", "delivered again 130"), ("acknowledge", "ran on"), ("twice", "ran on"), ("scope", "ran on")],
+)
 def test_a_swallowed_interruption_is_delivered_again(mode, want):
     """An Interrupted that C code swallowed would leave the command running with every later
-    signal held (a Ctrl-C that does nothing): unacknowledged, the signal comes again; a command
-    that caught it (and acknowledged) finishes up in peace."""
+    signal held (a Ctrl-C that does nothing): unacknowledged, the signal comes again, once; a
+    command that caught it (and acknowledged) finishes up in peace, and so does anything after
+    the scope that raised it."""
     import subprocess
     import sys
 

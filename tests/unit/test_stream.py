@@ -15,7 +15,7 @@ from netsim.analysis.report import summarize_log, summary_and_breakdown
 from netsim.analysis.summary import Summarizer
 from netsim.config import load_scenario
 from netsim.engine import Simulation, build_world
-from netsim.log import open_log
+from netsim.log import LogFormatError, open_log
 from netsim.record import MemorySink, MetricsRecord, PlanRecord, TeeSink, UeState
 from netsim.record.mcap_sink import McapSink
 from netsim.record.records import ALL_RECORDS
@@ -164,3 +164,66 @@ def test_a_cut_log_warns_once_with_the_same_count_whatever_is_read(logged, tmp_p
     assert warnings(lambda: list(streamed.records({MetricsRecord.topic}))) == [whole]  # a topic only
     assert warnings(lambda: list(streamed.records())) == []  # once per log
     assert streamed.truncated
+
+
+def _tampered(src, dst, change):
+    """A copy of the log with one message changed: ``change(topic, index, msg)`` returns the
+    message to write (JSON) or bytes to write as they are."""
+    from log_helpers import rewrite_log
+
+    def tamper(meta=None, topic_=None, index_=None, msg=None):
+        return msg if msg is None else change(topic_, index_, msg)
+
+    rewrite_log(src, dst, tamper)
+    return dst
+
+
+def test_a_topic_nobody_asked_for_is_still_checked(logged, tmp_path):
+    """Every pass decodes and checks every topic: a message no command reads (the city) that
+    is not what netsim writes fails the log for every reader, streamed or whole."""
+    bad = _tampered(
+        logged[0],
+        tmp_path / "bad.mcap",
+        lambda t, i, m: {**m, "boxes": "no"} if t == "/world/buildings" else m,
+    )
+    for read in (
+        lambda: open_log(bad),
+        lambda: list(open_log(bad, stream=True).records({MetricsRecord.topic})),
+    ):
+        with pytest.raises(LogFormatError, match="/world/buildings message 0: boxes"):
+            read()
+
+
+def test_each_tick_lists_every_entity_once_in_order_and_times_increase(logged, tmp_path):
+    short = _tampered(
+        logged[0],
+        tmp_path / "short.mcap",
+        lambda t, i, m: (
+            {k: v[:-1] if isinstance(v, list) else v for k, v in m.items()}
+            if (t, i) == (UeState.topic, 3)
+            else m
+        ),
+    )
+    with pytest.raises(LogFormatError, match=r"/ue/state message 3: id: not the ids 0\.\.19"):
+        list(open_log(short, stream=True).records())
+    again = _tampered(
+        logged[0],
+        tmp_path / "again.mcap",
+        lambda t, i, m: {**m, "time_ns": 500_000_000} if (t, i) == (MetricsRecord.topic, 2) else m,
+    )
+    with pytest.raises(LogFormatError, match="/metrics message 2: time_ns 500000000 does not follow"):
+        open_log(again)
+
+
+def test_a_log_replaced_between_reads_is_refused(logged, tmp_path):
+    import shutil
+
+    path = tmp_path / "run.mcap"
+    shutil.copy(logged[0], path)
+    run = open_log(path, stream=True)
+    assert len(list(run.records(MetricsRecord.topic))) == len(
+        logged[1].topic(MetricsRecord.topic)
+    )  # one topic, by name
+    path.write_bytes(path.read_bytes()[:-1000])  # rewritten in place (another run, --force)
+    with pytest.raises(LogFormatError, match="changed since it was opened"):
+        list(run.records())
