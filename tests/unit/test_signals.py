@@ -164,7 +164,7 @@ _SWALLOWED = """
 import os, signal, sys, threading, time
 from netsim import signals
 
-signals.REDELIVER_S = 0.5
+signals.REDELIVER_S = 0.3
 mode = sys.argv[1]
 
 def spin(seconds):
@@ -174,7 +174,7 @@ def spin(seconds):
 
 def swallowed():
     try:
-        spin(5)
+        spin(4)
     except signals.Interrupted:
         if mode == "acknowledge":
             signals.acknowledge()
@@ -190,7 +190,7 @@ else:
     if mode == "twice":  # the signal came again, and was swallowed again: no third time
         swallowed()
 try:
-    spin(3)
+    spin(1.5)
     print("ran on")
 except (signals.Interrupted, KeyboardInterrupt) as stop:
     print("delivered again", getattr(stop, "code", "KeyboardInterrupt"))
