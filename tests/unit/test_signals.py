@@ -189,6 +189,8 @@ else:
     swallowed()
     if mode == "twice":  # the signal came again, and was swallowed again: no third time
         swallowed()
+    if mode == "handler":  # the handler is no longer netsim's: not ours to raise again
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 try:
     spin(1.5)
     print("ran on")
@@ -199,7 +201,13 @@ except (signals.Interrupted, KeyboardInterrupt) as stop:
 
 @pytest.mark.parametrize(
     ("mode", "want"),
-    [("swallow", "delivered again 130"), ("acknowledge", "ran on"), ("twice", "ran on"), ("scope", "ran on")],
+    [
+        ("swallow", "delivered again 130"),
+        ("acknowledge", "ran on"),
+        ("twice", "ran on"),
+        ("scope", "ran on"),
+        ("handler", "ran on"),
+    ],
 )
 def test_a_swallowed_interruption_is_delivered_again(mode, want):
     """An Interrupted that C code swallowed would leave the command running with every later
