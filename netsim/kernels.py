@@ -25,6 +25,7 @@ machine; docs/performance.md).
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -241,20 +242,68 @@ def _hits_any(px, py, pz, qx, qy, qz, use_z, obs, box_top):
 
 
 @_jit
-def blocked_segments(p, q, obs):
-    """Segment k from p[k] to q[k], (M, 2) ground paths or (M, 3): does it touch a building?"""
+def _top(boxes):
+    top = -np.inf
+    for j in range(len(boxes)):
+        top = max(top, boxes[j, 5])
+    return top
+
+
+@_jit
+def _blocked_serial(p, q, obs):
     m = p.shape[0]
     use_z = p.shape[1] == 3
     out = np.zeros(m, dtype=np.bool_)
-    boxes = obs[0]
-    box_top = -np.inf
-    for j in range(len(boxes)):
-        box_top = max(box_top, boxes[j, 5])
+    box_top = _top(obs[0])
     for k in range(m):
         pz = p[k, 2] if use_z else 0.0
         qz = q[k, 2] if use_z else 0.0
         out[k] = _hits_any(p[k, 0], p[k, 1], pz, q[k, 0], q[k, 1], qz, use_z, obs, box_top)
     return out
+
+
+@nb.njit(cache=True, nogil=True, parallel=True)
+def _blocked_parallel(p, q, obs):
+    m = p.shape[0]
+    use_z = p.shape[1] == 3
+    out = np.zeros(m, dtype=np.bool_)
+    box_top = _top(obs[0])
+    for k in nb.prange(m):  # each segment on its own: the same answers on any number of threads
+        pz = p[k, 2] if use_z else 0.0
+        qz = q[k, 2] if use_z else 0.0
+        out[k] = _hits_any(p[k, 0], p[k, 1], pz, q[k, 0], q[k, 1], qz, use_z, obs, box_top)
+    return out
+
+
+PARALLEL_MIN = 20_000  # segments from which a batch is split over the threads
+_CORES = int(nb.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]  # numba's ceiling: the cores
+
+
+def threads() -> int:
+    """The threads the compiled kernels use now (``NETSIM_THREADS`` if set, else every core)."""
+    return int(nb.get_num_threads())
+
+
+def set_threads(n: int | None = None) -> int:
+    """Use ``n`` threads (default: ``NETSIM_THREADS``, else every core); returns the count."""
+    if n is None:
+        env = os.environ.get("NETSIM_THREADS", "").strip()
+        n = int(env) if env.isdigit() and int(env) > 0 else _CORES
+    n = max(1, min(int(n), _CORES))
+    nb.set_num_threads(n)
+    return n
+
+
+if os.environ.get("NETSIM_THREADS", "").strip():  # only then: numba starts its threads on demand
+    set_threads()
+
+
+def blocked_segments(p: Any, q: Any, obs: Any) -> Any:
+    """Segment k from p[k] to q[k], (M, 2) ground paths or (M, 3): does it touch a building?
+    A batch of :data:`PARALLEL_MIN` segments or more is split over the threads."""
+    if len(p) >= PARALLEL_MIN and threads() > 1:
+        return _blocked_parallel(p, q, obs)
+    return _blocked_serial(p, q, obs)
 
 
 # ------------------------------------------------- culling for whole point sets

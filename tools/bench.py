@@ -685,7 +685,12 @@ def bench_los() -> None:
     same = reference_los.line_of_sight(a, b, boxes) == line_of_sight(city, uav[:m], ue[:m]).tolist()
     fast, slow = n / t, m / t_ref
     print("LoS segment queries against a 500-building city (1 km², UAV at 60 m to users within 46 m; median)")
-    print(f"  netsim.world.line_of_sight, batches of {n:,}: {fast / 1e6:6.2f} M queries/s")
+    from netsim import kernels
+
+    print(
+        f"  netsim.world.line_of_sight, batches of {n:,} ({kernels.threads()} threads):"
+        f" {fast / 1e6:6.2f} M queries/s"
+    )
     print(f"  reference (tools/reference_los.py, one Python test per pair): {slow / 1e3:6.2f} k queries/s")
     print(f"  ratio x{fast / slow:,.0f}; same answers on {m} segments: {same}")
     bench_los_embree()
@@ -746,6 +751,10 @@ def _embree_city(count, generate_buildings, line_of_sight, BuildingsSection, rtc
     n = 200_000
     ue = np.column_stack([rng.uniform(0, 2000, (n, 2)), np.full(n, 1.5)])
     uav = np.column_stack([np.clip(ue[:, :2] + rng.uniform(-60, 60, (n, 2)), 0, 2000), np.full(n, 100.0)])
+    from netsim import kernels
+
+    cores = kernels.threads()
+    kernels.set_threads(1)  # one thread each, as Embree's binding runs
     scene = rtcore_scene.EmbreeScene()
     TriangleMesh(scene, box_triangles(np.asarray(city.boxes)).astype(np.float32))
     origin = uav.astype(np.float32)
@@ -767,6 +776,22 @@ def _embree_city(count, generate_buildings, line_of_sight, BuildingsSection, rtc
     agree = int(np.count_nonzero(ours == theirs))
     rates = f"{n / mo / 1e6:8.2f} M/s {n / me / 1e6:8.2f} M/s"
     print(f"  {count:5d} boxes    {rates} {ratio:13.2f}x {agree:,} of {n:,}")
+    kernels.set_threads(cores)
+    if cores > 1:  # every core against one: the same batch split over the threads
+        p, q, obs = kernels.ro(uav), kernels.ro(ue), kernels.obstacles(city)
+        kernels._blocked_parallel(p, q, obs)
+        one, many = [], []
+        for _ in range(7):
+            t0 = time.perf_counter()
+            kernels._blocked_serial(p, q, obs)
+            t1 = time.perf_counter()
+            kernels._blocked_parallel(p, q, obs)
+            t2 = time.perf_counter()
+            one.append(t1 - t0)
+            many.append(t2 - t1)
+        speedup = statistics.median(a / b for a, b in zip(one, many, strict=True))
+        fast = n / statistics.median(many) / 1e6
+        print(f"  {'':14s} {kernels.threads()} threads {fast:6.2f} M/s: x{speedup:.2f} its one-thread figure")
 
 
 SCALE_CHILD = """

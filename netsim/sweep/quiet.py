@@ -1,4 +1,6 @@
-"""A Dask worker preload for the sweep's local cluster: the worker ignores SIGINT.
+"""A Dask worker preload for the sweep's local cluster: the worker ignores SIGINT, and its
+compiled kernels use one thread (``NETSIM_THREADS=1``, unless set: the workers already take
+the cores).
 
 A terminal's Ctrl-C goes to the whole process group, the workers too; the command handles it
 (it stops the cluster and keeps every finished row) and the workers die of the cluster's
@@ -11,10 +13,12 @@ in the second or so before the preload runs (the worker importing) still reaches
 from __future__ import annotations
 
 import logging
+import os
 import signal
 from typing import Any
 
 
 def dask_setup(worker: Any) -> None:  # the preload hook Dask calls in each worker process
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    os.environ.setdefault("NETSIM_THREADS", "1")  # read when netsim.kernels is first imported
     logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)

@@ -173,3 +173,30 @@ def test_shadow_cull_keeps_a_grazing_contact():
     assert hit.tolist() == [True]
     a, b = np.array([[0.0, 0.5, SRC_Z]]), np.array([[20.0, 0.5, PT_Z]])
     assert segments_hit_boxes(a, b, city.boxes[:, :3], city.boxes[:, 3:]).tolist() == [True]
+
+
+def test_los_is_the_same_on_any_number_of_threads():
+    """A big batch is split over the threads (prange, one segment per iteration): the answers
+    are the serial ones, segment for segment, on one thread or two."""
+    from netsim import kernels
+    from netsim.config.schema import BuildingsSection
+    from netsim.world import generate_buildings
+
+    rng = np.random.default_rng(3)
+    city = generate_buildings(
+        BuildingsSection(count=300, size_m=(10.0, 30.0), height_m=(10.0, 40.0)), (800.0, 800.0), rng
+    )
+    n = kernels.PARALLEL_MIN + 1234
+    ue = np.column_stack([rng.uniform(0, 800, (n, 2)), np.full(n, 1.5)])
+    uav = np.column_stack([np.clip(ue[:, :2] + rng.uniform(-60, 60, (n, 2)), 0, 800), np.full(n, 100.0)])
+    p, q, obs = kernels.ro(uav), kernels.ro(ue), kernels.obstacles(city)
+    serial = kernels._blocked_serial(p, q, obs)
+    assert 0 < serial.sum() < n  # some blocked, some clear
+    before = kernels.threads()
+    try:
+        for t in (1, 2):
+            kernels.set_threads(t)
+            assert np.array_equal(kernels.blocked_segments(p, q, obs), serial), t
+            assert np.array_equal(kernels._blocked_parallel(p, q, obs), serial), t
+    finally:
+        kernels.set_threads(before)
