@@ -20,5 +20,8 @@ from typing import Any
 
 def dask_setup(worker: Any) -> None:  # the preload hook Dask calls in each worker process
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    os.environ.setdefault("NETSIM_THREADS", "1")  # read when netsim.kernels is first imported
+    os.environ.setdefault("NETSIM_THREADS", "1")
+    from netsim import kernels  # already imported with this module's package: set it now
+
+    kernels.set_threads()
     logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)

@@ -200,3 +200,22 @@ def test_los_is_the_same_on_any_number_of_threads():
             assert np.array_equal(kernels._blocked_parallel(p, q, obs), serial), t
     finally:
         kernels.set_threads(before)
+
+
+@pytest.mark.parametrize(("env", "want"), [(None, "1"), ("2", "2")])
+def test_a_sweep_worker_uses_one_thread_unless_told(env, want):
+    """The workers already take the cores: each one's kernels run on one thread, unless
+    NETSIM_THREADS says otherwise (the worker preload)."""
+    import os
+    import subprocess
+    import sys
+
+    code = "from netsim.sweep import quiet; from netsim import kernels; "
+    code += "quiet.dask_setup(None); print(kernels.threads())"
+    environ = {k: v for k, v in os.environ.items() if k != "NETSIM_THREADS"}
+    if env is not None:
+        environ["NETSIM_THREADS"] = env
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=environ, timeout=120
+    )
+    assert out.stdout.strip() == want, out.stderr
