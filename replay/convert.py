@@ -9,6 +9,7 @@ documented in ``docs/replay.md``.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -105,10 +106,16 @@ def _segments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a, b], axis=1).reshape(-1, 2, 3)
 
 
+@functools.cache
+def _strip_type() -> pa.DataType:
+    """Rerun's Arrow type for line strips (as its own conversion builds it)."""
+    return LineStrip3DBatch(np.zeros((0, 2, 3), np.float32)).as_arrow_array().type
+
+
 def strip_array(points: np.ndarray, counts: np.ndarray) -> pa.Array:
     """Line strips as Rerun's Arrow array, built at once: ``points`` (N, 3), strip i its next
     ``counts[i]`` points (Rerun's own conversion takes one small array per strip)."""
-    kind = LineStrip3DBatch(np.zeros((0, 2, 3), np.float32)).as_arrow_array().type
+    kind = _strip_type()
     xyz = pa.array(np.ascontiguousarray(points, np.float32).reshape(-1), pa.float32())
     values = pa.FixedSizeListArray.from_arrays(xyz, type=kind.value_type)
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
