@@ -682,11 +682,11 @@ _NONE = -(1 << 62)  # "no move": far below any gain, and adding two gains never 
 
 
 @_jit
-def _refresh(w, j, members, load, move, mover, drop, dropper):
-    """Row j of the move graph: for each other UAV, the best gain of moving one of j's users
-    there (and which user), and the least loss of dropping one of them."""
-    k = w.shape[1]
-    for t in range(k):
+def _refresh(w, j, members, load, move, mover, drop, dropper, group):
+    """Row j of the move graph: for each other UAV of j's group (``group``: the UAVs any of
+    j's users can reach, the only columns where a move exists), the best gain of moving one
+    of j's users there (and which user), and the least loss of dropping one of them."""
+    for t in group:
         move[j, t] = _NONE
         mover[j, t] = -1
     drop[j] = _NONE
@@ -697,10 +697,55 @@ def _refresh(w, j, members, load, move, mover, drop, dropper):
         if -own > drop[j]:
             drop[j] = -own
             dropper[j] = m
-        for t in range(k):
+        for t in group:
             if t != j and w[m, t] > 0 and w[m, t] - own > move[j, t]:
                 move[j, t] = w[m, t] - own
                 mover[j, t] = m
+
+
+@_jit
+def _root(parent, j):
+    while parent[j] != j:
+        parent[j] = parent[parent[j]]
+        j = parent[j]
+    return j
+
+
+@_jit
+def uav_groups(w):
+    """The connected components of the link graph, as groups of UAVs: (first, uavs, of), the
+    UAVs of group g being ``uavs[first[g]:first[g + 1]]`` in ascending order, and ``of[j]``
+    UAV j's group. Two UAVs are in one group when a chain of users links them."""
+    n, k = w.shape
+    parent = np.arange(k)
+    for i in range(n):
+        a = -1
+        for j in range(k):
+            if w[i, j] > 0:
+                if a < 0:
+                    a = _root(parent, j)
+                else:
+                    b = _root(parent, j)
+                    if b != a:
+                        parent[max(a, b)] = min(a, b)
+                        a = min(a, b)
+    of = np.full(k, -1, np.int64)
+    count = np.zeros(k + 1, np.int64)
+    groups = 0
+    for j in range(k):
+        r = _root(parent, j)
+        if of[r] < 0:
+            of[r] = groups
+            groups += 1
+        of[j] = of[r]
+        count[of[j] + 1] += 1
+    first = np.cumsum(count[: groups + 1])
+    uavs = np.empty(k, np.int64)
+    fill = first[:groups].copy()
+    for j in range(k):  # ascending within each group
+        uavs[fill[of[j]]] = j
+        fill[of[j]] += 1
+    return first, uavs, of
 
 
 @_jit
@@ -712,9 +757,12 @@ def b_matching(w, cap):
     Successive longest augmenting paths: users enter one at a time, and each is placed by the
     best chain of moves on the current (optimal) assignment — straight into a free slot, or
     into a full UAV whose user moves on to another UAV (and so on), or whose least valuable
-    user is dropped, or not at all. The chain is a longest path over the K UAVs alone
-    (Bellman–Ford; an optimal assignment has no gainful cycle), so memory is the weights plus
-    O(K·cap + K²), never a users × slots matrix.
+    user is dropped, or not at all. The chain is a longest path over the UAVs (Bellman–Ford;
+    an optimal assignment has no gainful cycle), so memory is the weights plus O(K·cap + K²),
+    never a users × slots matrix. A chain never leaves the user's group of UAVs
+    (:func:`uav_groups`), so each user's search looks at its group alone: the same
+    assignment as a search over all K UAVs (in the same order), at a cost of its group's
+    size squared rather than K² (a city's UAVs fall into many small groups).
     """
     n, k = w.shape
     assign = np.full(n, -1, np.int64)
@@ -728,18 +776,27 @@ def b_matching(w, cap):
     value = np.zeros(k, np.int64)
     nxt = np.full(k, -1, np.int64)
     path = np.zeros(k + 1, np.int64)
+    first, uavs, of = uav_groups(w)
     for i in range(n):
-        # value[j]: the best that making room for one more user at j is worth (0 if j has room)
+        g = -1
         for j in range(k):
+            if w[i, j] > 0:
+                g = of[j]
+                break
+        if g < 0:
+            continue  # no link
+        group = uavs[first[g] : first[g + 1]]
+        # value[j]: the best that making room for one more user at j is worth (0 if j has room)
+        for j in group:
             nxt[j] = -1
             value[j] = 0 if load[j] < cap else drop[j]
         settled = False
-        for _ in range(k + 1):
+        for _ in range(len(group) + 1):
             changed = False
-            for j in range(k):
+            for j in group:
                 if load[j] < cap:
                     continue
-                for t in range(k):
+                for t in group:
                     if move[j, t] != _NONE and value[t] != _NONE and move[j, t] + value[t] > value[j]:
                         value[j] = move[j, t] + value[t]
                         nxt[j] = t
@@ -751,7 +808,7 @@ def b_matching(w, cap):
             raise AssertionError("b_matching: a gainful cycle (the assignment was not optimal)")
         best = 0
         at = -1
-        for j in range(k):
+        for j in group:
             if w[i, j] > 0 and value[j] != _NONE and w[i, j] + value[j] > best:
                 best = w[i, j] + value[j]
                 at = j
@@ -781,11 +838,11 @@ def b_matching(w, cap):
                 break
             hand = out
             j = nxt[j]
-            if steps > k:
+            if steps > len(group):
                 raise AssertionError("b_matching: the chain revisits a UAV")
         for s in range(steps):
             if load[path[s]] == cap:  # the rows of a UAV with room are never read
-                _refresh(w, path[s], members, load, move, mover, drop, dropper)
+                _refresh(w, path[s], members, load, move, mover, drop, dropper, group)
     return assign
 
 
@@ -1067,6 +1124,32 @@ class Ground:
     pieces_box: FloatArray  # (P, 4) x0, y0, x1, y1
     walls: FloatArray  # (W, 4) ax, ay, bx, by
     walls_box: FloatArray  # (W, 4)
+    pieces_sweep: XSweep | None = None  # (filled by ground_of)
+    walls_sweep: XSweep | None = None
+
+
+@dataclass(frozen=True)
+class XSweep:
+    """Bounding boxes (x0, y0, x1, y1) by their x0: the order, the sorted x0, the widest box.
+    The boxes that can meet [lo, hi] in x are among ``order`` between the x0 of lo − widest
+    and of hi, found by two binary searches."""
+
+    order: IntArray
+    x0: FloatArray
+    widest: float
+
+    @staticmethod
+    def of(box: FloatArray) -> XSweep:
+        order = np.argsort(box[:, 0], kind="stable") if len(box) else _EMPTY_I
+        widest = float((box[:, 2] - box[:, 0]).max()) if len(box) else 0.0
+        return XSweep(ro(order, np.int64), ro(box[order, 0]), widest)
+
+    def near(self, lo: float, hi: float) -> IntArray:
+        """The boxes whose x0 is in [lo − widest, hi] (a margin beyond rounding), ascending."""
+        pad = self.widest + 1e-9 * (1.0 + self.widest + abs(lo))
+        a = int(np.searchsorted(self.x0, lo - pad, side="left"))
+        b = int(np.searchsorted(self.x0, hi, side="right"))
+        return np.sort(self.order[a:b])
 
 
 def ground_of(buildings: Any) -> Ground:
@@ -1107,21 +1190,34 @@ def ground_of(buildings: Any) -> Ground:
         if len(walls)
         else np.zeros((0, 4))
     )
-    return Ground(ro(v), ro(n, np.int64), ro(box), ro(walls), ro(walls_box))
+    return Ground(
+        ro(v), ro(n, np.int64), ro(box), ro(walls), ro(walls_box), XSweep.of(box), XSweep.of(walls_box)
+    )
 
 
-def _per_disk(box: FloatArray, center: FloatArray, radius: FloatArray, grow: FloatArray) -> tuple[Any, Any]:
+def _per_disk(
+    box: FloatArray, sweep: XSweep | None, center: FloatArray, radius: FloatArray, grow: FloatArray
+) -> tuple[Any, Any]:
     """CSR lists: for each disk, the items whose bounding box meets the disk's (grown)."""
     if len(box) == 0 or len(center) == 0:
         return ro(np.zeros(len(center) + 1), np.int64), _EMPTY_I
-    reach = (radius + grow)[:, None]
+    reach = radius + grow
+    # the items that meet the box around all the disks first (a planner's disks are close
+    # together; a city has thousands of items), then the exact test on those: the same lists
+    lo, hi = (center - reach[:, None]).min(axis=0), (center + reach[:, None]).max(axis=0)
+    near = np.arange(len(box)) if sweep is None else sweep.near(float(lo[0]), float(hi[0]))
+    b = box[near]
+    keep = (b[:, 0] <= hi[0]) & (b[:, 2] >= lo[0]) & (b[:, 1] <= hi[1]) & (b[:, 3] >= lo[1])
+    near, b = near[keep], b[keep]
+    r = reach[:, None]
     hit = (
-        (box[None, :, 0] <= center[:, None, 0] + reach)
-        & (box[None, :, 2] >= center[:, None, 0] - reach)
-        & (box[None, :, 1] <= center[:, None, 1] + reach)
-        & (box[None, :, 3] >= center[:, None, 1] - reach)
+        (b[None, :, 0] <= center[:, None, 0] + r)
+        & (b[None, :, 2] >= center[:, None, 0] - r)
+        & (b[None, :, 1] <= center[:, None, 1] + r)
+        & (b[None, :, 3] >= center[:, None, 1] - r)
     )
     disk, item = np.nonzero(hit)
+    item = near[item]
     start = np.concatenate([[0], np.cumsum(np.bincount(disk, minlength=len(center)))])
     return ro(start, np.int64), ro(item, np.int64)
 
@@ -1144,8 +1240,8 @@ def disks_shadowed(q: SetQuery, ground: Ground) -> BoolArray:
     center = np.asarray(q.center, np.float64).reshape(-1, 2)
     radius = np.asarray(q.radius, np.float64).reshape(-1)
     grow = 1e-9 * np.maximum(radius, 1.0) + 1e-9
-    foot = _per_disk(ground.pieces_box, center, radius, grow)
-    wall = _per_disk(ground.walls_box, center, radius, grow)
+    foot = _per_disk(ground.pieces_box, ground.pieces_sweep, center, radius, grow)
+    wall = _per_disk(ground.walls_box, ground.walls_sweep, center, radius, grow)
     args = q.args()
     _disks_shadowed(
         args[0],
@@ -1562,7 +1658,7 @@ def area_integrals(
     shadow_piece = np.where(near >= 0, near, n_box - 1 - near)
     shadow_disk = np.repeat(np.arange(len(center)), np.diff(near_start))
     grow = 1e-9 * np.maximum(radius, 1.0) + 1e-9
-    f_start, f_items = _per_disk(ground.pieces_box, center, radius, grow)
+    f_start, f_items = _per_disk(ground.pieces_box, ground.pieces_sweep, center, radius, grow)
     foot_disk = np.repeat(np.arange(len(center)), np.diff(f_start))
     both = np.unique(
         np.concatenate(

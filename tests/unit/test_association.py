@@ -235,6 +235,95 @@ def test_the_b_matching_equals_a_dense_assignment(seed):
         assert int(w[got >= 0, got[got >= 0]].sum()) == dense_optimum(w, cap)
 
 
+def global_search(w, cap):
+    """The b-matching's search over all K UAVs for every user (as it was before it looked at
+    the user's group alone), in plain Python: successive longest augmenting paths, the same
+    order of users, UAVs and ties."""
+    none = -(1 << 62)
+    n, k = w.shape
+    w = [[int(x) for x in row] for row in w]
+    assign, load, slot = [-1] * n, [0] * k, [-1] * n
+    members = [[-1] * max(cap, 1) for _ in range(k)]
+    move = [[none] * k for _ in range(k)]
+    mover = [[-1] * k for _ in range(k)]
+    drop, dropper = [none] * k, [-1] * k
+
+    def refresh(j):
+        move[j], mover[j], drop[j], dropper[j] = [none] * k, [-1] * k, none, -1
+        for m in members[j][: load[j]]:
+            own = w[m][j]
+            if -own > drop[j]:
+                drop[j], dropper[j] = -own, m
+            for t in range(k):
+                if t != j and w[m][t] > 0 and w[m][t] - own > move[j][t]:
+                    move[j][t], mover[j][t] = w[m][t] - own, m
+
+    for i in range(n):
+        nxt = [-1] * k
+        value = [0 if load[j] < cap else drop[j] for j in range(k)]
+        for _ in range(k + 1):
+            changed = False
+            for j in range(k):
+                if load[j] < cap:
+                    continue
+                for t in range(k):
+                    if move[j][t] != none and value[t] != none and move[j][t] + value[t] > value[j]:
+                        value[j], nxt[j], changed = move[j][t] + value[t], t, True
+            if not changed:
+                break
+        best, at = 0, -1
+        for j in range(k):
+            if w[i][j] > 0 and value[j] != none and w[i][j] + value[j] > best:
+                best, at = w[i][j] + value[j], j
+        if at < 0:
+            continue
+        hand, j, path = i, at, []
+        while True:
+            path.append(j)
+            if load[j] < cap:
+                members[j][load[j]], slot[hand], assign[hand] = hand, load[j], j
+                load[j] += 1
+                break
+            out = dropper[j] if nxt[j] < 0 else mover[j][nxt[j]]
+            s = slot[out]
+            members[j][s], slot[hand], assign[hand] = hand, s, j
+            assign[out], slot[out] = -1, -1
+            if nxt[j] < 0:
+                break
+            hand, j = out, nxt[j]
+        for j in path:
+            if load[j] == cap:
+                refresh(j)
+    return np.array(assign)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_the_b_matching_searches_groups_as_it_searched_all_uavs(seed):
+    # cities of several groups of UAVs (users linked within a group only, UAVs shuffled so a
+    # group's columns are not adjacent), with ties: the same assignment, user for user
+    from netsim.kernels import b_matching, ro, uav_groups
+
+    rng = np.random.default_rng(seed)
+    for _ in range(10):
+        groups = int(rng.integers(1, 5))
+        sizes = rng.integers(1, 4, groups)
+        k = int(sizes.sum())
+        of = rng.permutation(np.repeat(np.arange(groups), sizes))
+        n, cap = int(rng.integers(1, 40)), int(rng.integers(1, 4))
+        user_group = rng.integers(0, groups, n)
+        hi = int(rng.choice([2, 3, 1000]))
+        link = (of[None, :] == user_group[:, None]) & (rng.random((n, k)) < 0.7)
+        w = np.where(link, rng.integers(1, hi, (n, k)), 0)
+        got = b_matching(ro(w, np.int64), cap)
+        np.testing.assert_array_equal(got, global_search(w, cap))
+        first, uavs, label = uav_groups(ro(w, np.int64))
+        for g in range(len(first) - 1):  # each group is linked within, and none across
+            members = uavs[first[g] : first[g + 1]]
+            assert np.all(np.diff(members) > 0) and np.all(label[members] == g)
+        rows = w > 0
+        assert all(len(set(label[np.flatnonzero(r)])) <= 1 for r in rows)
+
+
 def test_association_memory_is_linear_in_the_links():
     # 4,000 users, 40 UAVs, 4,096 antennas: the dense users x slots matrix would be
     # 4,000 x 163,840 x 8 B = 4.9 GiB; the association keeps the 1.6·10⁵ links (and a slot table)

@@ -219,3 +219,38 @@ def test_a_sweep_worker_uses_one_thread_unless_told(env, want):
         [sys.executable, "-c", code], capture_output=True, text=True, env=environ, timeout=120
     )
     assert out.stdout.strip() == want, out.stderr
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_the_per_disk_lists_equal_a_test_of_every_box(seed):
+    # boxes of mixed widths (one very wide) over a long street, disks among them, and disks
+    # placed so that a box's edge lies exactly on the grown disk's box: the binary searches
+    # by x0 lose no box and add none, in ascending order per disk
+    from netsim.kernels import XSweep, _per_disk
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 400))
+    x0 = rng.uniform(0, 2000, n)
+    y0 = rng.uniform(0, 100, n)
+    w = rng.choice([1.0, 10.0, 30.0], n)
+    w[rng.integers(0, n)] = 400.0
+    box = np.column_stack([x0, y0, x0 + w, y0 + rng.uniform(1, 30, n)])
+    m = int(rng.integers(1, 20))
+    center = np.column_stack([rng.uniform(0, 2000, m), rng.uniform(0, 100, m)])
+    radius = rng.uniform(0, 40, m)
+    grow = np.zeros(m)
+    center[0, 0] = box[0, 2] + radius[0]  # touches box 0's right side exactly
+    if m > 1:
+        center[1, 0] = box[-1, 0] - radius[1]  # and the last box's left side
+    if m > 2:  # a point disk on a box's lower left corner
+        center[2], radius[2] = box[n // 2, :2], 0.0
+    start, items = _per_disk(box, XSweep.of(box), center, radius, grow)
+    for i in range(m):
+        r = radius[i]
+        want = np.flatnonzero(
+            (box[:, 0] <= center[i, 0] + r)
+            & (box[:, 2] >= center[i, 0] - r)
+            & (box[:, 1] <= center[i, 1] + r)
+            & (box[:, 3] >= center[i, 1] - r)
+        )
+        np.testing.assert_array_equal(items[start[i] : start[i + 1]], want)
