@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from netsim.kernels import b_matching, ro
+from netsim.kernels import b_matching, ro, uav_groups
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -78,14 +78,27 @@ def associate(
     if served_max > MAX_SERVED:
         raise ValueError(f"association of {served_max} users exceeds the exact bound {MAX_SERVED}")
     big = served_max + 1
-    urllc = is_urllc[rows, None]
-    ok = links.urllc_ok[rows] & urllc
-    w_a = np.where(elig, (big * big) * ok.astype(np.int64) + big * urllc.astype(np.int64) + 1, 0)
-    rate = np.where(links.eligible, links.rate_bps, 0.0)
-    rate_max = float(rate.max()) or 1.0
-    same = (previous[:, None] == np.arange(k)[None, :]) & links.eligible
-    t4 = (rate + stickiness * rate_max * same)[rows] / ((1.0 + stickiness) * rate_max)
-    out[rows] = assign_lexicographic(elig, w_a, t4, cap, served_max)
+    rate_max = float(links.rate_bps[links.eligible].max()) or 1.0  # rates are >= 0
+    # The objective is a sum over users and a user links only to UAVs of its group (a set of
+    # UAVs that chains of users join), so each group is solved on its own: the same weights,
+    # the same order of users and UAVs, and so the same assignment as one solve of the whole
+    # (the b-matching, the duals and stage B each decompose by group), in a group's size.
+    first, uavs, of = uav_groups(elig)
+    group = of[np.argmax(elig, axis=1)]
+    by_group = np.argsort(group, kind="stable")
+    bounds = np.searchsorted(group[by_group], np.arange(len(first)))
+    for g in range(len(first) - 1):
+        sel = by_group[bounds[g] : bounds[g + 1]]  # ascending
+        users, cols = rows[sel], uavs[first[g] : first[g + 1]]
+        e = elig[sel][:, cols]
+        urllc = is_urllc[users, None]
+        ok = links.urllc_ok[users][:, cols] & urllc
+        w_a = np.where(e, (big * big) * ok.astype(np.int64) + big * urllc.astype(np.int64) + 1, 0)
+        rate = np.where(e, links.rate_bps[users][:, cols], 0.0)
+        same = (previous[users, None] == cols[None, :]) & e
+        t4 = (rate + stickiness * rate_max * same) / ((1.0 + stickiness) * rate_max)
+        got = assign_lexicographic(e, w_a, t4, cap, served_max)
+        out[users] = np.where(got >= 0, cols[np.maximum(got, 0)], -1)
     return out
 
 

@@ -324,6 +324,57 @@ def test_the_b_matching_searches_groups_as_it_searched_all_uavs(seed):
         assert all(len(set(label[np.flatnonzero(r)])) <= 1 for r in rows)
 
 
+def associate_whole(links, is_urllc, antennas, previous, stickiness):
+    """The association as one solve over every user and UAV (before it split by group)."""
+    from netsim.association import assign_lexicographic
+
+    n, k = links.eligible.shape
+    out = np.full(n, -1)
+    rows = np.flatnonzero(links.eligible.any(axis=1))
+    if len(rows) == 0:
+        return out
+    elig = links.eligible[rows]
+    cap = min(antennas, len(rows))
+    served_max = min(len(rows), cap * k)
+    big = served_max + 1
+    urllc = is_urllc[rows, None]
+    ok = links.urllc_ok[rows] & urllc
+    w_a = np.where(elig, (big * big) * ok.astype(np.int64) + big * urllc.astype(np.int64) + 1, 0)
+    rate = np.where(links.eligible, links.rate_bps, 0.0)
+    rate_max = float(rate.max()) or 1.0
+    same = (previous[:, None] == np.arange(k)[None, :]) & links.eligible
+    t4 = (rate + stickiness * rate_max * same)[rows] / ((1.0 + stickiness) * rate_max)
+    out[rows] = assign_lexicographic(elig, w_a, t4, cap, served_max)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_the_association_by_groups_equals_one_solve_of_the_whole(seed):
+    # UAVs in groups (shuffled columns), users of each group linked within it, some users
+    # with no link, ties in rates, a previous association, every eligible pattern: each
+    # user's UAV is the one the whole problem's solve gives it
+    rng = np.random.default_rng(seed)
+    for _ in range(10):
+        groups = int(rng.integers(1, 5))
+        sizes = rng.integers(1, 4, groups)
+        k = int(sizes.sum())
+        of = rng.permutation(np.repeat(np.arange(groups), sizes))
+        n = int(rng.integers(1, 40))
+        user_group = rng.integers(0, groups, n)
+        eligible = (of[None, :] == user_group[:, None]) & (rng.random((n, k)) < rng.uniform(0.2, 1.0))
+        if rng.random() < 0.3:
+            eligible = rng.random((n, k)) < 0.3  # no group structure at all
+        rate = rng.choice([1e6, 2e6, 5e7], (n, k)) if rng.random() < 0.5 else rng.uniform(1e6, 3e8, (n, k))
+        links = LinkTable(eligible, eligible & (rng.random((n, k)) < 0.5), rate)
+        is_urllc = rng.random(n) < 0.4
+        previous = np.where(rng.random(n) < 0.5, rng.integers(0, k, n), -1)
+        antennas, stick = int(rng.integers(1, 5)), float(rng.choice([0.0, 0.1, 1.0]))
+        np.testing.assert_array_equal(
+            associate(links, is_urllc, antennas, previous, stick),
+            associate_whole(links, is_urllc, antennas, previous, stick),
+        )
+
+
 def test_association_memory_is_linear_in_the_links():
     # 4,000 users, 40 UAVs, 4,096 antennas: the dense users x slots matrix would be
     # 4,000 x 163,840 x 8 B = 4.9 GiB; the association keeps the 1.6·10⁵ links (and a slot table)
