@@ -9,6 +9,8 @@ the planner and the resolved scenario as JSON; the original TOML is attached.
 from __future__ import annotations
 
 import json
+import queue
+import threading
 from dataclasses import fields
 from pathlib import Path
 from typing import IO, Any
@@ -113,11 +115,20 @@ def scenario_inputs(loaded: Any) -> list[Path]:
     return found
 
 
+_FLUSH, _STOP = object(), object()
+IN_FLIGHT = 8  # messages handed to the writing thread and not yet written, at most
+
+
 class McapSink:
     """Writes records to an MCAP file. Use :meth:`open`; call :meth:`close` to finish it.
 
     The log is written as ``NAME.partial`` and renamed to its name by :meth:`close`
     (:class:`netsim.outputs.AtomicFile`); records and the close are never cut by a signal.
+
+    The messages are encoded here and written by a thread of the sink's own, in order (the
+    same bytes as writing them in place): the chunks' compression and checksums, which let
+    other threads run, overlap the simulation. At most :data:`IN_FLIGHT` messages wait; an
+    error of the thread's (a full disk) is raised by the next write or the close.
     """
 
     def __init__(self, stream: IO[bytes], path: Path, atomic: AtomicFile | None = None) -> None:
@@ -139,6 +150,33 @@ class McapSink:
         self.messages = 0
         self.closed = False
         self.scene: SceneBuilder | None = None
+        self._queue: queue.Queue[Any] = queue.Queue(IN_FLIGHT)
+        self._thread: threading.Thread | None = None
+        self._failure: BaseException | None = None
+
+    def _drain(self) -> None:
+        """The writing thread: the queue's messages into the writer, until told to stop."""
+        while True:
+            item = self._queue.get()
+            if item is _STOP:
+                return
+            if self._failure is not None:
+                continue  # the file is lost: keep draining, so that nobody waits on a full queue
+            try:
+                if item is _FLUSH:
+                    self.writer.flush()
+                else:
+                    self.writer.add_message(item[0], log_time=item[1], publish_time=item[1], data=item[2])
+            except BaseException as exc:  # raised in the command's thread by the next write
+                self._failure = exc
+
+    def _hand(self, item: Any) -> None:
+        if self._failure is not None:
+            raise self._failure
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._drain, name="netsim-log", daemon=True)
+            self._thread.start()
+        self._queue.put(item)
 
     def add_scene(self, scene: SceneBuilder) -> None:
         """Also write the run as a Foxglove 3-D scene (netsim.record.foxglove)."""
@@ -193,12 +231,12 @@ class McapSink:
 
     def _write(self, topic: str, time_ns: int, data: bytes) -> None:
         with critical():
-            self.writer.add_message(self.channels[topic], log_time=time_ns, publish_time=time_ns, data=data)
+            self._hand((self.channels[topic], time_ns, data))
             self.messages += 1
 
     def epoch_done(self, time_ns: int) -> None:
         with critical():
-            self.writer.flush()
+            self._hand(_FLUSH)
 
     def close(self) -> None:
         """Finish the file (summary, footer) and move it into place; a signal that arrives
@@ -207,6 +245,11 @@ class McapSink:
             return
         with critical():
             self.closed = True
+            if self._thread is not None:
+                self._queue.put(_STOP)
+                self._thread.join()
+            if self._failure is not None:
+                raise self._failure
             self.writer.finish()
             if self.atomic is not None:
                 self.atomic.commit()
