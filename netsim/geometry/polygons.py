@@ -16,6 +16,7 @@ from netsim.geometry.segments import canonical
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
 
 
 def signed_area(poly: FloatArray) -> float:
@@ -78,6 +79,29 @@ def triangulate(poly: FloatArray, holes: tuple[FloatArray, ...] = ()) -> FloatAr
     turn = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     tri[turn < 0] = tri[turn < 0][:, ::-1]
     return np.ascontiguousarray(tri[turn != 0], dtype=np.float64)
+
+
+def triangulate_many(
+    polys: list[FloatArray] | tuple[FloatArray, ...], holes: tuple[tuple[FloatArray, ...], ...] = ()
+) -> tuple[FloatArray, IntArray]:
+    """:func:`triangulate` of every polygon (with its holes, if given) in one pass through
+    GEOS: the triangles of polygon 0, then of polygon 1, ... (T, 3, 2), each exactly as
+    :func:`triangulate` gives them, and the polygon each belongs to (T,)."""
+    import shapely
+
+    shapes = [
+        shapely.Polygon(p, [np.asarray(h) for h in hs]) if hs else shapely.Polygon(p)
+        for p, hs in zip(polys, holes or ((),) * len(polys), strict=True)
+    ]
+    parts, owner = shapely.get_parts(shapely.constrained_delaunay_triangles(shapes), return_index=True)
+    if len(parts) == 0:
+        return np.zeros((0, 3, 2)), np.zeros(0, np.int64)
+    tri = shapely.get_coordinates(parts).reshape(len(parts), 4, 2)[:, :3].copy()
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    turn = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    tri[turn < 0] = tri[turn < 0][:, ::-1]
+    keep = turn != 0
+    return np.ascontiguousarray(tri[keep], dtype=np.float64), np.asarray(owner[keep], np.int64)
 
 
 def _edge_terms(tri: FloatArray, p: FloatArray, d: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -249,32 +249,48 @@ def _colors(rgba: np.ndarray) -> orjson.Fragment:
 def buildings_update(rec: BuildingsRecord, cap_m: float) -> dict[str, Any]:
     """The city as one triangle list (roofs and walls of every footprint), each building
     shaded by its height; an infinitely tall building (the planar reading) is drawn ``cap_m``
-    tall."""
-    from netsim.geometry import triangulate
+    tall. Per building: its roof's triangles, then for each of its rings (the outline, then
+    the courtyards) the lower and then the upper triangle of every wall."""
+    from netsim.geometry.polygons import triangulate_many
 
-    tris: list[np.ndarray] = []
-    shade: list[np.ndarray] = []
-    tops = [min(float(b[5]), cap_m) for b in rec.boxes]
-    tallest = max(tops, default=1.0) or 1.0
-    holes = rec.holes or ((),) * len(rec.footprints)
-    for foot, box, top, hs in zip(rec.footprints, rec.boxes, tops, holes, strict=True):
-        ring = np.asarray(foot, dtype=np.float64)
-        bottom = float(box[2])
-        roof = triangulate(ring, hs)  # (m, 3, 2), counter-clockwise, courtyards left open
-        faces = [np.concatenate([roof, np.full((len(roof), 3, 1), top)], axis=2)]
-        for wall in (ring, *hs):  # the outer walls and the courtyards' walls
-            a, b = np.asarray(wall), np.roll(np.asarray(wall), -1, axis=0)
-            lo, hi = np.full((len(a), 1), bottom), np.full((len(a), 1), top)
-            pa, pb = np.hstack([a, lo]), np.hstack([b, lo])
-            qa, qb = np.hstack([a, hi]), np.hstack([b, hi])
-            faces.append(np.stack([pa, pb, qb], axis=1))
-            faces.append(np.stack([pa, qb, qa], axis=1))
-        block = np.concatenate(faces).reshape(-1, 3)
-        tris.append(block)
-        g = 0.35 + 0.5 * top / tallest  # taller is lighter
-        shade.append(np.tile([g, g, g + 0.05, 1.0], (len(block), 1)))
-    points = np.concatenate(tris) if tris else np.zeros((0, 3))
-    colors = np.concatenate(shade) if shade else np.zeros((0, 4))
+    n = len(rec.footprints)
+    boxes = np.asarray(rec.boxes, dtype=np.float64).reshape(-1, 6)
+    tops = np.minimum(boxes[:, 5], cap_m)
+    tallest = (float(tops.max()) if n else 1.0) or 1.0
+    holes = rec.holes or ((),) * n
+    rings = [np.asarray(f, dtype=np.float64) for f in rec.footprints]
+    roof, roof_of = triangulate_many(rings, holes)  # counter-clockwise, courtyards left open
+    walls = [
+        np.asarray(w, dtype=np.float64).reshape(-1, 2)
+        for f, hs in zip(rings, holes, strict=True)
+        for w in (f, *hs)
+    ]
+    per_ring = np.array([1 + len(hs) for hs in holes], dtype=np.int64)
+    ring_of = np.repeat(np.arange(n), per_ring)  # each ring's building and its rank in it
+    rank = np.arange(len(ring_of)) - np.repeat(np.cumsum(per_ring) - per_ring, per_ring)
+    size = np.array([len(w) for w in walls], dtype=np.int64)
+    a = np.concatenate(walls) if walls else np.zeros((0, 2))
+    nxt = np.arange(len(a)) + 1  # each corner's next along its ring, the last back to the first
+    ends = np.cumsum(size)
+    nxt[ends[size > 0] - 1] = (ends - size)[size > 0]
+    b, owner = a[nxt], np.repeat(ring_of, size)
+    lo, hi = boxes[owner, 2][:, None], tops[owner][:, None]
+    pa, pb, qa, qb = np.hstack([a, lo]), np.hstack([b, lo]), np.hstack([a, hi]), np.hstack([b, hi])
+    section = np.repeat(rank, size)
+    faces = np.concatenate(
+        [
+            np.concatenate([roof, np.repeat(tops[roof_of], 3).reshape(-1, 3, 1)], axis=2),
+            np.stack([pa, pb, qb], axis=1),
+            np.stack([pa, qb, qa], axis=1),
+        ]
+    )
+    building = np.concatenate([roof_of, owner, owner])
+    key = np.concatenate([np.zeros(len(roof), np.int64), 1 + 2 * section, 2 + 2 * section])
+    order = np.lexsort((np.arange(len(faces)), key, building))
+    points = faces[order].reshape(-1, 3)
+    g = 0.35 + 0.5 * tops / tallest  # taller is lighter
+    shade = np.column_stack([g, g, g + 0.05, np.ones(n)])
+    colors = np.repeat(shade[building[order]], 3, axis=0)
     tri = {
         "pose": _ORIGIN,
         "points": _points(points),

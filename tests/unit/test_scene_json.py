@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import orjson
+import pytest
 
 from netsim.record import foxglove
 from netsim.record.records import LinkState, UavState, UeState
@@ -92,3 +93,47 @@ def test_the_text_is_the_same_built_a_block_at_a_time(monkeypatch):
     whole = orjson.dumps(foxglove.scene_update(ue, uav, link, 60.0))
     monkeypatch.setattr(foxglove, "BLOCK", 3)  # 4 users and 4 link ends: two blocks each
     assert orjson.dumps(foxglove.scene_update(ue, uav, link, 60.0)) == whole
+
+
+def buildings_one_by_one(rec, cap_m):
+    """The city's triangles and colours built building by building, as plain dicts."""
+    from netsim.geometry import triangulate
+
+    tops = [min(float(b[5]), cap_m) for b in rec.boxes]
+    tallest = max(tops, default=1.0) or 1.0
+    points, colors = [], []
+    for foot, box, top, hs in zip(
+        rec.footprints, rec.boxes, tops, rec.holes or ((),) * len(rec.boxes), strict=True
+    ):
+        faces = [[(x, y, top) for x, y in t] for t in triangulate(np.asarray(foot, float), hs).tolist()]
+        for ring in (foot, *hs):
+            ring = np.asarray(ring, float).tolist()
+            for k, (x, y) in enumerate(ring):  # the lower triangle of every wall, then the upper
+                u, v = ring[(k + 1) % len(ring)]
+                faces.append([(x, y, float(box[2])), (u, v, float(box[2])), (u, v, top)])
+            for k, (x, y) in enumerate(ring):
+                u, v = ring[(k + 1) % len(ring)]
+                faces.append([(x, y, float(box[2])), (u, v, top), (x, y, top)])
+        g = 0.35 + 0.5 * top / tallest
+        for face in faces:
+            points += [{"x": x, "y": y, "z": z} for x, y, z in face]
+            colors += [rgba(g, g, g + 0.05)] * 3
+    return points, colors
+
+
+@pytest.mark.parametrize("scenario", ["urban.toml", "oldtown.toml", "campus.toml", "planar.toml"])
+def test_the_city_is_the_triangles_built_building_by_building(scenario):
+    # boxes, GeoJSON footprints, courtyards (campus) and infinitely tall buildings (planar)
+    from pathlib import Path
+
+    from netsim.config import load_scenario
+    from netsim.engine import build_world
+    from netsim.record.records import BuildingsRecord
+
+    root = Path(__file__).resolve().parents[2]
+    c = build_world(load_scenario(root / "scenarios" / scenario).config).buildings
+    rec = BuildingsRecord(0, c.bounding_boxes(), c.all_footprints(), c.all_holes())
+    points, colors = buildings_one_by_one(rec, 120.0)
+    tri = foxglove.buildings_update(rec, 120.0)["entities"][0]["triangles"][0]
+    assert orjson.dumps(tri["points"]) == orjson.dumps(points)
+    assert orjson.dumps(tri["colors"]) == orjson.dumps(colors)
