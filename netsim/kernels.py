@@ -846,6 +846,61 @@ def b_matching(w, cap):
     return assign
 
 
+@_jit
+def _pairs_near(a, b, cell):
+    n, k = a.shape[0], b.shape[0]
+    # b's points by their cell (x then y), and the cells' keys in that order
+    bx = np.empty(k, np.int64)
+    by = np.empty(k, np.int64)
+    for j in range(k):
+        bx[j] = math.floor(b[j, 0] / cell)
+        by[j] = math.floor(b[j, 1] / cell)
+    order = np.argsort(bx * (1 << 31) + by, kind="mergesort")
+    keys = (bx * (1 << 31) + by)[order]
+    count = 0
+    ui = np.empty(max(n, 16), np.int64)
+    uj = np.empty(max(n, 16), np.int64)
+    found = np.empty(k, np.int64)
+    for i in range(n):
+        cx, cy = math.floor(a[i, 0] / cell), math.floor(a[i, 1] / cell)
+        m = 0
+        for dx in range(-1, 2):
+            for dy in range(-1, 2):
+                key = (cx + dx) * (1 << 31) + (cy + dy)
+                lo = np.searchsorted(keys, key, side="left")
+                hi = np.searchsorted(keys, key, side="right")
+                for t in range(lo, hi):
+                    found[m] = order[t]
+                    m += 1
+        found[:m].sort()
+        if count + m > len(ui):
+            size = max(2 * len(ui), count + m)
+            ui2, uj2 = np.empty(size, np.int64), np.empty(size, np.int64)
+            ui2[:count], uj2[:count] = ui[:count], uj[:count]
+            ui, uj = ui2, uj2
+        for t in range(m):
+            ui[count] = i
+            uj[count] = found[t]
+            count += 1
+    return ui[:count], uj[:count]
+
+
+def pairs_near(a: Any, b: Any, r: float) -> tuple[Any, Any] | None:
+    """The pairs (i, j), i ascending and then j, of points a[i] and b[j] (2-D) that may be
+    within r of each other: every pair within r, and some farther (a superset, by cells of
+    side a little over r). ``None`` when cells cannot be used (r not finite and positive,
+    coordinates not finite or too large for the cells' keys): then test every pair."""
+    a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
+    b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 2)
+    cell = r * (1.0 + 1e-6) + 1e-6
+    if not (math.isfinite(r) and r > 0) or not (np.isfinite(a).all() and np.isfinite(b).all()):
+        return None
+    reach = max(float(np.abs(a).max(initial=0.0)), float(np.abs(b).max(initial=0.0))) / cell
+    if reach > 1e9:  # keys are x·2³¹ + y: cell indices must stay well inside ±2³⁰
+        return None
+    return _pairs_near(a, b, cell)
+
+
 # ------------------------------------------- exact coverage: shadows as convex pieces
 
 

@@ -47,6 +47,7 @@ import numpy as np
 import simpy
 from numpy.typing import NDArray
 
+from netsim import kernels
 from netsim.analysis.summary import RunSummary, Summarizer
 from netsim.association import LinkTable, associate, count_handovers
 from netsim.engine.build import World, build_world
@@ -600,18 +601,18 @@ class Simulation:
         st, sc, w = self.state, self.sc, self.world
         n, k = sc.users.count, sc.uavs.count
         xy = st.uav_pos if uav_xy is None else uav_xy
-        d_h = np.hypot(
-            st.ue_pos[:, None, 0] - xy[None, :, 0],
-            st.ue_pos[:, None, 1] - xy[None, :, 1],
-        )
+        R = sc.uavs.coverage_radius_m
+        # the pairs that may be in range (by cells of side R), else every pair
+        near = kernels.pairs_near(st.ue_pos, xy, R)
+        ui, uj = near if near is not None else np.indices((n, k)).reshape(2, -1)
+        d_h = np.hypot(st.ue_pos[ui, 0] - xy[uj, 0], st.ue_pos[ui, 1] - xy[uj, 1])
         # at a plan's targets R is closed to rounding, as the planner that chose them tests it
         # (its targets often put a user at R exactly); the engine's own association where the
         # UAVs are keeps the strict d <= R the paper's reproduction was made with
-        eligible = (
-            d_h <= sc.uavs.coverage_radius_m if uav_xy is None else within(d_h, sc.uavs.coverage_radius_m)
-        )
-        eligible &= (st.mode == Mode.AIR)[None, :]  # a UAV out of service serves no one
-        ui, uj = np.nonzero(eligible)
+        keep = (d_h <= R if uav_xy is None else within(d_h, R)) & (st.mode == Mode.AIR)[uj]
+        ui, uj = ui[keep], uj[keep]  # (a UAV out of service serves no one)
+        eligible = np.zeros((n, k), dtype=bool)
+        eligible[ui, uj] = True
         a = np.column_stack([xy, np.full(k, sc.uavs.altitude_m)])[uj]
         b = self._ue_xyz(ui)
         los = self.link_los(ui, uj, a, b)

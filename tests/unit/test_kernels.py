@@ -254,3 +254,37 @@ def test_the_per_disk_lists_equal_a_test_of_every_box(seed):
             & (box[:, 3] >= center[i, 1] - r)
         )
         np.testing.assert_array_equal(items[start[i] : start[i + 1]], want)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_the_pairs_near_hold_every_pair_in_range_once_in_order(seed):
+    # users and UAVs anywhere (negative coordinates too), pairs at exactly r, on cell lines
+    # and at r plus the tolerance: every pair within r (+ the slack) is there, once, with
+    # i ascending and then j, as np.nonzero of the whole matrix gives them
+    from netsim.kernels import pairs_near
+    from netsim.tolerances import within
+
+    rng = np.random.default_rng(seed)
+    r = float(rng.choice([0.5, 46.0, 300.0]))
+    a = rng.uniform(-500, 500, (int(rng.integers(1, 300)), 2))
+    b = rng.uniform(-500, 500, (int(rng.integers(1, 40)), 2))
+    b[0] = a[0] + [r, 0.0]  # exactly r apart, along x
+    a[-1] = np.round(a[-1] / r) * r  # on a cell line
+    b[-1] = a[-1] - [0.0, r * (1 + 5e-10)]  # within r's slack
+    ui, uj = pairs_near(a, b, r)
+    d = np.hypot(a[:, None, 0] - b[None, :, 0], a[:, None, 1] - b[None, :, 1])
+    got = set(zip(ui.tolist(), uj.tolist(), strict=True))
+    want = set(zip(*[x.tolist() for x in np.nonzero(within(d, r))], strict=True))
+    assert want <= got and len(got) == len(ui)
+    assert np.all(np.diff(ui * len(b) + uj) > 0)
+
+
+def test_no_cells_for_radii_or_places_they_cannot_hold():
+    from netsim.kernels import pairs_near
+
+    a, b = np.zeros((3, 2)), np.ones((2, 2))
+    assert pairs_near(a, b, 0.0) is None and pairs_near(a, b, np.inf) is None
+    assert pairs_near(np.full((1, 2), np.nan), b, 5.0) is None
+    assert pairs_near(np.full((1, 2), 1e300), b, 5.0) is None
+    ui, uj = pairs_near(np.zeros((0, 2)), b, 5.0)
+    assert len(ui) == len(uj) == 0
