@@ -46,6 +46,7 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
 
+GROUPS_FROM = 200_000  # (user, UAV) entries from which the association is solved group by group
 MAX_SERVED = 1_000_000  # S·((S+1)² + S + 2) < 2⁶² up to here: stage A's sums fit in int64
 
 
@@ -83,8 +84,11 @@ def associate(
     # UAVs that chains of users join), so each group is solved on its own: the same weights,
     # the same order of users and UAVs, and so the same assignment as one solve of the whole
     # (the b-matching, the duals and stage B each decompose by group), in a group's size.
-    first, uavs, of = uav_groups(elig)
-    group = of[np.argmax(elig, axis=1)]
+    if elig.size >= GROUPS_FROM:
+        first, uavs, of = uav_groups(elig)
+        group = of[np.argmax(elig, axis=1)]
+    else:  # one solve of the whole costs less than a solve per group
+        first, uavs, group = np.array([0, k]), np.arange(k), np.zeros(len(rows), np.int64)
     by_group = np.argsort(group, kind="stable")
     bounds = np.searchsorted(group[by_group], np.arange(len(first)))
     for g in range(len(first) - 1):

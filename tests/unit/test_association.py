@@ -349,10 +349,13 @@ def associate_whole(links, is_urllc, antennas, previous, stickiness):
 
 
 @pytest.mark.parametrize("seed", range(30))
-def test_the_association_by_groups_equals_one_solve_of_the_whole(seed):
+def test_the_association_by_groups_equals_one_solve_of_the_whole(seed, monkeypatch):
     # UAVs in groups (shuffled columns), users of each group linked within it, some users
     # with no link, ties in rates, a previous association, every eligible pattern: each
-    # user's UAV is the one the whole problem's solve gives it
+    # user's UAV is the one the whole problem's solve gives it (solved by groups at any size)
+    from netsim import association
+
+    monkeypatch.setattr(association, "GROUPS_FROM", 0)
     rng = np.random.default_rng(seed)
     for _ in range(10):
         groups = int(rng.integers(1, 5))
