@@ -1187,7 +1187,7 @@ class Ground:
 class XSweep:
     """Bounding boxes (x0, y0, x1, y1) by their x0: the order, the sorted x0, the widest box.
     The boxes that can meet [lo, hi] in x are among ``order`` between the x0 of lo − widest
-    and of hi, found by two binary searches."""
+    and of hi, found by two binary searches (:func:`_per_disk_lists`)."""
 
     order: IntArray
     x0: FloatArray
@@ -1198,13 +1198,6 @@ class XSweep:
         order = np.argsort(box[:, 0], kind="stable") if len(box) else _EMPTY_I
         widest = float((box[:, 2] - box[:, 0]).max()) if len(box) else 0.0
         return XSweep(ro(order, np.int64), ro(box[order, 0]), widest)
-
-    def near(self, lo: float, hi: float) -> IntArray:
-        """The boxes whose x0 is in [lo − widest, hi] (a margin beyond rounding), ascending."""
-        pad = self.widest + 1e-9 * (1.0 + self.widest + abs(lo))
-        a = int(np.searchsorted(self.x0, lo - pad, side="left"))
-        b = int(np.searchsorted(self.x0, hi, side="right"))
-        return np.sort(self.order[a:b])
 
 
 def ground_of(buildings: Any) -> Ground:
@@ -1250,31 +1243,52 @@ def ground_of(buildings: Any) -> Ground:
     )
 
 
+@_jit
+def _per_disk_lists(box, order, x0, widest, center, reach):
+    n = len(center)
+    lo0, lo1, hi0, hi1 = np.inf, np.inf, -np.inf, -np.inf
+    for i in range(n):
+        lo0 = min(lo0, center[i, 0] - reach[i])
+        lo1 = min(lo1, center[i, 1] - reach[i])
+        hi0 = max(hi0, center[i, 0] + reach[i])
+        hi1 = max(hi1, center[i, 1] + reach[i])
+    # the items whose x0 can be in range (by the sweep's order), then those that meet the
+    # box around all the disks, ascending; then the exact test of each disk against those
+    pad = widest + 1e-9 * (1.0 + widest + abs(lo0))
+    a = np.searchsorted(x0, lo0 - pad, side="left")
+    b = np.searchsorted(x0, hi0, side="right")
+    near = np.sort(order[a:b])
+    m = 0
+    for t in range(len(near)):
+        j = near[t]
+        if box[j, 0] <= hi0 and box[j, 2] >= lo0 and box[j, 1] <= hi1 and box[j, 3] >= lo1:
+            near[m] = j
+            m += 1
+    start = np.zeros(n + 1, np.int64)
+    items = np.empty(max(n * m, 1), np.int64)
+    count = 0
+    for i in range(n):
+        cx, cy, r = center[i, 0], center[i, 1], reach[i]
+        for t in range(m):
+            j = near[t]
+            if box[j, 0] <= cx + r and box[j, 2] >= cx - r and box[j, 1] <= cy + r and box[j, 3] >= cy - r:
+                items[count] = j
+                count += 1
+        start[i + 1] = count
+    return start, items[:count].copy()
+
+
 def _per_disk(
     box: FloatArray, sweep: XSweep | None, center: FloatArray, radius: FloatArray, grow: FloatArray
 ) -> tuple[Any, Any]:
-    """CSR lists: for each disk, the items whose bounding box meets the disk's (grown)."""
+    """CSR lists: for each disk, the items whose bounding box meets the disk's (grown), in
+    ascending order."""
     if len(box) == 0 or len(center) == 0:
         return ro(np.zeros(len(center) + 1), np.int64), _EMPTY_I
-    reach = radius + grow
-    # the items that meet the box around all the disks first (a planner's disks are close
-    # together; a city has thousands of items), then the exact test on those: the same lists
-    lo, hi = (center - reach[:, None]).min(axis=0), (center + reach[:, None]).max(axis=0)
-    near = np.arange(len(box)) if sweep is None else sweep.near(float(lo[0]), float(hi[0]))
-    b = box[near]
-    keep = (b[:, 0] <= hi[0]) & (b[:, 2] >= lo[0]) & (b[:, 1] <= hi[1]) & (b[:, 3] >= lo[1])
-    near, b = near[keep], b[keep]
-    r = reach[:, None]
-    hit = (
-        (b[None, :, 0] <= center[:, None, 0] + r)
-        & (b[None, :, 2] >= center[:, None, 0] - r)
-        & (b[None, :, 1] <= center[:, None, 1] + r)
-        & (b[None, :, 3] >= center[:, None, 1] - r)
-    )
-    disk, item = np.nonzero(hit)
-    item = near[item]
-    start = np.concatenate([[0], np.cumsum(np.bincount(disk, minlength=len(center)))])
-    return ro(start, np.int64), ro(item, np.int64)
+    if sweep is None:
+        sweep = XSweep.of(box)
+    start, items = _per_disk_lists(box, sweep.order, sweep.x0, sweep.widest, center, radius + grow)
+    return ro(start, np.int64), ro(items, np.int64)
 
 
 def disks_shadowed(q: SetQuery, ground: Ground) -> BoolArray:

@@ -254,6 +254,10 @@ def test_the_per_disk_lists_equal_a_test_of_every_box(seed):
             & (box[:, 3] >= center[i, 1] - r)
         )
         np.testing.assert_array_equal(items[start[i] : start[i + 1]], want)
+    # one point disk on a box's upper right corner: the box touches the disks' bounds there
+    j = int(rng.integers(0, n))
+    start, items = _per_disk(box, XSweep.of(box), box[j : j + 1, 2:4], np.zeros(1), np.zeros(1))
+    assert j in items.tolist()
 
 
 @pytest.mark.parametrize("seed", range(10))
