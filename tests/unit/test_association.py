@@ -297,6 +297,15 @@ def global_search(w, cap):
     return np.array(assign)
 
 
+def grouped_city(rng):
+    """1 to 4 groups of 1 to 3 UAVs (their columns shuffled, so a group's are not adjacent) and
+    up to 39 users, each of one group: (N, K), True where user and UAV share a group."""
+    sizes = rng.integers(1, 4, int(rng.integers(1, 5)))
+    of = rng.permutation(np.repeat(np.arange(len(sizes)), sizes))
+    user_group = rng.integers(0, len(sizes), int(rng.integers(1, 40)))
+    return of[None, :] == user_group[:, None]
+
+
 @pytest.mark.parametrize("seed", range(20))
 def test_the_b_matching_searches_groups_as_it_searched_all_uavs(seed):
     # cities of several groups of UAVs (users linked within a group only, UAVs shuffled so a
@@ -305,14 +314,10 @@ def test_the_b_matching_searches_groups_as_it_searched_all_uavs(seed):
 
     rng = np.random.default_rng(seed)
     for _ in range(10):
-        groups = int(rng.integers(1, 5))
-        sizes = rng.integers(1, 4, groups)
-        k = int(sizes.sum())
-        of = rng.permutation(np.repeat(np.arange(groups), sizes))
-        n, cap = int(rng.integers(1, 40)), int(rng.integers(1, 4))
-        user_group = rng.integers(0, groups, n)
+        same_group = grouped_city(rng)
+        (n, k), cap = same_group.shape, int(rng.integers(1, 4))
         hi = int(rng.choice([2, 3, 1000]))
-        link = (of[None, :] == user_group[:, None]) & (rng.random((n, k)) < 0.7)
+        link = same_group & (rng.random((n, k)) < 0.7)
         w = np.where(link, rng.integers(1, hi, (n, k)), 0)
         got = b_matching(ro(w, np.int64), cap)
         np.testing.assert_array_equal(got, global_search(w, cap))
@@ -358,13 +363,9 @@ def test_the_association_by_groups_equals_one_solve_of_the_whole(seed, monkeypat
     monkeypatch.setattr(association, "GROUPS_FROM", 0)
     rng = np.random.default_rng(seed)
     for _ in range(10):
-        groups = int(rng.integers(1, 5))
-        sizes = rng.integers(1, 4, groups)
-        k = int(sizes.sum())
-        of = rng.permutation(np.repeat(np.arange(groups), sizes))
-        n = int(rng.integers(1, 40))
-        user_group = rng.integers(0, groups, n)
-        eligible = (of[None, :] == user_group[:, None]) & (rng.random((n, k)) < rng.uniform(0.2, 1.0))
+        same_group = grouped_city(rng)
+        n, k = same_group.shape
+        eligible = same_group & (rng.random((n, k)) < rng.uniform(0.2, 1.0))
         if rng.random() < 0.3:
             eligible = rng.random((n, k)) < 0.3  # no group structure at all
         rate = rng.choice([1e6, 2e6, 5e7], (n, k)) if rng.random() < 0.5 else rng.uniform(1e6, 3e8, (n, k))
