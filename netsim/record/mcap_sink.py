@@ -238,6 +238,17 @@ class McapSink:
         with critical():
             self._hand(_FLUSH)
 
+    def abandon(self) -> None:
+        """Stop writing without finishing the file (its run failed): the writing thread ends
+        and the partial file is closed where it is."""
+        if self.closed:
+            return
+        self.closed = True
+        if self._thread is not None:
+            self._queue.put(_STOP)
+            self._thread.join()
+        self.stream.close()
+
     def close(self) -> None:
         """Finish the file (summary, footer) and move it into place; a signal that arrives
         meanwhile is raised once the file is whole."""

@@ -40,6 +40,7 @@ def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
     from netsim.record import NullSink, Sink
 
     row = _row_head(task)
+    sink: Sink = NullSink()
     try:
         loaded = load_scenario(task.base, task.overrides, set_paths_from=Path(task.base).parent)
         if task.identity and point_identity(loaded.config) != task.identity:
@@ -48,7 +49,6 @@ def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
                 "again (it is now another definition)"
             )
         world = build_world(loaded.config)
-        sink: Sink = NullSink()
         if log_dir is not None:
             from netsim.record.mcap_sink import McapSink
 
@@ -57,6 +57,8 @@ def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
         result = Simulation(world, sink).run()  # planner wall time is always recorded
         row.update(status="ok", error="", **result.summary.as_dict())
     except Exception as exc:  # a failed run is recorded, and the sweep goes on
+        if hasattr(sink, "abandon"):  # its log stays partial; its writing thread ends
+            sink.abandon()
         msg = str(exc) if isinstance(exc, NetsimError) else f"{type(exc).__name__}: {exc}"
         where = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
         if where is not None and not isinstance(exc, NetsimError):

@@ -344,3 +344,24 @@ def test_a_point_over_the_memory_limit_is_refused_before_anything_runs(tmp_path)
     )
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--max-memory GIB raises it" in r.stderr
     assert not (tmp_path / "runs").exists()
+
+
+def test_a_run_that_fails_midway_leaves_no_log_thread_behind(tmp_path, monkeypatch):
+    # a run whose association raises after its log was opened and written to: the row is
+    # failed, the log is left partial, and the log's writing thread has ended (a worker that
+    # runs thousands of tasks keeps no thread nor open file per failed one)
+    import threading
+
+    from netsim.engine import simulation
+    from netsim.sweep.runner import run_task
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("planted")
+
+    monkeypatch.setattr(simulation, "associate", broken)
+    task = load_sweep(write(tmp_path, TINY)).tasks()[0]
+    before = {t.ident for t in threading.enumerate()}
+    row = run_task(task, str(tmp_path / "logs"))
+    assert row["status"] == "failed" and "planted" in row["error"]
+    assert not [t for t in threading.enumerate() if t.name == "netsim-log" and t.ident not in before]
+    assert list((tmp_path / "logs").glob("*.mcap.partial"))
