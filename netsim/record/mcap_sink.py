@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import queue
 import threading
+import weakref
 from dataclasses import fields
 from pathlib import Path
 from typing import IO, Any
@@ -119,6 +120,40 @@ _FLUSH, _STOP = object(), object()
 IN_FLIGHT = 8  # messages handed to the writing thread and not yet written, at most
 
 
+class _Failure:
+    """What the writing thread hit, for the command's thread to raise."""
+
+    error: BaseException | None = None
+
+
+def _drain(q: queue.Queue[Any], writer: Writer, failure: _Failure) -> None:
+    """The writing thread: the queue's messages into the writer, in order, until told to stop;
+    each item is marked done (an epoch's end waits for its flush)."""
+    while True:
+        item = q.get()
+        try:
+            if item is _STOP:
+                return
+            if failure.error is not None:
+                continue  # the file is lost: keep draining, so that nobody waits on a full queue
+            if item is _FLUSH:
+                writer.flush()
+            else:
+                writer.add_message(item[0], log_time=item[1], publish_time=item[1], data=item[2])
+        except BaseException as exc:  # raised in the command's thread by the next write
+            failure.error = exc
+        finally:
+            q.task_done()
+
+
+def _stop(q: queue.Queue[Any], thread: threading.Thread) -> None:
+    """Let the thread write what it was handed, then end it: at the close, at an abandon, or
+    for a sink nobody closed, when it is collected or the interpreter exits."""
+    q.put(_STOP)
+    if threading.current_thread() is not thread:
+        thread.join()
+
+
 class McapSink:
     """Writes records to an MCAP file. Use :meth:`open`; call :meth:`close` to finish it.
 
@@ -127,8 +162,10 @@ class McapSink:
 
     The messages are encoded here and written by a thread of the sink's own, in order (the
     same bytes as writing them in place): the chunks' compression and checksums, which let
-    other threads run, overlap the simulation. At most :data:`IN_FLIGHT` messages wait; an
-    error of the thread's (a full disk) is raised by the next write or the close.
+    other threads run, overlap the simulation. At most :data:`IN_FLIGHT` messages wait, and
+    the end of each epoch waits for its flush, so that a killed run keeps every finished
+    slot as before; an error of the thread's (a full disk) is raised by the next write, the
+    epoch's end or the close.
     """
 
     def __init__(self, stream: IO[bytes], path: Path, atomic: AtomicFile | None = None) -> None:
@@ -151,31 +188,19 @@ class McapSink:
         self.closed = False
         self.scene: SceneBuilder | None = None
         self._queue: queue.Queue[Any] = queue.Queue(IN_FLIGHT)
-        self._thread: threading.Thread | None = None
-        self._failure: BaseException | None = None
-
-    def _drain(self) -> None:
-        """The writing thread: the queue's messages into the writer, until told to stop."""
-        while True:
-            item = self._queue.get()
-            if item is _STOP:
-                return
-            if self._failure is not None:
-                continue  # the file is lost: keep draining, so that nobody waits on a full queue
-            try:
-                if item is _FLUSH:
-                    self.writer.flush()
-                else:
-                    self.writer.add_message(item[0], log_time=item[1], publish_time=item[1], data=item[2])
-            except BaseException as exc:  # raised in the command's thread by the next write
-                self._failure = exc
+        self._failure = _Failure()
+        self._stop: weakref.finalize[Any, Any] | None = None  # ends the thread, once
 
     def _hand(self, item: Any) -> None:
-        if self._failure is not None:
-            raise self._failure
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._drain, name="netsim-log", daemon=True)
-            self._thread.start()
+        if self.closed:
+            raise RuntimeError(f"{self.path}: the log is closed")
+        if self._failure.error is not None:
+            raise self._failure.error
+        if self._stop is None:
+            args = (self._queue, self.writer, self._failure)
+            thread = threading.Thread(target=_drain, args=args, name="netsim-log", daemon=True)
+            thread.start()
+            self._stop = weakref.finalize(self, _stop, self._queue, thread)
         self._queue.put(item)
 
     def add_scene(self, scene: SceneBuilder) -> None:
@@ -237,6 +262,9 @@ class McapSink:
     def epoch_done(self, time_ns: int) -> None:
         with critical():
             self._hand(_FLUSH)
+            self._queue.join()  # the slot is in the file now, as when written in place
+            if self._failure.error is not None:
+                raise self._failure.error
 
     def abandon(self) -> None:
         """Stop writing without finishing the file (its run failed): the writing thread ends
@@ -244,9 +272,8 @@ class McapSink:
         if self.closed:
             return
         self.closed = True
-        if self._thread is not None:
-            self._queue.put(_STOP)
-            self._thread.join()
+        if self._stop is not None:
+            self._stop()
         self.stream.close()
 
     def close(self) -> None:
@@ -256,11 +283,10 @@ class McapSink:
             return
         with critical():
             self.closed = True
-            if self._thread is not None:
-                self._queue.put(_STOP)
-                self._thread.join()
-            if self._failure is not None:
-                raise self._failure
+            if self._stop is not None:
+                self._stop()
+            if self._failure.error is not None:
+                raise self._failure.error
             self.writer.finish()
             if self.atomic is not None:
                 self.atomic.commit()

@@ -292,3 +292,70 @@ def test_analyze_compares_logs_that_pair_by_seed(tmp_path):
     # logs that do not pair (one planner): the summaries only, and no comparison
     r = CliRunner().invoke(cli, ["analyze", logs[0], logs[2]])
     assert r.exit_code == 0 and "per class" in r.output and "each value vs" not in r.output
+
+
+def _sink(tmp_path):
+    """A real sink on a real partial file, with no scene."""
+    from netsim.record.mcap_sink import McapSink
+
+    loaded = load_scenario(URBAN, ["log.foxglove=false"])
+    return McapSink.open(tmp_path / "s.mcap", loaded)
+
+
+def _metrics(t_ns):
+    from netsim.record.records import MetricsRecord
+
+    return MetricsRecord(t_ns, 1.0, 0.5, 0.5, 1, 2, 3)
+
+
+def test_an_epochs_end_waits_for_its_slot_to_reach_the_file(tmp_path, monkeypatch):
+    # a slow disk (the writer's flush takes 0.3 s): when epoch_done returns, the slot's
+    # chunk is in the file all the same, so that a kill after it keeps the slot
+    import time
+
+    from mcap.writer import Writer as McapWriter
+
+    slow = McapWriter.flush
+
+    def flush(self):
+        time.sleep(0.3)
+        slow(self)
+
+    monkeypatch.setattr(McapWriter, "flush", flush)
+    sink = _sink(tmp_path)
+    partial = sink.partial
+    before = partial.stat().st_size
+    sink.emit(_metrics(0))
+    sink.epoch_done(0)
+    assert partial.stat().st_size > before  # the chunk was written, not merely queued
+    sink.close()
+    assert stock_messages(tmp_path / "s.mcap")["/metrics"][0]["served"] == 3
+
+
+def test_a_closed_log_refuses_more_records_and_an_unclosed_one_lets_its_thread_go(tmp_path):
+    import gc
+    import threading
+
+    sink = _sink(tmp_path)
+    sink.emit(_metrics(0))
+    sink.close()
+    raised: list[Exception] = []
+
+    def more() -> None:  # more records than the queue holds: an error, never a hang
+        try:
+            for t in range(20):
+                sink.emit(_metrics(t))
+        except RuntimeError as exc:
+            raised.append(exc)
+
+    late = threading.Thread(target=more, daemon=True)
+    late.start()
+    late.join(timeout=10)
+    assert not late.is_alive() and "the log is closed" in str(raised[0])
+    other = _sink(tmp_path / "b")
+    other.emit(_metrics(0))
+    (thread,) = [t for t in threading.enumerate() if t.name == "netsim-log"]
+    del other  # a run that raised and dropped its sink without closing it
+    gc.collect()
+    thread.join(timeout=10)
+    assert not thread.is_alive()
