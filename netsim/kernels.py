@@ -1179,8 +1179,8 @@ class Ground:
     pieces_box: FloatArray  # (P, 4) x0, y0, x1, y1
     walls: FloatArray  # (W, 4) ax, ay, bx, by
     walls_box: FloatArray  # (W, 4)
-    pieces_sweep: XSweep | None = None  # (filled by ground_of)
-    walls_sweep: XSweep | None = None
+    pieces_sweep: XSweep  # the pieces' and the walls' boxes by x0
+    walls_sweep: XSweep
 
 
 @dataclass(frozen=True)
@@ -1279,14 +1279,12 @@ def _per_disk_lists(box, order, x0, widest, center, reach):
 
 
 def _per_disk(
-    box: FloatArray, sweep: XSweep | None, center: FloatArray, radius: FloatArray, grow: FloatArray
+    box: FloatArray, sweep: XSweep, center: FloatArray, radius: FloatArray, grow: FloatArray
 ) -> tuple[Any, Any]:
     """CSR lists: for each disk, the items whose bounding box meets the disk's (grown), in
     ascending order."""
     if len(box) == 0 or len(center) == 0:
         return ro(np.zeros(len(center) + 1), np.int64), _EMPTY_I
-    if sweep is None:
-        sweep = XSweep.of(box)
     start, items = _per_disk_lists(box, sweep.order, sweep.x0, sweep.widest, center, radius + grow)
     return ro(start, np.int64), ro(items, np.int64)
 
