@@ -10,6 +10,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import psutil
 import pytest
@@ -45,23 +46,46 @@ def rows(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+def _lowest_priority() -> None:
+    """In the child: nice 19, so that the test polling it is not the one starved of CPU."""
+    os.nice(19)
+
+
+def sweep_caught_midway(cmd: list[str], out: Path, **popen: Any) -> tuple[subprocess.Popen, Path]:
+    """The sweep ``cmd`` started (at the lowest priority) and running with 2 to 59 of its 60
+    rows written: the moment to signal it. On a busy machine (CI, the suite's other worker
+    beside it) this loop was once starved for the 6 s the sweep took and signalled a finished
+    command (rc 0). A sweep seen finished before the signal could be sent is started again in
+    a fresh folder, up to three times; one seen midway that then ignores the signal fails.
+    Returns the process and its results folder."""
+    for attempt in range(3):
+        where = out.with_name(f"{out.name}-{attempt}") if attempt else out
+        argv = [str(where) if a == str(out) else a for a in cmd]
+        proc = subprocess.Popen(
+            argv,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            stdin=subprocess.DEVNULL,
+            preexec_fn=_lowest_priority,
+            **popen,
+        )
+        csv_path, deadline, seen = where / "results.csv", time.time() + 120, 0
+        while time.time() < deadline and seen < 2:
+            time.sleep(0.02)
+            seen = len(rows(csv_path)) if csv_path.exists() else 0
+        if 2 <= seen < 60 and proc.poll() is None:
+            return proc, where
+        proc.communicate(timeout=120)
+    pytest.fail("the sweep ran to its end before the test could signal it, three times")
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_during_sweep_keeps_finished_rows_and_resumes(tmp_path, sig):
-    # 60 runs of ~0.1 s: a test process starved of CPU for a second or two (the suite's other
-    # worker busy with a sweep of its own) still signals before the last one (20 sometimes did not)
     path, out = sweep_file(tmp_path, 30), tmp_path / "out"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "netsim", "sweep", str(path), "--serial", "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        stdin=subprocess.DEVNULL,
+    proc, out = sweep_caught_midway(
+        [sys.executable, "-m", "netsim", "sweep", str(path), "--serial", "--out", str(out)], out
     )
-    deadline = time.time() + 120
-    while time.time() < deadline and (
-        not (out / "results.csv").exists() or len(rows(out / "results.csv")) < 2
-    ):
-        time.sleep(0.1)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + sig, err
@@ -84,19 +108,11 @@ def test_ctrl_c_to_the_group_during_a_dask_sweep_prints_no_worker_traceback(tmp_
     path, out = sweep_file(tmp_path, 30), tmp_path / "out"
     exe = str(Path(sys.executable).with_name("netsim"))
     head = [exe] if command == "console script" else [sys.executable, "-m", "netsim"]
-    proc = subprocess.Popen(
+    proc, out = sweep_caught_midway(
         [*head, "sweep", str(path), "--workers", "2", "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        stdin=subprocess.DEVNULL,
+        out,
         start_new_session=True,  # its own process group, as a terminal's job is
     )
-    deadline = time.time() + 120
-    while time.time() < deadline and (
-        not (out / "results.csv").exists() or len(rows(out / "results.csv")) < 2
-    ):
-        time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
