@@ -1,4 +1,5 @@
-"""Rewriting a real netsim log message by message: the tampered-log corpus and the payload fuzz."""
+"""Rewriting a real netsim log message by message (the tampered-log corpus and the payload fuzz);
+reading a Foxglove point cloud."""
 
 from __future__ import annotations
 
@@ -78,3 +79,21 @@ def streamed_agrees(path: Path) -> None:
     if whole is not None and streamed is not None:
         assert streamed.truncated == whole.truncated and not streamed.loaded
         assert len(got) == len(want) and all(same_record(a, b) for a, b in zip(got, want, strict=True))
+
+
+def cloud_points(msg: dict) -> np.ndarray:
+    """The points of a ``foxglove.PointCloud`` (JSON, bytes in base64), read by the message's
+    own field list and stride (Foxglove's NumericType: UINT8 1, UINT32 5, FLOAT32 7), not by
+    netsim's dtype."""
+    import base64
+
+    formats = {1: "u1", 5: "<u4", 7: "<f4"}
+    dtype = np.dtype(
+        {
+            "names": [f["name"] for f in msg["fields"]],
+            "formats": [formats[f["type"]] for f in msg["fields"]],
+            "offsets": [f["offset"] for f in msg["fields"]],
+            "itemsize": msg["point_stride"],
+        }
+    )
+    return np.frombuffer(base64.b64decode(msg["data"]), dtype=dtype)

@@ -360,7 +360,7 @@ class MetricsSection(_Section):
 class LogSection(_Section):
     # /link/candidates: every (user, UAV) pair within R per epoch (LoS, distance, mean SNR)
     candidate_links: bool = False
-    # /foxglove/buildings and /foxglove/scene: the run as a foxglove.SceneUpdate 3-D scene
+    # /foxglove/buildings, /foxglove/scene and /foxglove/users: the run as a Foxglove 3-D scene
     foxglove: bool = True
 
 

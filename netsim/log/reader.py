@@ -43,7 +43,9 @@ log = logging.getLogger(__name__)
 # What damage to a file (a cut, flipped bits) can raise while it is parsed; ValueError covers
 # orjson's and UTF-8 decoding errors, EOFError a stream that ends inside a record.
 DAMAGE = (McapError, CRCValidationError, struct.error, zstandard.ZstdError, ValueError, EOFError)
-READS = ("7",)  # the log formats this reader reads (netsim.record.mcap_sink.LOG_FORMAT)
+# the log formats this reader reads (netsim.record.mcap_sink.LOG_FORMAT): 7 differs from 8 only
+# in the Foxglove scene (the users as spheres in /foxglove/scene), which netsim does not read
+READS = ("7", "8")
 RECORD_LIMIT = 1 << 30  # no single record of ours comes near 1 GiB; a larger length is corruption
 # A chunk's declared uncompressed size is allocated before it is decompressed: it must stay
 # within RATIO_LIMIT × its compressed size (+ 1 MiB) and within RECORD_LIMIT. netsim's chunks

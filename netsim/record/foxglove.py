@@ -1,10 +1,12 @@
 """The run as a Foxglove 3-D scene: ``foxglove.SceneUpdate`` messages, JSON-encoded.
 
-Two channels of the log carry it (docs/log-format.md#foxglove): ``/foxglove/buildings`` once
-at t = 0 (the city as one triangle list, shaded by height) and ``/foxglove/scene`` every tick
-(UAVs, users coloured by class and URLLC state, serving links, coverage disks of radius
-R). Foxglove's 3-D panel recognises both by their schema's title, ``foxglove.SceneUpdate``,
-and draws them as they are: no extension, no layout to install.
+Three channels of the log carry it (docs/log-format.md#foxglove): ``/foxglove/buildings`` once
+at t = 0 (the city as one triangle list, shaded by height), ``/foxglove/scene`` every tick
+(UAVs, serving links, coverage disks of radius R) and ``/foxglove/users`` every tick (the
+users as one ``foxglove.PointCloud``, coloured by class and URLLC state: 16 bytes a user,
+where a sphere apiece took 230 bytes of JSON and most of the log's time in a city of 20,000).
+Foxglove's 3-D panel recognises them by their schema's title, ``foxglove.SceneUpdate`` and
+``foxglove.PointCloud``, and draws them as they are: no extension, no layout to install.
 
 The JSON schema written into the log is generated here from :data:`MESSAGES`, the message
 definitions Foxglove publishes (every field required, as in its own JSON schemas; time and
@@ -14,6 +16,7 @@ published definitions of the ``foxglove-schemas-protobuf`` package.
 
 from __future__ import annotations
 
+import base64
 from typing import Any
 
 import numpy as np
@@ -22,8 +25,10 @@ import orjson
 from netsim.record.records import BuildingsRecord, LinkState, UavState, UeState
 
 SCHEMA_NAME = "foxglove.SceneUpdate"
+CLOUD_SCHEMA_NAME = "foxglove.PointCloud"
 BUILDINGS_TOPIC = "/foxglove/buildings"
 SCENE_TOPIC = "/foxglove/scene"
+USERS_TOPIC = "/foxglove/users"
 FRAME = "city"  # one frame: the scenario's metres, z up
 
 _VEC = [("x", "number"), ("y", "number"), ("z", "number")]
@@ -115,6 +120,21 @@ MESSAGES: dict[str, list[tuple[str, str]]] = {
         ("media_type", "string"),
         ("data", "bytes"),
     ],
+    "foxglove.PointCloud": [
+        ("timestamp", "time"),
+        ("frame_id", "string"),
+        ("pose", "foxglove.Pose"),
+        ("point_stride", "integer"),
+        ("fields", "[foxglove.PackedElementField]"),
+        ("data", "bytes"),
+    ],
+    # type: Foxglove's NumericType, UNKNOWN 0, UINT8 1, INT8 2, UINT16 3, INT16 4, UINT32 5,
+    # INT32 6, FLOAT32 7, FLOAT64 8
+    "foxglove.PackedElementField": [
+        ("name", "string"),
+        ("offset", "integer"),
+        ("type", "enum:0,1,2,3,4,5,6,7,8"),
+    ],
 }
 
 
@@ -169,15 +189,35 @@ LOS_LINK = _color(0.20, 0.85, 0.30, 0.9)
 NLOS_LINK = _color(0.60, 0.60, 0.60, 0.9)
 COVERAGE = _color(0.98, 0.80, 0.10, 0.12)  # the disk of radius R, seen through
 WHITE = _color(1.0, 1.0, 1.0)
-USER_SIZE = {"x": 3.0, "y": 3.0, "z": 3.0}
 UAV_SIZE = {"x": 8.0, "y": 8.0, "z": 2.0}
 _IDENTITY = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
 _ORIGIN = {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": _IDENTITY}
-# a user's colour as JSON, by code: a URLLC state's index, or -2 (eMBB, unserved), -1 (served)
+# a user's colour by code: a URLLC state's index, or -2 (eMBB, unserved), -1 (served); as the
+# point cloud's 8-bit red, green, blue, alpha
 _COLOR_CODE = {**{state: k for k, state in enumerate(URLLC_COLORS)}, "embb": -2}
-_COLOR_BY_CODE = np.array(
-    [orjson.dumps(c) for c in (*URLLC_COLORS.values(), EMBB_UNSERVED, EMBB_SERVED)], dtype=object
+_RGBA8_BY_CODE = np.array(
+    [[round(255 * c[k]) for k in "rgba"] for c in (*URLLC_COLORS.values(), EMBB_UNSERVED, EMBB_SERVED)],
+    dtype=np.uint8,
 )
+# a user in the point cloud: position (float32, m), colour (uint8 each; Foxglove's 3D panel
+# colours a cloud with red, green, blue and alpha fields by them), the user's id (uint32)
+_USER_LAYOUT = (
+    ("x", "<f4"),
+    ("y", "<f4"),
+    ("z", "<f4"),
+    ("red", "u1"),
+    ("green", "u1"),
+    ("blue", "u1"),
+    ("alpha", "u1"),
+    ("id", "<u4"),
+)
+USER_POINT = np.dtype(list(_USER_LAYOUT))  # packed: 20 bytes
+_NUMERIC_TYPE = {"u1": 1, "u4": 5, "f4": 7}  # Foxglove's NumericType: UINT8, UINT32, FLOAT32
+_OFFSETS: Any = USER_POINT.fields
+_USER_FIELDS = [
+    {"name": name, "offset": _OFFSETS[name][1], "type": _NUMERIC_TYPE[kind.lstrip("<")]}
+    for name, kind in _USER_LAYOUT
+]
 
 
 def _time(t_ns: int) -> dict[str, int]:
@@ -301,34 +341,40 @@ def buildings_update(rec: BuildingsRecord, cap_m: float) -> dict[str, Any]:
     return {"deletions": [], "entities": [_entity(rec.time_ns, "buildings", triangles=[tri])]}
 
 
-def scene_update(ue: UeState, uav: UavState, link: LinkState, radius_m: float) -> dict[str, Any]:
-    """One tick: UAVs (boxes coloured by mode, labelled with their load), users (spheres
-    coloured by class and URLLC state), serving links (LoS green, NLoS grey) and each
-    in-service UAV's coverage disk of radius R on the ground."""
-    t = ue.time_ns
+def user_codes(ue: UeState, link: LinkState) -> np.ndarray:
+    """Each user's colour code (see ``_RGBA8_BY_CODE``): URLLC by state, eMBB by served or not."""
     served = np.zeros(len(ue.id), dtype=bool)
     served[link.ue] = True
-    # each user's SpherePrimitive: {"pose": _pose(x, y, z), "size": USER_SIZE, "color": ...}
     code = np.fromiter(map(_COLOR_CODE.__getitem__, ue.outage), np.int64, len(ue.outage))
     embb = code < 0
     code[embb] += served[embb]  # an eMBB user: -2 unserved, -1 served
-    users = _objects(
-        [
-            b'{"pose":{"position":{"x":',
-            ue.x,
-            b',"y":',
-            ue.y,
-            b',"z":',
-            ue.z,
-            b'},"orientation":'
-            + orjson.dumps(_IDENTITY)
-            + b'},"size":'
-            + orjson.dumps(USER_SIZE)
-            + b',"color":',
-            _COLOR_BY_CODE[code],
-            b"}",
-        ]
-    )
+    return code
+
+
+def users_cloud(ue: UeState, link: LinkState) -> dict[str, Any]:
+    """One tick's users as a ``foxglove.PointCloud``: a :data:`USER_POINT` per user, in the
+    records' order, the bytes base64 in JSON (as Foxglove's JSON schemas have bytes)."""
+    points = np.empty(len(ue.id), dtype=USER_POINT)
+    points["x"], points["y"], points["z"] = ue.x, ue.y, ue.z
+    rgba = _RGBA8_BY_CODE[user_codes(ue, link)]
+    for k, name in enumerate(("red", "green", "blue", "alpha")):
+        points[name] = rgba[:, k]
+    points["id"] = ue.id
+    return {
+        "timestamp": _time(ue.time_ns),
+        "frame_id": FRAME,
+        "pose": _ORIGIN,
+        "point_stride": USER_POINT.itemsize,
+        "fields": _USER_FIELDS,
+        "data": orjson.Fragment(b'"' + base64.b64encode(points.tobytes()) + b'"'),
+    }
+
+
+def scene_update(ue: UeState, uav: UavState, link: LinkState, radius_m: float) -> dict[str, Any]:
+    """One tick: UAVs (boxes coloured by mode, labelled with their load), serving links (a
+    line list for the LoS links, green, and one for the NLoS links, grey) and each in-service
+    UAV's coverage disk of radius R on the ground. The users are :func:`users_cloud`."""
+    t = ue.time_ns
     ground = float(ue.z[0]) if len(ue.z) else 0.0
     disk = {"x": 2.0 * radius_m, "y": 2.0 * radius_m, "z": 0.2}
     cubes, texts, disks = [], [], []
@@ -365,28 +411,28 @@ def scene_update(ue: UeState, uav: UavState, link: LinkState, radius_m: float) -
                 }
             )
     row = np.searchsorted(uav.id, link.uav)  # ids are 0..K-1 in order
-    ends = np.empty((2 * len(link.ue), 3))
-    ends[0::2] = np.column_stack([uav.x[row], uav.y[row], uav.z[row]])
-    ends[1::2] = np.column_stack([ue.x[link.ue], ue.y[link.ue], ue.z[link.ue]])
-    los_rgba = np.array([[LOS_LINK[c] for c in "rgba"], [NLOS_LINK[c] for c in "rgba"]])
-    colors = _colors(np.repeat(np.where(link.los[:, None], los_rgba[0], los_rgba[1]), 2, axis=0))
-    lines = [
-        {
-            "type": 2,  # LINE_LIST: one segment per served user
-            "pose": _ORIGIN,
-            "thickness": 1.5,
-            "scale_invariant": True,
-            "points": _points(ends),
-            "color": LOS_LINK,
-            "colors": colors,
-            "indices": [],
-        }
-    ]
+    lines = []
+    for los, color in ((True, LOS_LINK), (False, NLOS_LINK)):
+        k = np.flatnonzero(link.los == los)
+        ends = np.empty((2 * len(k), 3))
+        ends[0::2] = np.column_stack([uav.x[row[k]], uav.y[row[k]], uav.z[row[k]]])
+        ends[1::2] = np.column_stack([ue.x[link.ue[k]], ue.y[link.ue[k]], ue.z[link.ue[k]]])
+        lines.append(
+            {
+                "type": 2,  # LINE_LIST: one segment per served user
+                "pose": _ORIGIN,
+                "thickness": 1.5,
+                "scale_invariant": True,
+                "points": _points(ends),
+                "color": color,
+                "colors": [],
+                "indices": [],
+            }
+        )
     return {
         "deletions": [],
         "entities": [
             _entity(t, "uavs", cubes=cubes, texts=texts),
-            _entity(t, "users", spheres=users),
             _entity(t, "links", lines=lines),
             _entity(t, "coverage", cylinders=disks),
         ],
@@ -394,9 +440,9 @@ def scene_update(ue: UeState, uav: UavState, link: LinkState, radius_m: float) -
 
 
 class SceneBuilder:
-    """Turns the engine's records into scene updates: :meth:`take` returns the (topic,
-    message) to write, if the record completes one (the buildings; a tick, once its links
-    are known)."""
+    """Turns the engine's records into scene messages: :meth:`take` returns the (topic,
+    message) pairs to write, if the record completes any (the buildings; a tick's scene and
+    users, once its links are known)."""
 
     def __init__(self, radius_m: float, cap_m: float) -> None:
         self.radius_m = radius_m
@@ -404,14 +450,17 @@ class SceneBuilder:
         self.ue: UeState | None = None
         self.uav: UavState | None = None
 
-    def take(self, record: Any) -> tuple[str, dict[str, Any]] | None:
+    def take(self, record: Any) -> list[tuple[str, dict[str, Any]]]:
         if isinstance(record, BuildingsRecord):
-            return BUILDINGS_TOPIC, buildings_update(record, self.cap_m)
+            return [(BUILDINGS_TOPIC, buildings_update(record, self.cap_m))]
         if isinstance(record, UeState):
             self.ue = record
         elif isinstance(record, UavState):
             self.uav = record
         elif isinstance(record, LinkState) and self.ue is not None and self.uav is not None:
             if self.ue.time_ns == record.time_ns == self.uav.time_ns:
-                return SCENE_TOPIC, scene_update(self.ue, self.uav, record, self.radius_m)
-        return None
+                return [
+                    (SCENE_TOPIC, scene_update(self.ue, self.uav, record, self.radius_m)),
+                    (USERS_TOPIC, users_cloud(self.ue, record)),
+                ]
+        return []

@@ -16,8 +16,10 @@ from dataclasses import fields
 from pathlib import Path
 from typing import IO, Any
 
+import mcap.writer
 import numpy as np
 import orjson
+import zstandard
 from mcap.writer import CompressionType, Writer
 
 from netsim import __version__
@@ -34,8 +36,25 @@ PROFILE = "netsim"
 # has planned_users, /metrics has min_uav_distance_m and served_bound; 4: /uav/state has
 # power_w and energy_j; 5: /uav/state has battery_fraction and mode, a /uav/event topic;
 # 6: /ue/state has outage, a /link/candidates topic, the Foxglove scene; 7: /world/buildings
-# has holes.
-LOG_FORMAT = "7"
+# has holes; 8: the Foxglove users are a point cloud, /foxglove/users.
+LOG_FORMAT = "8"
+ZSTD_LEVEL = 1
+
+
+class _Zstd:
+    """What mcap's writer calls to compress a chunk (``zstandard.compress``, always at zstd's
+    default level 3, with no option to choose) at :data:`ZSTD_LEVEL` instead. On a tick of the
+    megacity (3.4 MB of JSON) level 1 took 10 ms and level 3 31 ms, for 1.24 and 1.28 MB: the
+    log's compression ran three times as long for nothing. A compressor per call: the writers
+    of several sinks may run at once, and a compressor is not to be shared between threads."""
+
+    @staticmethod
+    def compress(data: bytes) -> bytes:
+        return zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress(data)
+
+
+if getattr(mcap.writer, "zstandard", None) is zstandard:  # mcap's internals as 1.2-1.6 have them
+    mcap.writer.zstandard = _Zstd  # type: ignore[assignment]
 
 _ITEM = {
     "FloatArray": {"type": "number"},
@@ -205,12 +224,16 @@ class McapSink:
 
     def add_scene(self, scene: SceneBuilder) -> None:
         """Also write the run as a Foxglove 3-D scene (netsim.record.foxglove)."""
-        schema = json.dumps(foxglove.message_schema()).encode()
-        schema_id = self.writer.register_schema(name=foxglove.SCHEMA_NAME, encoding="jsonschema", data=schema)
-        for topic in (foxglove.BUILDINGS_TOPIC, foxglove.SCENE_TOPIC):
-            self.channels[topic] = self.writer.register_channel(
-                topic=topic, message_encoding="json", schema_id=schema_id
-            )
+        for name, topics in (
+            (foxglove.SCHEMA_NAME, (foxglove.BUILDINGS_TOPIC, foxglove.SCENE_TOPIC)),
+            (foxglove.CLOUD_SCHEMA_NAME, (foxglove.USERS_TOPIC,)),
+        ):
+            schema = json.dumps(foxglove.message_schema(name)).encode()
+            schema_id = self.writer.register_schema(name=name, encoding="jsonschema", data=schema)
+            for topic in topics:
+                self.channels[topic] = self.writer.register_channel(
+                    topic=topic, message_encoding="json", schema_id=schema_id
+                )
         self.scene = scene
 
     @classmethod
@@ -250,9 +273,8 @@ class McapSink:
 
     def emit(self, record: Record) -> None:
         self._write(record.topic, record.time_ns, encode(record))
-        scene = self.scene.take(record) if self.scene is not None else None
-        if scene is not None:
-            self._write(scene[0], record.time_ns, orjson.dumps(scene[1]))
+        for topic, message in self.scene.take(record) if self.scene is not None else ():
+            self._write(topic, record.time_ns, orjson.dumps(message))
 
     def _write(self, topic: str, time_ns: int, data: bytes) -> None:
         with critical():

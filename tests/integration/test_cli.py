@@ -77,12 +77,16 @@ def test_log_is_a_real_mcap_with_every_topic(tmp_path):
         assert summary is not None
         stats = summary.statistics.channel_message_counts
         counts = {c.topic: stats.get(i, 0) for i, c in summary.channels.items()}
-        assert set(counts) == {c.topic for c in ALL_RECORDS} | {"/foxglove/buildings", "/foxglove/scene"}
+        scene = {"/foxglove/buildings", "/foxglove/scene", "/foxglove/users"}
+        assert set(counts) == {c.topic for c in ALL_RECORDS} | scene
         # events happen only with a battery (urban.toml has none), candidates with
         # log.candidate_links: the channels are there, empty
         empty = ("/uav/event", "/link/candidates")
         assert all(counts[t] == 0 for t in empty) and all(n > 0 for t, n in counts.items() if t not in empty)
-        assert counts["/foxglove/scene"] == 24 and counts["/foxglove/buildings"] == 1
+        assert (
+            counts["/foxglove/scene"] == counts["/foxglove/users"] == 24
+            and counts["/foxglove/buildings"] == 1
+        )
         assert counts["/metrics"] == 24 and counts["/plan"] == 4 and counts["/world/buildings"] == 1
         assert all(summary.schemas[c.schema_id].encoding == "jsonschema" for c in summary.channels.values())
         meta = list(reader.iter_metadata())

@@ -17,8 +17,10 @@ import jsonschema
 import numpy as np
 import pytest
 from cli_helpers import netsim
+from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from google.protobuf.descriptor import Descriptor, FieldDescriptor
+from log_helpers import cloud_points
 from mcap.reader import make_reader
 
 from netsim.config import load_scenario
@@ -80,6 +82,14 @@ def campus_log(tmp_path_factory) -> Path:
     return out
 
 
+SCHEMAS = {
+    "/foxglove/buildings": "foxglove.SceneUpdate",
+    "/foxglove/scene": "foxglove.SceneUpdate",
+    "/foxglove/users": "foxglove.PointCloud",
+}
+DESCRIPTORS = {"foxglove.SceneUpdate": SceneUpdate.DESCRIPTOR, "foxglove.PointCloud": PointCloud.DESCRIPTOR}
+
+
 def read(path: Path) -> tuple[dict[str, Any], dict[str, list[dict[str, Any]]]]:
     schemas: dict[str, Any] = {}
     msgs: dict[str, list[dict[str, Any]]] = {}
@@ -87,7 +97,7 @@ def read(path: Path) -> tuple[dict[str, Any], dict[str, list[dict[str, Any]]]]:
         for schema, channel, message in make_reader(f).iter_messages():
             if channel.topic.startswith("/foxglove/"):
                 assert channel.message_encoding == "json" and schema is not None
-                assert schema.encoding == "jsonschema" and schema.name == "foxglove.SceneUpdate"
+                assert schema.encoding == "jsonschema" and schema.name == SCHEMAS[channel.topic]
                 schemas[channel.topic] = json.loads(schema.data)
             msgs.setdefault(channel.topic, []).append(json.loads(message.data))
     return schemas, msgs
@@ -95,47 +105,57 @@ def read(path: Path) -> tuple[dict[str, Any], dict[str, list[dict[str, Any]]]]:
 
 def test_every_scene_message_validates_against_foxglove_published_schema(campus_log):
     schemas, msgs = read(campus_log)
-    assert set(schemas) == {"/foxglove/buildings", "/foxglove/scene"}
-    oracle = published(SceneUpdate.DESCRIPTOR)
+    assert set(schemas) == set(SCHEMAS)
     for topic in schemas:
-        assert schemas[topic]["title"] == "foxglove.SceneUpdate"
+        oracle = published(DESCRIPTORS[SCHEMAS[topic]])
+        assert schemas[topic]["title"] == SCHEMAS[topic]
         for m in msgs[topic]:
             jsonschema.validate(m, oracle)
             jsonschema.validate(m, schemas[topic])  # the schema the file itself carries
     assert len(msgs["/foxglove/buildings"]) == 1
     assert len(msgs["/foxglove/scene"]) == len(msgs["/ue/state"])  # one scene per tick
+    assert len(msgs["/foxglove/users"]) == len(msgs["/ue/state"])  # and one cloud of users
 
 
 def test_the_scene_shows_what_the_records_say(campus_log):
     _, msgs = read(campus_log)
     colors = {"ok": (0.10, 0.70, 0.25), "rate": (0.85, 0.20, 0.75), "nlos": (1.00, 0.55, 0.00)}
     colors["unserved"] = (0.90, 0.10, 0.10)
-    for scene, ue, uav, link in zip(
-        msgs["/foxglove/scene"], msgs["/ue/state"], msgs["/uav/state"], msgs["/link/state"], strict=True
+    as8 = {k: [round(255 * c) for c in v] + [255] for k, v in colors.items()}
+    served_blue, grey = [38, 102, 242, 255], [140, 140, 153, 255]  # (0.15, 0.40, 0.95), (0.55, 0.55, 0.60)
+    for scene, cloud, ue, uav, link in zip(
+        msgs["/foxglove/scene"],
+        msgs["/foxglove/users"],
+        msgs["/ue/state"],
+        msgs["/uav/state"],
+        msgs["/link/state"],
+        strict=True,
     ):
         ents = {e["id"]: e for e in scene["entities"]}
-        assert ents["users"]["timestamp"] == {"sec": ue["time_ns"] // 10**9, "nsec": ue["time_ns"] % 10**9}
-        spheres = ents["users"]["spheres"]
-        assert [s["pose"]["position"]["x"] for s in spheres] == ue["x"]
+        stamp = {"sec": ue["time_ns"] // 10**9, "nsec": ue["time_ns"] % 10**9}
+        assert ents["uavs"]["timestamp"] == cloud["timestamp"] == stamp
+        assert cloud["frame_id"] == "city"
+        users = cloud_points(cloud)
+        assert users["id"].tolist() == ue["id"]
+        for axis in "xyz":
+            assert users[axis].tolist() == np.float32(ue[axis]).tolist()
         served = set(link["ue"])
-        for i, (s, state) in enumerate(zip(spheres, ue["outage"], strict=True)):
-            c = s["color"]
-            if state in colors:  # URLLC: by state; eMBB: blue served, grey not
-                assert (c["r"], c["g"], c["b"]) == colors[state]
-            else:
-                assert (c["r"], c["g"], c["b"]) == ((0.15, 0.40, 0.95) if i in served else (0.55, 0.55, 0.60))
-            assert s["size"] == {"x": 3.0, "y": 3.0, "z": 3.0}
-            assert s["pose"]["orientation"] == {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
-        line = ents["links"]["lines"][0]
-        want = [
-            (0.20, 0.85, 0.30, 0.9) if v else (0.60, 0.60, 0.60, 0.9) for v in link["los"] for _ in (0, 1)
-        ]
-        assert [(c["r"], c["g"], c["b"], c["a"]) for c in line["colors"]] == want
-        segs = ents["links"]["lines"][0]["points"]
-        assert len(segs) == 2 * len(link["ue"])
-        for k, (i, j) in enumerate(zip(link["ue"], link["uav"], strict=True)):
-            assert segs[2 * k] == {"x": uav["x"][j], "y": uav["y"][j], "z": uav["z"][j]}
-            assert segs[2 * k + 1] == {"x": ue["x"][i], "y": ue["y"][i], "z": ue["z"][i]}
+        rgba = np.column_stack([users[c] for c in ("red", "green", "blue", "alpha")]).tolist()
+        for i, (c, state) in enumerate(zip(rgba, ue["outage"], strict=True)):
+            # URLLC: by state; eMBB: blue served, grey not
+            assert c == as8[state] if state in colors else c == (served_blue if i in served else grey)
+        los_line, nlos_line = ents["links"]["lines"]
+        assert los_line["color"] == {"r": 0.20, "g": 0.85, "b": 0.30, "a": 0.9}
+        assert nlos_line["color"] == {"r": 0.60, "g": 0.60, "b": 0.60, "a": 0.9}
+        for line, want in ((los_line, True), (nlos_line, False)):
+            pairs = [
+                (i, j) for i, j, v in zip(link["ue"], link["uav"], link["los"], strict=True) if v == want
+            ]
+            segs = line["points"]
+            assert len(segs) == 2 * len(pairs)
+            for k, (i, j) in enumerate(pairs):
+                assert segs[2 * k] == {"x": uav["x"][j], "y": uav["y"][j], "z": uav["z"][j]}
+                assert segs[2 * k + 1] == {"x": ue["x"][i], "y": ue["y"][i], "z": ue["z"][i]}
         assert len(ents["uavs"]["cubes"]) == len(uav["id"])
         disks = ents["coverage"]["cylinders"]
         assert len(disks) == uav["mode"].count("air")

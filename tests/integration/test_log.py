@@ -28,6 +28,26 @@ def urban_log(tmp_path_factory) -> tuple[Path, str]:
     return out, r.stdout
 
 
+def test_the_chunks_are_zstd_level_1(urban_log):
+    """mcap's writer compresses at zstd's level 3 and has no option for it; netsim's sink makes
+    it level 1 (as small, three times as fast; netsim.record.mcap_sink._Zstd). Every chunk of
+    a real log, read raw by the stock stream reader, is what level 1 makes of its contents,
+    and not what level 3 makes (an mcap whose internals moved would silently write level 3)."""
+    import zstandard
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    with open(urban_log[0], "rb") as f:
+        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+    assert len(chunks) > 5 and all(c.compression == "zstd" for c in chunks)
+    for c in chunks:
+        raw = zstandard.ZstdDecompressor().decompress(c.data)
+        assert len(raw) == c.uncompressed_size
+        assert c.data == zstandard.ZstdCompressor(level=1).compress(raw)
+    assert any(c.data != zstandard.ZstdCompressor(level=3).compress(
+        zstandard.ZstdDecompressor().decompress(c.data)) for c in chunks)  # fmt: skip
+
+
 def stock_messages(path: Path) -> dict[str, list[dict]]:
     out: dict[str, list[dict]] = {}
     with open(path, "rb") as f:
@@ -149,7 +169,8 @@ def test_bit_flip_reads_a_partial_log_with_a_warning(tmp_path, urban_log):
         ("4", "log format 4 (written by netsim"),  # netsim before the battery and kinematics
         ("5", "log format 5 (written by netsim"),  # netsim before the outage states and Foxglove
         ("6", "log format 6 (written by netsim"),  # netsim before courtyards
-        ("7", "/link/state lacks shadowing_db, fading_db"),  # a damaged or hand-made log
+        ("7", "/link/state lacks shadowing_db, fading_db"),  # read (its scene aside, the same topics)
+        ("8", "/link/state lacks shadowing_db, fading_db"),  # a damaged or hand-made log
     ],
 )
 def test_a_log_of_an_older_format_is_one_line_exit_2(tmp_path, urban_log, declared, expected):

@@ -8,6 +8,7 @@ import json
 import numpy as np
 import orjson
 import pytest
+from log_helpers import cloud_points
 
 from netsim.record import foxglove
 from netsim.record.records import LinkState, UavState, UeState
@@ -48,32 +49,49 @@ def tick():
     return ue, uav, link
 
 
-def test_the_users_and_links_are_the_dicts_they_stand_for():
+def test_the_links_are_the_dicts_they_stand_for():
     ue, uav, link = tick()
     got = orjson.dumps(foxglove.scene_update(ue, uav, link, 60.0))
-    size = {"x": 3.0, "y": 3.0, "z": 3.0}
-    users = [
-        {"pose": pose(1.25, 10.0, 1.5), "size": size, "color": rgba(0.85, 0.20, 0.75)},  # URLLC, rate
-        {"pose": pose(2.0, 20.5, 1.5), "size": size, "color": rgba(0.15, 0.40, 0.95)},  # eMBB, served
-        {"pose": pose(3.1, 30.0, 1.5), "size": size, "color": rgba(0.55, 0.55, 0.60)},  # eMBB, not
-        {"pose": pose(1e-7, 40.0, 1.5), "size": size, "color": rgba(0.90, 0.10, 0.10)},  # unserved
-    ]
     los, nlos = rgba(0.20, 0.85, 0.30, 0.9), rgba(0.60, 0.60, 0.60, 0.9)
-    points = [
-        {"x": 5.0, "y": 7.0, "z": 40.0},  # UAV 0 to user 0, LoS
-        {"x": 1.25, "y": 10.0, "z": 1.5},
-        {"x": 5.0, "y": 7.0, "z": 40.0},  # UAV 0 to user 1, NLoS
-        {"x": 2.0, "y": 20.5, "z": 1.5},
-    ]
     doc = json.loads(got)
     ents = {e["id"]: e for e in doc["entities"]}
-    assert ents["users"]["spheres"] == users
-    assert ents["links"]["lines"][0]["points"] == points
-    assert ents["links"]["lines"][0]["colors"] == [los, los, nlos, nlos]
+    assert set(ents) == {"uavs", "links", "coverage"}  # the users are a point cloud of their own
+    lines = ents["links"]["lines"]
+    assert [(line["color"], line["colors"], line["type"]) for line in lines] == [(los, [], 2), (nlos, [], 2)]
+    assert lines[0]["points"] == [
+        {"x": 5.0, "y": 7.0, "z": 40.0},
+        {"x": 1.25, "y": 10.0, "z": 1.5},
+    ]  # UAV 0 to user 0
+    assert lines[1]["points"] == [
+        {"x": 5.0, "y": 7.0, "z": 40.0},
+        {"x": 2.0, "y": 20.5, "z": 1.5},
+    ]  # to user 1
     # the same bytes orjson writes for those dicts (numbers formatted alike)
     want = orjson.dumps({**doc, "entities": [{**e} for e in doc["entities"]]})
     assert got == want
-    assert b'"x":1e-7' in got
+
+
+def test_the_users_are_a_point_cloud_coloured_by_state():
+    ue, _, link = tick()
+    msg = json.loads(orjson.dumps(foxglove.users_cloud(ue, link)))
+    assert msg["timestamp"] == {"sec": 1, "nsec": 500_000_000} and msg["frame_id"] == "city"
+    assert msg["point_stride"] == 20
+    assert [(f["name"], f["offset"], f["type"]) for f in msg["fields"]] == [
+        ("x", 0, 7), ("y", 4, 7), ("z", 8, 7),  # FLOAT32
+        ("red", 12, 1), ("green", 13, 1), ("blue", 14, 1), ("alpha", 15, 1),  # UINT8
+        ("id", 16, 5),  # UINT32
+    ]  # fmt: skip
+    pts = cloud_points(msg)
+    assert pts["x"].tolist() == np.float32([1.25, 2.0, 3.1, 1e-7]).tolist()
+    assert pts["y"].tolist() == [10.0, 20.5, 30.0, 40.0] and pts["z"].tolist() == [1.5] * 4
+    assert pts["id"].tolist() == [0, 1, 2, 3]
+    rgba8 = np.column_stack([pts[c] for c in ("red", "green", "blue", "alpha")]).tolist()
+    assert rgba8 == [
+        [217, 51, 191, 255],  # URLLC, rate: magenta (0.85, 0.20, 0.75) x 255, rounded
+        [38, 102, 242, 255],  # eMBB, served: blue (0.15, 0.40, 0.95)
+        [140, 140, 153, 255],  # eMBB, not served: grey (0.55, 0.55, 0.60)
+        [230, 26, 26, 255],  # URLLC, unserved: red (0.90, 0.10, 0.10)
+    ]
 
 
 def test_no_users_no_links():
@@ -84,8 +102,9 @@ def test_no_users_no_links():
     empty = LinkState(link.time_ns, *(np.zeros(0, int) if k < 2 else np.zeros(0) for k in range(9)))
     doc = json.loads(orjson.dumps(foxglove.scene_update(none, uav, empty, 60.0)))
     ents = {e["id"]: e for e in doc["entities"]}
-    assert ents["users"]["spheres"] == [] and ents["links"]["lines"][0]["points"] == []
-    assert ents["links"]["lines"][0]["colors"] == []
+    assert [line["points"] for line in ents["links"]["lines"]] == [[], []]
+    cloud = json.loads(orjson.dumps(foxglove.users_cloud(none, empty)))
+    assert cloud["data"] == "" and len(cloud_points(cloud)) == 0
 
 
 def test_the_text_is_the_same_built_a_block_at_a_time(monkeypatch):
