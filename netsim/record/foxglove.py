@@ -1,9 +1,10 @@
-"""The run as a Foxglove 3-D scene: ``foxglove.SceneUpdate`` messages, JSON-encoded.
+"""The run as a Foxglove 3-D scene: ``foxglove.SceneUpdate`` and ``foxglove.PointCloud``
+messages, JSON-encoded.
 
 Three channels of the log carry it (docs/log-format.md#foxglove): ``/foxglove/buildings`` once
 at t = 0 (the city as one triangle list, shaded by height), ``/foxglove/scene`` every tick
 (UAVs, serving links, coverage disks of radius R) and ``/foxglove/users`` every tick (the
-users as one ``foxglove.PointCloud``, coloured by class and URLLC state: 16 bytes a user,
+users as one ``foxglove.PointCloud``, coloured by class and URLLC state: 20 bytes a user,
 where a sphere apiece took 230 bytes of JSON and most of the log's time in a city of 20,000).
 Foxglove's 3-D panel recognises them by their schema's title, ``foxglove.SceneUpdate`` and
 ``foxglove.PointCloud``, and draws them as they are: no extension, no layout to install.
