@@ -33,7 +33,8 @@ USERS_TOPIC = "/foxglove/users"
 FRAME = "city"  # one frame: the scenario's metres, z up
 
 _VEC = [("x", "number"), ("y", "number"), ("z", "number")]
-# type -> its fields, as Foxglove defines them: "[T]" a list of T, "enum:a,b" an enum
+# type -> its fields, as Foxglove defines them: "[T]" a list of T, "enum:a,b" an enum, "uint32"
+# an integer of at least 0
 MESSAGES: dict[str, list[tuple[str, str]]] = {
     "foxglove.SceneUpdate": [
         ("deletions", "[foxglove.SceneEntityDeletion]"),
@@ -95,14 +96,14 @@ MESSAGES: dict[str, list[tuple[str, str]]] = {
         ("points", "[foxglove.Point3]"),
         ("color", "foxglove.Color"),
         ("colors", "[foxglove.Color]"),
-        ("indices", "[integer]"),
+        ("indices", "[uint32]"),
     ],
     "foxglove.TriangleListPrimitive": [
         ("pose", "foxglove.Pose"),
         ("points", "[foxglove.Point3]"),
         ("color", "foxglove.Color"),
         ("colors", "[foxglove.Color]"),
-        ("indices", "[integer]"),
+        ("indices", "[uint32]"),
     ],
     "foxglove.TextPrimitive": [
         ("pose", "foxglove.Pose"),
@@ -125,7 +126,7 @@ MESSAGES: dict[str, list[tuple[str, str]]] = {
         ("timestamp", "time"),
         ("frame_id", "string"),
         ("pose", "foxglove.Pose"),
-        ("point_stride", "integer"),
+        ("point_stride", "uint32"),
         ("fields", "[foxglove.PackedElementField]"),
         ("data", "bytes"),
     ],
@@ -133,7 +134,7 @@ MESSAGES: dict[str, list[tuple[str, str]]] = {
     # INT32 6, FLOAT32 7, FLOAT64 8
     "foxglove.PackedElementField": [
         ("name", "string"),
-        ("offset", "integer"),
+        ("offset", "uint32"),
         ("type", "enum:0,1,2,3,4,5,6,7,8"),
     ],
 }
@@ -148,6 +149,8 @@ def _field_schema(kind: str) -> dict[str, Any]:
         sec: dict[str, Any] = {"type": "integer"} | ({"minimum": 0} if kind == "time" else {})
         nsec = {"type": "integer", "minimum": 0, "maximum": 999_999_999}
         return {"type": "object", "title": kind, "properties": {"sec": sec, "nsec": nsec}}
+    if kind == "uint32":  # protobuf's fixed32 / uint32, as Foxglove's JSON schemas have them
+        return {"type": "integer", "minimum": 0}
     if kind == "bytes":
         return {"type": "string", "contentEncoding": "base64"}
     if kind in MESSAGES:

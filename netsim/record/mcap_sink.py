@@ -53,6 +53,8 @@ class _Zstd:
         return zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress(data)
 
 
+# for the whole process: any mcap writer in it (a test's, say) writes level 1 too, which any
+# reader reads as before
 if getattr(mcap.writer, "zstandard", None) is zstandard:  # mcap's internals as 1.2-1.6 have them
     mcap.writer.zstandard = _Zstd  # type: ignore[assignment]
 

@@ -6,8 +6,10 @@ A terminal's Ctrl-C goes to the whole process group, the workers too; the comman
 (it stops the cluster and keeps every finished row) and the workers die of the cluster's
 SIGTERM. Without this each worker also raised the interrupt in its own loop and printed a
 traceback, and warned of each run the closing cluster cancelled (those warnings are silenced
-too: a cancelled run is the interrupt's doing, and its row is simply not written). A Ctrl-C
-in the second or so before the preload runs (the worker importing) still reaches it.
+too: a cancelled run is the interrupt's doing, and its row is simply not written), and the
+error with a traceback that a worker logs when its heartbeat finds the scheduler gone (the
+command closing the cluster; seen once in about 20 interrupted sweeps). A Ctrl-C in the
+second or so before the preload runs (the worker importing) still reaches it.
 """
 
 from __future__ import annotations
@@ -18,6 +20,12 @@ import signal
 from typing import Any
 
 
+def closing_noise(record: logging.LogRecord) -> bool:
+    """False for what a worker logs when the cluster closes under it: its heartbeat failing
+    to reach the scheduler (the command, interrupted, has closed it)."""
+    return not str(record.msg).startswith("Failed to communicate with scheduler during heartbeat")
+
+
 def dask_setup(worker: Any) -> None:  # the preload hook Dask calls in each worker process
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.environ.setdefault("NETSIM_THREADS", "1")
@@ -25,3 +33,4 @@ def dask_setup(worker: Any) -> None:  # the preload hook Dask calls in each work
 
     kernels.set_threads()
     logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)
+    logging.getLogger("distributed.worker").addFilter(closing_noise)

@@ -46,18 +46,20 @@ def rows(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def _lowest_priority() -> None:
-    """In the child: nice 19, so that the test polling it is not the one starved of CPU."""
-    os.nice(19)
+def _low_priority() -> None:
+    """In the child: nice 10, so that the test polling it is not the one starved of CPU (and
+    not 19: a sweep at 19 beside a busy core gets so little that its close could outlast the
+    test's timeouts)."""
+    os.nice(10)
 
 
 def sweep_caught_midway(cmd: list[str], out: Path, **popen: Any) -> tuple[subprocess.Popen, Path]:
-    """The sweep ``cmd`` started (at the lowest priority) and running with 2 to 59 of its 60
-    rows written: the moment to signal it. On a busy machine (CI, the suite's other worker
-    beside it) this loop was once starved for the 6 s the sweep took and signalled a finished
-    command (rc 0). A sweep seen finished before the signal could be sent is started again in
-    a fresh folder, up to three times; one seen midway that then ignores the signal fails.
-    Returns the process and its results folder."""
+    """The sweep ``cmd`` started (at a low priority) and running with 2 to 59 of its 60 rows
+    written: the moment to signal it. On a busy machine (CI, the suite's other worker beside
+    it) this loop was once starved for the 6 s the sweep took and signalled a finished command
+    (rc 0). A sweep seen to finish cleanly before the signal could be sent is started again in
+    a fresh folder, up to three times; one that fails, or one seen midway that then ignores
+    the signal, fails the test. Returns the process and its results folder."""
     for attempt in range(3):
         where = out.with_name(f"{out.name}-{attempt}") if attempt else out
         argv = [str(where) if a == str(out) else a for a in cmd]
@@ -67,16 +69,25 @@ def sweep_caught_midway(cmd: list[str], out: Path, **popen: Any) -> tuple[subpro
             stderr=subprocess.PIPE,
             text=True,
             stdin=subprocess.DEVNULL,
-            preexec_fn=_lowest_priority,
+            preexec_fn=_low_priority,
             **popen,
         )
         csv_path, deadline, seen = where / "results.csv", time.time() + 120, 0
-        while time.time() < deadline and seen < 2:
+        while time.time() < deadline and seen < 2 and proc.poll() is None:
             time.sleep(0.02)
             seen = len(rows(csv_path)) if csv_path.exists() else 0
         if 2 <= seen < 60 and proc.poll() is None:
             return proc, where
-        proc.communicate(timeout=120)
+        try:
+            _, err = proc.communicate(timeout=120)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            _, err = proc.communicate()
+            pytest.fail(f"the sweep wrote {seen} rows in 120 s and did not finish: {err[-2000:]}")
+        if proc.returncode != 0:
+            pytest.fail(
+                f"the sweep failed before the test signalled it (exit {proc.returncode}): {err[-2000:]}"
+            )
     pytest.fail("the sweep ran to its end before the test could signal it, three times")
 
 

@@ -221,6 +221,26 @@ def test_a_sweep_worker_uses_one_thread_unless_told(env, want):
     assert out.stdout.strip() == want, out.stderr
 
 
+def test_a_sweep_worker_keeps_quiet_about_its_closing_cluster_only():
+    """The preload drops the traceback a worker logs when its heartbeat finds the scheduler
+    gone (an interrupted sweep closing its cluster), and nothing else the worker logs."""
+    import subprocess
+    import sys
+
+    code = (
+        "import logging; logging.basicConfig()\n"
+        "from netsim.sweep import quiet; quiet.dask_setup(None)\n"
+        "log = logging.getLogger('distributed.worker')\n"
+        "try:\n    raise OSError('Stream is closed')\n"
+        "except OSError:\n    log.exception('Failed to communicate with scheduler during heartbeat.')\n"
+        "log.error('Compute Failed: a real error')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "heartbeat" not in out.stderr and "Stream is closed" not in out.stderr
+    assert "Compute Failed: a real error" in out.stderr
+
+
 @pytest.mark.parametrize("seed", range(10))
 def test_the_per_disk_lists_equal_a_test_of_every_box(seed):
     # boxes of mixed widths (one very wide) over a long street, disks among them, and disks
