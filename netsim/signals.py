@@ -153,6 +153,17 @@ def _reset() -> None:
     _watchdog.disarm()
 
 
+def _unblock() -> set[int]:
+    """Let SIGINT and SIGTERM through to this thread; returns the signals blocked before.
+
+    A process inherits its parent's mask of blocked signals across exec, and a handler does
+    not unblock its signal: a command started with them blocked (seen under a test runner
+    whose worker had them blocked) ran to its end through a SIGTERM and exited 0."""
+    if not hasattr(signal, "pthread_sigmask"):
+        return set()
+    return {int(s) for s in signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)}
+
+
 def install() -> None:
     """From now on SIGINT and SIGTERM raise :class:`Interrupted` (the CLI's first act)."""
     _reset()
@@ -160,6 +171,7 @@ def install() -> None:
     sys.unraisablehook = _unraisable
     for s in SIGNALS:
         signal.signal(s, _raise)
+    _unblock()
 
 
 def ignore() -> None:
@@ -175,12 +187,15 @@ def interruptible() -> Iterator[None]:
     _reset()
     _watchdog.start()
     old = {s: signal.signal(s, _raise) for s in SIGNALS}
+    blocked = _unblock() & {int(s) for s in SIGNALS}
     try:
         yield
     finally:
         _watchdog.disarm()  # an Interrupted that leaves the block was not swallowed
         for s, h in old.items():
             signal.signal(s, h)
+        if blocked:  # as it was: blocked again (a signal that came meanwhile has been raised)
+            signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
 
 
 @contextmanager

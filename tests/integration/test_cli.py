@@ -147,6 +147,41 @@ def test_signal_finishes_the_log(tmp_path, sig):
     assert summary is not None and summary.statistics.message_count > 0
 
 
+def _signals_blocked() -> None:
+    """In the child, before exec: SIGINT and SIGTERM blocked, as a parent's mask passes on."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+
+
+def test_a_signal_the_parent_blocked_still_finishes_the_log(tmp_path):
+    """A command inherits its parent's blocked signals across exec, and installing a handler
+    does not unblock them: started so (CI once had a test worker with SIGTERM blocked), a
+    run went on through SIGTERM to its end and exited 0. netsim unblocks them at start."""
+    out = tmp_path / "run.mcap"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "netsim", "run", str(URBAN), "--duration", "36000", "--out", str(out), "-q"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        preexec_fn=_signals_blocked,
+    )
+    partial = tmp_path / "run.mcap.partial"
+    deadline = time.time() + 60
+    while time.time() < deadline and (not partial.exists() or partial.stat().st_size < 100_000):
+        time.sleep(0.05)
+    assert proc.poll() is None
+    proc.send_signal(signal.SIGTERM)
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        pytest.fail("SIGTERM did not stop the run in 60 s (its signals stayed blocked)")
+    assert proc.returncode == 143, err
+    with open(out, "rb") as f:
+        assert make_reader(f).get_summary() is not None  # finished: footer and summary
+
+
 @pytest.mark.parametrize("kind", ["paper", "benchmark", "exact", "hover", "centroid"])
 def test_each_planner_runs_from_the_cli(kind):
     r = netsim("run", str(URBAN), "--duration", "15", "--no-log", "--set", f"planner.kind={kind}")
