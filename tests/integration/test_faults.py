@@ -55,11 +55,11 @@ def _low_priority() -> None:
 
 def sweep_caught_midway(cmd: list[str], out: Path, **popen: Any) -> tuple[subprocess.Popen, Path]:
     """The sweep ``cmd`` started (at a low priority) and running with 2 to 59 of its 60 rows
-    written: the moment to signal it. On a busy machine (CI, the suite's other worker beside
-    it) this loop was once starved for the 6 s the sweep took and signalled a finished command
-    (rc 0). A sweep seen to finish cleanly before the signal could be sent is started again in
-    a fresh folder, up to three times; one that fails, or one seen midway that then ignores
-    the signal, fails the test. Returns the process and its results folder."""
+    written: the moment to signal it. A sweep seen to finish cleanly before the signal could be
+    sent (a busy machine could let it) is started again in a fresh folder, up to three times;
+    one that fails, or one seen midway that then ignores the signal, fails the test (CI's rc 0
+    here was a sweep that inherited blocked signals: test_cli's test of a parent's mask).
+    Returns the process and its results folder."""
     for attempt in range(3):
         where = out.with_name(f"{out.name}-{attempt}") if attempt else out
         argv = [str(where) if a == str(out) else a for a in cmd]
