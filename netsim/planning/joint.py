@@ -307,13 +307,12 @@ class Joint:
         goals = self.relocations(fs)
         tabs = []
         for j in range(k):
-            if j in goals:  # its candidates: stay, or its full reach toward the goal
+            if j in goals:  # its candidates: its full reach toward the goal, or stay (see committed)
                 p, goal = fs.uav_pos[j], goals[j]
                 delta = goal - p
                 step = p + delta * min(1.0, float(fs.uav_reach[j]) / float(np.hypot(*delta)))
                 toward = np.clip(step, 0.0, np.array(fs.region_m))
-                tab = uav_table(fs, self.cfg, j, np.vstack([p, toward]), goal)
-                tabs.append(dataclasses.replace(tab, relocating=True))
+                tabs.append(committed(uav_table(fs, self.cfg, j, np.vstack([p, toward]), goal)))
             else:
                 tabs.append(uav_table(fs, self.cfg, j, vertices=vertices))
         if vertices:  # the exact solver: fewer candidates make a smaller MILP (fast needs none)
@@ -568,6 +567,18 @@ class Joint:
         return trial
 
 
+def committed(tab: UavTable) -> UavTable:
+    """A relocating UAV's table (candidates: stay, step) committed to the trip: from where it
+    is it serves no one, so it stays only where the separation forbids the step (staying put
+    stays feasible). Weighing its stay by what it would serve there instead let the one-slot
+    objective keep it home whenever that served one user more this slot, and it went on
+    wanting to leave, slot after slot (on the suburb, 61 of 96 relocations stayed)."""
+    eligible, covered, t = tab.eligible.copy(), tab.covered.copy(), tab.t.copy()
+    eligible[0] = covered[0] = False
+    t[0] = 0.0
+    return dataclasses.replace(tab, eligible=eligible, covered=covered, t=t, relocating=True)
+
+
 def allowed_cells(
     tabs: list[UavTable], conf: dict[tuple[int, int], BoolArray], j: int, choice: IntArray
 ) -> BoolArray:
@@ -585,9 +596,10 @@ def allowed_cells(
 def horizon_goals(fs: FleetSnapshot, horizon: int) -> dict[int, FloatArray]:
     """Where the UAVs should be headed, over ``horizon`` slots: each UAV j picks at most one
     of the maximal user sets s one disk of radius R can hold (:func:`netsim.planning.bound.
-    candidate_sets`; c_s the centre of its users' smallest enclosing circle), and serves at
-    most l of its users, each user once, for the H − τ_js slots left after flying there
-    (τ_js = the slots before c_s is within its reach). Maximising Σ (H − τ_js) over the
+    candidate_sets`; c_s and ρ_s the centre and radius of its users' smallest enclosing
+    circle), and serves at most l of its users, each user once, for the H − τ_js slots left
+    after flying there (τ_js = the slots before it is within R − ρ_s of c_s, where it serves the
+    whole set: ⌈(|p_j − c_s| − (R − ρ_s))/reach⌉ − 1, at least 0). Maximising Σ (H − τ_js) over the
     users served is a small MILP (HiGHS). The UAVs whose set lies beyond this slot's reach
     (τ_js ≥ 1) are returned, each with c_s as its goal."""
     sets, _ = candidate_sets(fs.user_pos, fs.coverage_radius_m)
@@ -596,14 +608,16 @@ def horizon_goals(fs: FleetSnapshot, horizon: int) -> dict[int, FloatArray]:
         return {}
     # each set's goal: the centre of its users' smallest enclosing circle, the point that keeps
     # them all within R longest as they walk on while the UAV flies there
-    centres = np.array(
-        [min_enclosing_ball(fs.user_pos[row], np.zeros(int(row.sum()))).center for row in sets]
-    ).reshape(-1, 2)
+    balls = [min_enclosing_ball(fs.user_pos[row], np.zeros(int(row.sum()))) for row in sets]
+    centres = np.array([b.center for b in balls]).reshape(-1, 2)
+    slack = fs.coverage_radius_m - np.array([b.radius for b in balls])  # R − ρ_s ≥ 0
     reach = np.maximum(fs.uav_reach, 1e-9)
     dist = np.hypot(
         fs.uav_pos[:, None, 0] - centres[None, :, 0], fs.uav_pos[:, None, 1] - centres[None, :, 1]
     )
-    tau = np.maximum(np.ceil(dist / reach[:, None] - 1e-9) - 1, 0)
+    # the set is served from anywhere within R − ρ_s of c_s: after slot τ + 1 where
+    # (τ + 1)·reach ≥ dist − (R − ρ_s)
+    tau = np.maximum(np.ceil((dist - slack[None, :]) / reach[:, None] - 1e-9) - 1, 0)
     value = np.maximum(horizon - tau, 0.0)  # (K, S)
     xj, xs = np.nonzero(value > 0)
     nx = len(xj)

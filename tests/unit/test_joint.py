@@ -3,6 +3,7 @@ the fast solver's gap, the upper bound against enumeration, and the engine's use
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from itertools import product
 from pathlib import Path
@@ -312,6 +313,44 @@ def test_relocation_goes_after_a_far_crowd():
     assert np.hypot(*step) == pytest.approx(10.0) and step[0] > 9.9  # its full reach, eastward
     stay = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 0})).plan_fleet(fs)
     assert stay.targets[0].tolist() == [20.0, 100.0]
+
+
+def test_a_relocating_uav_leaves_the_users_it_has_for_its_goal():
+    # two users 25 m west of the UAV (within R = 30) and a crowd of six 110 m east, within
+    # ρ = √18 of its centre (150, 100): it is served from within R − ρ of it, after 8 slots at
+    # 10 m a slot, ⌈(110 − (30 − √18))/10⌉ = 9, less the slot of the step. Over 20 slots the
+    # crowd is worth (20 − 8)·6 = 72 user-slots, the two 2·20 = 40, so the UAV relocates. It
+    # flies its full reach east, out of the two's R, though staying would serve them this
+    # slot: it does not stay home wanting to leave
+    here = [[15.0, 100.0], [15.0, 102.0]]
+    crowd = [[150.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
+    # (13 slots: 5·6 = 30 against 26, still; a trip counted until the UAV is over c_s, 10
+    # slots, would not pay: 3·6 = 18)
+    fs = fleet(here + crowd, [[40.0, 100.0]], antennas=8)
+    for horizon in (20, 13):
+        plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": horizon})).plan_fleet(fs)
+        assert plan.targets[0] == pytest.approx([50.0, 100.0], abs=1e-9), horizon
+        assert plan.plans[0].stage.endswith("-relocating")
+        assert (plan.association >= 0).sum() == 0
+    # a horizon too short for the trip to pay (H = 11: 3·6 = 18 against 2·11 = 22): it serves
+    # the two, drawing nearer them (their T grows as it nears: tier 3)
+    plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 11})).plan_fleet(fs)
+    assert not plan.plans[0].stage.endswith("-relocating")
+    assert plan.association.tolist() == [0, 0] + [-1] * 6
+    assert plan.targets[0][0] < 40.0
+
+
+def test_a_relocating_uav_stays_where_the_separation_forbids_its_step():
+    # the same UAV with a second one that cannot move (reach 0) 10 m east, on its way: the step
+    # would take it within 10 m, so it stays put, and the second keeps its place
+    here = [[15.0, 100.0], [15.0, 102.0]]
+    crowd = [[150.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
+    fs = fleet(here + crowd, [[40.0, 100.0], [52.0, 100.0]], antennas=8, sep=10.0)
+    fs = dataclasses.replace(fs, uav_reach=np.array([10.0, 0.0]))
+    for solver in ("exact", "fast"):
+        cfg = PlannerSection(kind="joint", joint={"horizon_slots": 20, "solver": solver})
+        plan = Joint(cfg).plan_fleet(fs)
+        assert plan.targets.tolist() == [[40.0, 100.0], [52.0, 100.0]], solver
 
 
 # -- the upper bound against enumeration ------------------------------------------------------------
