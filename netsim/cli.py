@@ -58,6 +58,9 @@ def main(argv: list[str] | None = None) -> None:
     propagate, library.propagate = library.propagate, False
     try:
         code = cli.main(args=argv, prog_name="netsim", standalone_mode=False)
+        swallowed = signals.unacknowledged()
+        if swallowed is not None:  # raised, swallowed, and the command ended before it came again
+            raise swallowed
     except click.UsageError as exc:  # a malformed command line: one line, like every bad input
         where = (
             f"netsim {exc.ctx.command_path.split(' ', 1)[1]}"

@@ -30,6 +30,7 @@ REDELIVER_S = 10.0  # an Interrupted nobody acknowledged by then is delivered ag
 _depth = 0  # nesting of critical / shielded sections
 _pending: int | None = None  # a signal held while in one
 _stopping = False  # Interrupted was raised: later signals are held (the command is finishing up)
+_raised: int | None = None  # the code of an Interrupted raised and not yet acknowledged
 
 
 def _raise(signum: int, frame: FrameType | None) -> None:
@@ -39,9 +40,17 @@ def _raise(signum: int, frame: FrameType | None) -> None:
         return
     if _in_hook(frame):  # raised here it would be dropped too; the hook delivers one again
         return
+    raise _interrupt(signum)
+
+
+def _interrupt(signum: int) -> Interrupted:
+    """The Interrupted to raise for ``signum``: later signals held, the watchdog armed, and the
+    interruption on record until the command acknowledges it."""
+    global _stopping, _raised
     _stopping = True
+    _raised = 128 + signum
     _watchdog.arm(signum)
-    raise Interrupted(128 + signum)
+    return Interrupted(128 + signum)
 
 
 class _Watchdog:
@@ -95,7 +104,22 @@ _watchdog = _Watchdog()
 def acknowledge() -> None:
     """The command has caught its :class:`Interrupted` and is finishing up: the signal need
     not be delivered again."""
+    global _raised
+    _raised = None
     _watchdog.disarm()
+
+
+def settle() -> None:
+    """A clean-up that may outlast :data:`REDELIVER_S` (a cluster's close) begins: no signal is
+    delivered again during it. Unlike :func:`acknowledge` it does not say an Interrupted was
+    seen: one that C code swallowed before it still sets the exit code (:func:`unacknowledged`)."""
+    _watchdog.disarm()
+
+
+def unacknowledged() -> Interrupted | None:
+    """The interruption raised since the scope began that no one acknowledged (it was swallowed
+    and the command finished before the watchdog delivered it again), or None."""
+    return None if _raised is None else Interrupted(_raised)
 
 
 def _unraisable(info: sys.UnraisableHookArgs) -> None:
@@ -147,8 +171,8 @@ def interruption(exc: BaseException) -> Interrupted | None:
 
 
 def _reset() -> None:
-    global _pending, _stopping
-    _pending, _stopping = None, False
+    global _pending, _stopping, _raised
+    _pending, _stopping, _raised = None, False, None
     _watchdog.again = False
     _watchdog.disarm()
 
@@ -183,7 +207,11 @@ def ignore() -> None:
 
 @contextmanager
 def interruptible() -> Iterator[None]:
-    """Within the block, SIGINT and SIGTERM raise :class:`Interrupted` (handlers restored after)."""
+    """Within the block, SIGINT and SIGTERM raise :class:`Interrupted` (handlers restored after).
+
+    An Interrupted raised in the block and swallowed there (C code that clears the error) is
+    raised again at the block's end, if the block ends before the watchdog delivers it again:
+    a command must not finish with exit 0 after a signal told it to stop."""
     _reset()
     _watchdog.start()
     old = {s: signal.signal(s, _raise) for s in SIGNALS}
@@ -196,21 +224,23 @@ def interruptible() -> Iterator[None]:
             signal.signal(s, h)
         if blocked:  # as it was: blocked again (a signal that came meanwhile has been raised)
             signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
+    swallowed = unacknowledged()
+    if swallowed is not None:
+        raise swallowed
 
 
 @contextmanager
 def critical() -> Iterator[None]:
     """A section no signal cuts: one that arrives is raised as :class:`Interrupted` at its end."""
-    global _depth, _pending, _stopping
+    global _depth, _pending
     _depth += 1
     try:
         yield
     finally:
         _depth -= 1
     if _depth == 0 and _pending is not None and not _stopping:
-        signum, _pending, _stopping = _pending, None, True
-        _watchdog.arm(signum)
-        raise Interrupted(128 + signum)
+        signum, _pending = _pending, None
+        raise _interrupt(signum)
 
 
 class Held:

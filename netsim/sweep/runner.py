@@ -25,7 +25,7 @@ from typing import Any
 
 from netsim.analysis.summary import RunSummary
 from netsim.errors import NetsimError, OutputError, printable
-from netsim.signals import acknowledge
+from netsim.signals import settle
 from netsim.sweep.spec import Sweep, Task, point_identity
 
 METRICS = tuple(RunSummary.__dataclass_fields__)
@@ -239,7 +239,7 @@ def dask_results(
                 }
                 yield row
     finally:  # also when closed after an interruption outside it: the close may take seconds
-        acknowledge()
+        settle()
         client.close()
         if cluster is not None:
             cluster.close()
@@ -374,7 +374,7 @@ def run_sweep(
                 results.write_parquet()
                 last_parquet = time.monotonic()
     finally:  # also on SIGINT / SIGTERM: stop the cluster, keep every finished row
-        acknowledge()  # a slow close is the command finishing, not a swallowed signal
+        settle()  # a slow close is the command finishing, not a swallowed signal
         source.close()
         results.write_parquet()
     sys.stdout.flush()

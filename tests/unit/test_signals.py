@@ -7,12 +7,12 @@ import signal
 
 import pytest
 
-from netsim.signals import Interrupted, critical, interruptible, shielded
+from netsim.signals import Interrupted, acknowledge, critical, interruptible, shielded
 
 
 def test_a_signal_inside_a_critical_section_waits_for_its_end():
     done = []
-    with interruptible(), pytest.raises(Interrupted) as stop:
+    with pytest.raises(Interrupted) as stop, interruptible():
         with critical():
             os.kill(os.getpid(), signal.SIGTERM)
             done.append("after the signal")  # still running: the section is not cut
@@ -21,7 +21,7 @@ def test_a_signal_inside_a_critical_section_waits_for_its_end():
 
 
 def test_nested_sections_hold_until_the_outermost_ends():
-    with interruptible(), pytest.raises(Interrupted) as stop:
+    with pytest.raises(Interrupted) as stop, interruptible():
         with critical():
             with critical():
                 os.kill(os.getpid(), signal.SIGINT)
@@ -40,7 +40,7 @@ def test_shielded_reports_instead_of_raising():
 
 
 def test_outside_a_section_the_signal_raises_at_once():
-    with interruptible(), pytest.raises(Interrupted):
+    with pytest.raises(Interrupted), interruptible():
         os.kill(os.getpid(), signal.SIGTERM)
         for _ in range(10**6):  # the handler runs between bytecodes, well before this ends
             pass
@@ -53,6 +53,7 @@ def test_after_the_first_signal_the_clean_up_is_not_cut():
             os.kill(os.getpid(), signal.SIGINT)
             for _ in range(10**6):
                 pass
+        acknowledge()  # caught: the command finishes up (else the scope's end raises it again)
         os.kill(os.getpid(), signal.SIGINT)  # a second Ctrl-C while the command finishes up
         for _ in range(10**5):
             pass  # not interrupted: held
@@ -181,9 +182,12 @@ def swallowed():
         # else: swallowed, as C code that clears the error would
 
 threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()
-if mode == "scope":  # the interruption ends with its scope: nothing comes after it
-    with signals.interruptible():
-        swallowed()
+if mode == "scope":  # swallowed in the scope: raised at its end, and nothing comes after it
+    try:
+        with signals.interruptible():
+            swallowed()
+    except signals.Interrupted as stop:
+        print("at the scope's end", stop.code)
 else:
     signals.install()
     swallowed()
@@ -205,17 +209,113 @@ except (signals.Interrupted, KeyboardInterrupt) as stop:
         ("swallow", "delivered again 130"),
         ("acknowledge", "ran on"),
         ("twice", "ran on"),
-        ("scope", "ran on"),
+        ("scope", "at the scope's end 130\nran on"),
         ("handler", "ran on"),
     ],
 )
 def test_a_swallowed_interruption_is_delivered_again(mode, want):
     """An Interrupted that C code swallowed would leave the command running with every later
     signal held (a Ctrl-C that does nothing): unacknowledged, the signal comes again, once; a
-    command that caught it (and acknowledged) finishes up in peace, and so does anything after
-    the scope that raised it."""
+    command that caught it (and acknowledged) finishes up in peace; a scope that swallowed it
+    raises it at its end, and what comes after the scope runs on."""
     import subprocess
     import sys
 
     out = subprocess.run([sys.executable, "-c", _SWALLOWED, mode], capture_output=True, text=True, timeout=30)
     assert out.stdout.strip() == want, out.stderr
+
+
+_FINISHED = """
+import os, signal, sys, time
+import netsim.cli
+from netsim import signals
+
+def command(**kwargs):  # swallows its signal and finishes long before it would come again
+    try:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.5)
+    except signals.Interrupted:
+        pass
+    if sys.argv[1] == "settle":  # a sweep's clean-up, after it
+        signals.settle()
+    return 0
+
+netsim.cli.cli.main = command
+netsim.cli.main([])
+"""
+
+
+@pytest.mark.parametrize("after", ["nothing", "settle"])
+def test_a_command_that_swallowed_its_signal_and_finished_still_exits_143(after):
+    """Before the watchdog's REDELIVER_S a command could finish with exit 0 after a SIGTERM
+    swallowed in C code; a sweep's clean-up (``settle``) hid it too: the signal sets the exit."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _FINISHED, after], capture_output=True, text=True, timeout=60)
+    assert (out.returncode, out.stderr.strip()) == (143, "netsim: interrupted"), out.stderr
+
+
+def test_settle_keeps_the_interruption_on_record_and_acknowledge_clears_it():
+    code = """
+import os, signal, time
+from netsim import signals
+signals.install()
+try:
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.5)
+except signals.Interrupted:
+    pass
+signals.settle()
+print(signals.unacknowledged().code)
+signals.acknowledge()
+print(signals.unacknowledged())
+"""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.split() == ["130", "None"], out.stderr
+
+
+_SWEEP = """
+import os, signal, sys, time
+import netsim.cli
+import netsim.sweep.runner as runner
+from netsim import signals
+
+real = runner.run_task
+
+def swallowing(task, log_dir=None):  # the first run swallows a SIGTERM, as C code could
+    if task.seed == 1:
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.5)
+        except signals.Interrupted:
+            pass
+    return real(task, log_dir)
+
+runner.run_task = swallowing
+netsim.cli.main(["sweep", sys.argv[1], "--serial", "--out", sys.argv[2]])
+"""
+
+
+def test_a_sweep_that_swallowed_its_signal_still_exits_143(tmp_path):
+    """The sweep's clean-up used to acknowledge every interruption, seen or not: a SIGTERM
+    swallowed in a run then ended the sweep with exit 0."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    base = Path(__file__).resolve().parents[2] / "scenarios" / "paper" / "base.toml"
+    sweep = tmp_path / "s.toml"
+    head = f'[sweep]\nname = "s"\nbase = "{base}"\nseeds = 2\nduration_s = 3.0\n'
+    sweep.write_text(head + '[set]\n"scenario.warmup_s" = 0.0\n')
+    out = subprocess.run(
+        [sys.executable, "-c", _SWEEP, str(sweep), str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 143, out.stderr
+    assert "netsim: interrupted; finished runs are in" in out.stderr
