@@ -57,10 +57,16 @@ def main(argv: list[str] | None = None) -> None:
     library.addHandler(warnings)
     propagate, library.propagate = library.propagate, False
     try:
-        code = cli.main(args=argv, prog_name="netsim", standalone_mode=False)
+        ended: SystemExit | None = None
+        try:
+            code = cli.main(args=argv, prog_name="netsim", standalone_mode=False)
+        except SystemExit as exc:  # a command that ends with its own exit code (sweep, replay, ...)
+            ended, code = exc, None
         swallowed = signals.unacknowledged()
         if swallowed is not None:  # raised, swallowed, and the command ended before it came again
             raise swallowed
+        if ended is not None:
+            raise ended
     except click.UsageError as exc:  # a malformed command line: one line, like every bad input
         where = (
             f"netsim {exc.ctx.command_path.split(' ', 1)[1]}"

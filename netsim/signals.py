@@ -117,8 +117,8 @@ def settle() -> None:
 
 
 def unacknowledged() -> Interrupted | None:
-    """The interruption raised since the scope began that no one acknowledged (it was swallowed
-    and the command finished before the watchdog delivered it again), or None."""
+    """The interruption raised since :func:`install` that was swallowed (not acknowledged, and
+    not seen leaving an :func:`interruptible` block) and not yet delivered again, or None."""
     return None if _raised is None else Interrupted(_raised)
 
 
@@ -209,15 +209,24 @@ def ignore() -> None:
 def interruptible() -> Iterator[None]:
     """Within the block, SIGINT and SIGTERM raise :class:`Interrupted` (handlers restored after).
 
-    An Interrupted raised in the block and swallowed there (C code that clears the error) is
-    raised again at the block's end, if the block ends before the watchdog delivers it again:
-    a command must not finish with exit 0 after a signal told it to stop."""
+    An Interrupted swallowed (C code that clears the error) and not yet delivered again by the
+    watchdog is raised where the block begins, if it was swallowed before, and where it ends,
+    if in it: a command must not finish with exit 0 after a signal told it to stop. One that
+    leaves the block as an exception is out in the open, its catcher's to handle."""
+    global _raised
+    before = unacknowledged()
+    if before is not None:
+        raise before
     _reset()
     _watchdog.start()
     old = {s: signal.signal(s, _raise) for s in SIGNALS}
     blocked = _unblock() & {int(s) for s in SIGNALS}
     try:
         yield
+    except BaseException as exc:
+        if interruption(exc) is not None:
+            _raised = None
+        raise
     finally:
         _watchdog.disarm()  # an Interrupted that leaves the block was not swallowed
         for s, h in old.items():

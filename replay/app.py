@@ -98,7 +98,10 @@ def replay_command(
             out.commit()
     except Interrupted as stop:
         acknowledge()
-        print(f"netsim: interrupted; the recording so far is in {out.abandon()}", file=sys.stderr)
+        if out.committed:  # swallowed while writing, raised once the recording was whole
+            print(f"netsim: interrupted; the recording is whole: {target}", file=sys.stderr)
+        else:
+            print(f"netsim: interrupted; the recording so far is in {out.abandon()}", file=sys.stderr)
         return stop.code
     except OSError as exc:
         out.abandon()

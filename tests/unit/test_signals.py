@@ -238,6 +238,11 @@ def command(**kwargs):  # swallows its signal and finishes long before it would 
         pass
     if sys.argv[1] == "settle":  # a sweep's clean-up, after it
         signals.settle()
+    if sys.argv[1] == "exit":  # sweep, replay and compare end with sys.exit(their code)
+        sys.exit(0)
+    if sys.argv[1] == "scope":  # swallowed before a scope: raised where it begins
+        with signals.interruptible():
+            print("never")
     return 0
 
 netsim.cli.cli.main = command
@@ -245,7 +250,7 @@ netsim.cli.main([])
 """
 
 
-@pytest.mark.parametrize("after", ["nothing", "settle"])
+@pytest.mark.parametrize("after", ["nothing", "settle", "exit", "scope"])
 def test_a_command_that_swallowed_its_signal_and_finished_still_exits_143(after):
     """Before the watchdog's REDELIVER_S a command could finish with exit 0 after a SIGTERM
     swallowed in C code; a sweep's clean-up (``settle``) hid it too: the signal sets the exit."""
@@ -253,20 +258,22 @@ def test_a_command_that_swallowed_its_signal_and_finished_still_exits_143(after)
     import sys
 
     out = subprocess.run([sys.executable, "-c", _FINISHED, after], capture_output=True, text=True, timeout=60)
-    assert (out.returncode, out.stderr.strip()) == (143, "netsim: interrupted"), out.stderr
+    assert (out.returncode, out.stderr.strip(), out.stdout) == (143, "netsim: interrupted", ""), out.stderr
 
 
 def test_settle_keeps_the_interruption_on_record_and_acknowledge_clears_it():
     code = """
 import os, signal, time
 from netsim import signals
+signals.REDELIVER_S = 0.3
 signals.install()
 try:
     os.kill(os.getpid(), signal.SIGINT)
-    time.sleep(0.5)
+    time.sleep(0.1)
 except signals.Interrupted:
     pass
 signals.settle()
+time.sleep(1.0)  # the watchdog, off: no signal comes again
 print(signals.unacknowledged().code)
 signals.acknowledge()
 print(signals.unacknowledged())
@@ -283,6 +290,8 @@ import os, signal, sys, time
 import netsim.cli
 import netsim.sweep.runner as runner
 from netsim import signals
+
+signals.REDELIVER_S = 1e6  # never delivered again: the exit code must come from the record
 
 real = runner.run_task
 
@@ -319,3 +328,49 @@ def test_a_sweep_that_swallowed_its_signal_still_exits_143(tmp_path):
     )
     assert out.returncode == 143, out.stderr
     assert "netsim: interrupted; finished runs are in" in out.stderr
+    rows = (tmp_path / "out" / "results.csv").read_text().splitlines()
+    assert len(rows) == 3 and all(",ok," in r for r in rows[1:]), rows  # both runs finished
+
+
+_REPLAY = """
+import os, signal, sys, time
+import netsim.cli
+import replay.app as app
+from netsim import signals
+
+signals.REDELIVER_S = 1e6
+real = app.save_rrd
+
+def swallowing(run, path):  # the write swallows a SIGINT, as C code could
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.5)
+    except signals.Interrupted:
+        pass
+    real(run, path)
+
+app.save_rrd = swallowing
+netsim.cli.main(["replay", sys.argv[1], "--save", sys.argv[2]])
+"""
+
+
+def test_a_replay_that_swallowed_its_signal_says_its_recording_is_whole(tmp_path):
+    """Raised once the recording was committed, the interruption must not send the user to a
+    partial file that no longer exists: exit 130, the recording whole where it was asked for."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from tests.cli_helpers import netsim_here
+
+    root = Path(__file__).resolve().parents[2]
+    log, rrd = tmp_path / "run.mcap", tmp_path / "run.rrd"
+    urban = str(root / "scenarios" / "urban.toml")
+    made = netsim_here("run", urban, "--duration", "3", "--out", str(log), "-q")
+    assert made.returncode == 0, made.stderr
+    out = subprocess.run(
+        [sys.executable, "-c", _REPLAY, str(log), str(rrd)], capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 130, out.stderr
+    assert out.stderr.strip().endswith(f"netsim: interrupted; the recording is whole: {rrd}"), out.stderr
+    assert rrd.stat().st_size > 0 and not list(tmp_path.glob("*.partial"))
