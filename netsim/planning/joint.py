@@ -101,6 +101,9 @@ class UavTable:
     # (C,): λ·E(z), the slot's propulsion energy weighed as throughput [bit/s]: λ [Mbit/J]·E [J]
     # ·10⁶/Δt (planner.energy_weight; zeros when it is 0)
     cost: FloatArray = field(default_factory=lambda: np.zeros(0))
+    # a committed relocating UAV's (eligible, covered, t) from its position, as they really are
+    # (:func:`committed`): its association, where it has to stay, is made with them
+    stay_row: tuple[BoolArray, BoolArray, FloatArray] | None = None
 
 
 @dataclass(frozen=True)
@@ -337,7 +340,8 @@ class Joint:
         solver = self.solver(fs)
         tabs, conf = self.tables(fs, vertices=solver == "exact")
         choice = solve_exact(fs, tabs, conf) if solver == "exact" else self.solve_fast(fs, tabs, conf)
-        assoc, _, per_uav = associate_at(fs, tabs, choice)
+        # at the chosen targets, the exact association: a relocating UAV held home serves there
+        assoc, _, per_uav = associate_at(fs, [uncommitted(t) for t in tabs], choice)
         wall = (time.perf_counter() - t0) / max(fs.uavs, 1)
         plans = []
         users = []
@@ -568,15 +572,28 @@ class Joint:
 
 
 def committed(tab: UavTable) -> UavTable:
-    """A relocating UAV's table (candidates: stay, step) committed to the trip: from where it
-    is it serves no one, so it stays only where the separation forbids the step (staying put
-    stays feasible). Weighing its stay by what it would serve there instead let the one-slot
-    objective keep it home whenever that served one user more this slot, and it went on
-    wanting to leave, slot after slot (on the suburb, 61 of 96 relocations stayed)."""
+    """A relocating UAV's table (candidates: stay, step) committed to the trip: for choosing
+    its target, it serves no one from where it is, so it stays only where the step costs the
+    fleet something (a conflict of the separation, or with energy-aware planning a step that
+    serves no one and costs more than hovering; staying put stays feasible). Weighing its stay
+    by what it would serve there let the one-slot objective keep it home whenever that served
+    one user more this slot, and it went on wanting to leave, slot after slot (on a suburb
+    run, 61 of 96 relocations stayed). Where it does stay, its users are assigned as they
+    really are (:func:`uncommitted`)."""
     eligible, covered, t = tab.eligible.copy(), tab.covered.copy(), tab.t.copy()
+    row = (eligible[0].copy(), covered[0].copy(), t[0].copy())
     eligible[0] = covered[0] = False
     t[0] = 0.0
-    return dataclasses.replace(tab, eligible=eligible, covered=covered, t=t, relocating=True)
+    return dataclasses.replace(tab, eligible=eligible, covered=covered, t=t, relocating=True, stay_row=row)
+
+
+def uncommitted(tab: UavTable) -> UavTable:
+    """The table with its stay row as it really is (the inverse of :func:`committed`)."""
+    if tab.stay_row is None:
+        return tab
+    eligible, covered, t = tab.eligible.copy(), tab.covered.copy(), tab.t.copy()
+    eligible[0], covered[0], t[0] = tab.stay_row
+    return dataclasses.replace(tab, eligible=eligible, covered=covered, t=t, stay_row=None)
 
 
 def allowed_cells(

@@ -341,7 +341,7 @@ def test_a_relocating_uav_leaves_the_users_it_has_for_its_goal():
 
 
 def test_a_relocating_uav_stays_where_the_separation_forbids_its_step():
-    # the same UAV with a second one that cannot move (reach 0) 10 m east, on its way: the step
+    # the same UAV with a second one that cannot move (reach 0) 12 m east, on its way: the step
     # would take it within 10 m, so it stays put, and the second keeps its place
     here = [[15.0, 100.0], [15.0, 102.0]]
     crowd = [[150.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
@@ -351,6 +351,9 @@ def test_a_relocating_uav_stays_where_the_separation_forbids_its_step():
         cfg = PlannerSection(kind="joint", joint={"horizon_slots": 20, "solver": solver})
         plan = Joint(cfg).plan_fleet(fs)
         assert plan.targets.tolist() == [[40.0, 100.0], [52.0, 100.0]], solver
+        # held home, it serves the two it can (the crowd is beyond either UAV's R)
+        assert plan.plans[0].stage.endswith("-relocating")
+        assert plan.association.tolist() == [0, 0] + [-1] * 6, solver
 
 
 # -- the upper bound against enumeration ------------------------------------------------------------
