@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -123,6 +124,15 @@ def run_command(
     show_bar = not quiet and sys.stderr.isatty()
     if show_bar and not kernels.cached():  # a terminal only: scripted runs keep a clean stderr
         err.print("netsim: compiling the LoS kernels (first run after an install, ~30 s; cached after)")
+
+    def stopped(stop: Interrupted) -> NoReturn:
+        acknowledge()
+        with shielded():  # a second Ctrl-C must not cut the close (a no-op if the run closed it)
+            sink.close()
+        where = f"; log finished up to the interruption: {log_path}" if log_path else ""
+        err.print(f"netsim: interrupted{where}", soft_wrap=True)
+        sys.exit(stop.code)
+
     try:
         with interruptible():
             try:
@@ -134,12 +144,9 @@ def run_command(
                         raise
                     raise stop from None
             except Interrupted as stop:
-                acknowledge()
-                with shielded():  # a second Ctrl-C must not cut the close
-                    sink.close()
-                where = f"; log finished up to the interruption: {log_path}" if log_path else ""
-                err.print(f"netsim: interrupted{where}")
-                sys.exit(stop.code)
+                stopped(stop)
+    except Interrupted as stop:  # swallowed before the run or in it, raised where its scope begins or ends
+        stopped(stop)
     except OSError as exc:  # e.g. the disk filled up mid-run: what was flushed stays readable
         partial = getattr(sink, "partial", None) or log_path
         raise OutputError(f"{partial}: cannot write the log: {exc.strerror or exc}") from None

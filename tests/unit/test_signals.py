@@ -374,3 +374,45 @@ def test_a_replay_that_swallowed_its_signal_says_its_recording_is_whole(tmp_path
     assert out.returncode == 130, out.stderr
     assert out.stderr.strip().endswith(f"netsim: interrupted; the recording is whole: {rrd}"), out.stderr
     assert rrd.stat().st_size > 0 and not list(tmp_path.glob("*.partial"))
+
+
+_RUN = """
+import os, signal, sys, time
+import netsim.cli
+import netsim.cli_run as cli_run
+from netsim import signals
+
+signals.REDELIVER_S = 1e6
+real = cli_run._simulate
+
+def swallowing(*args):  # the run swallows a SIGTERM, as C code could, then runs to its end
+    try:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.5)
+    except signals.Interrupted:
+        pass
+    return real(*args)
+
+cli_run._simulate = swallowing
+netsim.cli.main(["run", sys.argv[1], "--duration", "3", "--out", sys.argv[2]])
+"""
+
+
+def test_a_run_that_swallowed_its_signal_says_where_its_whole_log_is(tmp_path):
+    """Raised at the end of the run's scope, the interruption still names the log, which the run
+    closed whole: exit 143, no results table."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from netsim.log.reader import open_log
+
+    urban = Path(__file__).resolve().parents[2] / "scenarios" / "urban.toml"
+    log = tmp_path / "run.mcap"
+    out = subprocess.run(
+        [sys.executable, "-c", _RUN, str(urban), str(log)], capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 143, out.stderr
+    assert out.stderr.strip().endswith(f"netsim: interrupted; log finished up to the interruption: {log}")
+    assert out.stdout == ""
+    assert len(open_log(log).messages["/ue/state"]) == 6  # 3 s of 0.5 s ticks: all of them
