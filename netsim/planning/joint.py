@@ -573,16 +573,18 @@ class Joint:
 
 def committed(tab: UavTable) -> UavTable:
     """A relocating UAV's table (candidates: stay, step) committed to the trip: for choosing
-    its target, it serves no one from where it is, so it stays only where the step costs the
-    fleet something (a conflict of the separation, or with energy-aware planning a step that
-    serves no one and costs more than hovering; staying put stays feasible). Weighing its stay
-    by what it would serve there let the one-slot objective keep it home whenever that served
-    one user more this slot, and it went on wanting to leave, slot after slot (on a suburb
-    run, 61 of 96 relocations stayed). Where it does stay, its users are assigned as they
+    its target, its stay keeps the URLLC users it covers where it is (tier 1 comes first, trip
+    or not) and serves no one else, so it stays only where the step uncovers a URLLC user or
+    costs the fleet something (a conflict of the separation, or with energy-aware planning a
+    step that serves no one and costs more than hovering; staying put stays feasible).
+    Weighing its stay by everyone it would serve there let the one-slot objective keep it home
+    whenever that served one user more this slot, and it went on wanting to leave, slot after
+    slot (on a suburb run, 61 of 96 relocations stayed); not weighing the covered URLLC users
+    either left them uncovered for the trip. Where it does stay, its users are assigned as they
     really are (:func:`uncommitted`)."""
     eligible, covered, t = tab.eligible.copy(), tab.covered.copy(), tab.t.copy()
     row = (eligible[0].copy(), covered[0].copy(), t[0].copy())
-    eligible[0] = covered[0] = False
+    eligible[0] = covered[0]
     t[0] = 0.0
     return dataclasses.replace(tab, eligible=eligible, covered=covered, t=t, relocating=True, stay_row=row)
 

@@ -340,6 +340,28 @@ def test_a_relocating_uav_leaves_the_users_it_has_for_its_goal():
     assert plan.targets[0][0] < 40.0
 
 
+def test_a_relocating_uav_keeps_the_urllc_user_it_covers():
+    # the trip above, with one of the two users URLLC and covered where the UAV is (25 m, R = 30):
+    # the look-ahead counts users of either class alike and still sends the UAV, but its step
+    # (to 35 m of that user) would uncover it, and tier 1 comes first: it stays and serves both.
+    # With both users eMBB the same UAV leaves them (the test above)
+    here = [[15.0, 100.0], [15.0, 102.0]]
+    crowd = [[150.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
+    fs = fleet(here + crowd, [[40.0, 100.0]], urllc=[True] + [False] * 7, antennas=8)
+    for solver in ("exact", "fast"):
+        cfg = PlannerSection(kind="joint", joint={"horizon_slots": 20, "solver": solver})
+        plan = Joint(cfg).plan_fleet(fs)
+        assert plan.plans[0].stage.endswith("-relocating"), solver
+        assert plan.targets[0].tolist() == [40.0, 100.0], solver
+        assert plan.plans[0].urllc_covered == (0,), solver
+        assert plan.association.tolist() == [0, 0] + [-1] * 6, solver
+    # the URLLC user 31 m off (beyond R: not covered from where the UAV is): nothing to keep,
+    # and the UAV flies its full reach east
+    fs = fleet([[9.0, 100.0], [15.0, 102.0], *crowd], [[40.0, 100.0]], urllc=[True] + [False] * 7, antennas=8)
+    plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 20})).plan_fleet(fs)
+    assert plan.targets[0] == pytest.approx([50.0, 100.0], abs=1e-9)
+
+
 def test_a_relocating_uav_stays_where_the_separation_forbids_its_step():
     # the same UAV with a second one that cannot move (reach 0) 12 m east, on its way: the step
     # would take it within 10 m, so it stays put, and the second keeps its place
