@@ -15,7 +15,7 @@ import math
 from collections.abc import Callable
 from typing import Annotated, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, model_validator
 
 from netsim.errors import ConfigError
 
@@ -37,6 +37,16 @@ def _finite_at_most(bound: float) -> Callable[[float], float]:
         return v
 
     return check
+
+
+def _slots_or_auto(v: object) -> int | str:
+    if v == "auto" or (isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 10_000):
+        return v
+    raise ValueError('must be "auto" or a whole number of slots from 0 to 10000')
+
+
+# a count of slots from 0 to 10⁴, or "auto" (a meaning: chosen from the motion)
+SlotsOrAuto = Annotated[int | Literal["auto"], BeforeValidator(_slots_or_auto)]
 
 
 # > 0 and either at most 10⁶ or inf (inf is a meaning: no battery, unbounded acceleration)
@@ -316,8 +326,9 @@ class JointSection(_Section):
     local_search_rounds: Annotated[int, Field(ge=0, le=1000)] = 4
     # look-ahead: a UAV relocates toward a disk of the upper bound's optimum when serving its
     # users there for the horizon's remaining slots beats what it serves here over the horizon
-    # (0: the one-slot objective alone)
-    horizon_slots: Annotated[int, Field(ge=0, le=10_000)] = 10
+    # (0: the one-slot objective alone; "auto": as far as 10 slots at V_max take a UAV,
+    # ⌈10·V_max·Δt / reach⌉ slots, so 10 in the paper's motion: netsim.planning.joint.horizon)
+    horizon_slots: SlotsOrAuto = "auto"
 
 
 class PlannerSection(_Section):

@@ -694,6 +694,7 @@ class Simulation:
             serving=serving,
             uav_pos=uav_pos,
             uav_reach=np.full(len(uav_pos), self.reach_m),
+            max_speed_mps=sc.uavs.max_speed_mps,
             move_energy=self.slot_energy,
             energy_weight=sc.planner.energy_weight,
         )

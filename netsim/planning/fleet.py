@@ -56,6 +56,7 @@ class FleetSnapshot:
     serving: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
     uav_pos: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     uav_reach: FloatArray = field(default_factory=lambda: np.zeros(0))
+    max_speed_mps: float = 0.0  # V_max (0: not given); with uav_reach, how far ahead joint looks
     move_energy: Callable[[FloatArray, FloatArray], FloatArray] | None = field(default=None, repr=False)
     energy_weight: float = 0.0  # λ [Mbit/J] (see Snapshot)
 

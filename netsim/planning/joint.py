@@ -330,7 +330,7 @@ class Joint:
     def relocations(self, fs: FleetSnapshot) -> dict[int, FloatArray]:
         """The UAVs that relocate this slot, each with its goal (:func:`horizon_goals`): those
         whose best use over the next H slots is a user set beyond this slot's reach."""
-        horizon = self.cfg.joint.horizon_slots
+        horizon = horizon_slots(fs, self.cfg.joint.horizon_slots)
         if horizon == 0 or fs.users == 0 or fs.users > BOUND_MAX_USERS:
             return {}
         return horizon_goals(fs, horizon)
@@ -610,6 +610,26 @@ def allowed_cells(
         elif b == j and choice[a] >= 0:
             ok &= ~m[choice[a], :]
     return ok
+
+
+AUTO_HORIZON_SLOTS = 10  # the look-ahead in the paper's motion (a UAV covers V_max·Δt a slot)
+
+
+def horizon_slots(fs: FleetSnapshot, setting: int | str) -> int:
+    """H, the look-ahead in slots: ``planner.joint.horizon_slots``, or with ``"auto"`` as far
+    as AUTO_HORIZON_SLOTS slots at V_max take a UAV, ⌈10·V_max·Δt / reach⌉: 10 where a UAV
+    covers V_max·Δt a slot (the paper's motion), 32 where it covers 11.25 of 36 m (netsim's
+    default a_max = 5 m/s² on the suburb). A UAV that covers a third of the ground a slot needs
+    three times the slots for the same trip; with H = 10 in slots, a trip of more than 10
+    reaches never paid, and the suburb's UAVs waited for crowds within 112 m (docs/planners.md
+    gives the paired figures). Unknown V_max (0) or no reach: 10."""
+    if setting != "auto":
+        return int(setting)
+    reach = float(np.max(fs.uav_reach)) if fs.uavs else 0.0
+    free = fs.max_speed_mps * fs.epoch_s
+    if reach <= 0.0 or free <= reach:
+        return AUTO_HORIZON_SLOTS
+    return math.ceil(AUTO_HORIZON_SLOTS * free / reach - 1e-9)
 
 
 def horizon_goals(fs: FleetSnapshot, horizon: int) -> dict[int, FloatArray]:

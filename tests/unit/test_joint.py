@@ -24,6 +24,7 @@ from netsim.planning.joint import (
     allowed_cells,
     associate_at,
     gap,
+    horizon_slots,
     min_distance,
     solve_exact,
 )
@@ -360,6 +361,23 @@ def test_a_relocating_uav_keeps_the_urllc_user_it_covers():
     fs = fleet([[9.0, 100.0], [15.0, 102.0], *crowd], [[40.0, 100.0]], urllc=[True] + [False] * 7, antennas=8)
     plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 20})).plan_fleet(fs)
     assert plan.targets[0] == pytest.approx([50.0, 100.0], abs=1e-9)
+
+
+def test_auto_horizon_looks_as_far_as_ten_slots_at_full_speed(make_scenario):
+    # H = ⌈10·V_max·Δt / reach⌉, by hand: 10·36/11.25 = 32 exactly; 10·30/11.25 = 26.7 → 27;
+    # a UAV that covers V_max·Δt (the paper's motion) or of unknown V_max: 10; a number: itself
+    fs = dataclasses.replace(fleet([[0.0, 0.0]], [[100.0, 100.0]]), uav_reach=np.array([11.25]))
+    assert horizon_slots(dataclasses.replace(fs, max_speed_mps=12.0), "auto") == 32
+    assert horizon_slots(dataclasses.replace(fs, max_speed_mps=10.0), "auto") == 27
+    assert horizon_slots(dataclasses.replace(fs, max_speed_mps=12.0, uav_reach=np.array([36.0])), "auto") == 10
+    assert horizon_slots(fs, "auto") == 10
+    assert horizon_slots(dataclasses.replace(fs, max_speed_mps=12.0), 7) == 7
+    # the engine gives the planner V_max: with a_max = 5 m/s² a 3 s slot's reach is 11.25 m
+    for accel, expect in (("5.0", 32), ("inf", 10)):
+        sc = make_scenario("uavs.max_speed_mps=12.0", "scenario.epoch_s=3.0", f"uavs.max_accel_mps2={accel}")
+        snap = Simulation(build_world(sc), MemorySink()).fleet_snapshot()
+        assert snap.max_speed_mps == 12.0
+        assert horizon_slots(snap, sc.planner.joint.horizon_slots) == expect, accel
 
 
 def test_a_relocating_uav_stays_where_the_separation_forbids_its_step():
