@@ -369,7 +369,8 @@ def test_auto_horizon_looks_as_far_as_ten_slots_at_full_speed(make_scenario):
     fs = dataclasses.replace(fleet([[0.0, 0.0]], [[100.0, 100.0]]), uav_reach=np.array([11.25]))
     assert horizon_slots(dataclasses.replace(fs, max_speed_mps=12.0), "auto") == 32
     assert horizon_slots(dataclasses.replace(fs, max_speed_mps=10.0), "auto") == 27
-    assert horizon_slots(dataclasses.replace(fs, max_speed_mps=12.0, uav_reach=np.array([36.0])), "auto") == 10
+    paper = dataclasses.replace(fs, max_speed_mps=12.0, uav_reach=np.array([36.0]))
+    assert horizon_slots(paper, "auto") == 10
     assert horizon_slots(fs, "auto") == 10
     assert horizon_slots(dataclasses.replace(fs, max_speed_mps=12.0), 7) == 7
     # the engine gives the planner V_max: with a_max = 5 m/s² a 3 s slot's reach is 11.25 m
