@@ -613,6 +613,7 @@ def allowed_cells(
 
 
 AUTO_HORIZON_SLOTS = 10  # the look-ahead in the paper's motion (a UAV covers V_max·Δt a slot)
+MAX_HORIZON_SLOTS = 10_000  # as for a number given (planner.joint.horizon_slots)
 
 
 def horizon_slots(fs: FleetSnapshot, setting: int | str) -> int:
@@ -621,15 +622,18 @@ def horizon_slots(fs: FleetSnapshot, setting: int | str) -> int:
     covers V_max·Δt a slot (the paper's motion), 32 where it covers 11.25 of 36 m (netsim's
     default a_max = 5 m/s² on the suburb). A UAV that covers a third of the ground a slot needs
     three times the slots for the same trip; with H = 10 in slots, a trip of more than 10
-    reaches never paid, and the suburb's UAVs waited for crowds within 112 m (docs/planners.md
-    gives the paired figures). Unknown V_max (0) or no reach: 10."""
+    reaches never paid, and the suburb's UAVs waited for crowds within 112 m (docs/planners.md,
+    "Look-ahead", gives the paired figures). Unknown V_max (0) or no reach: 10; at most 10⁴."""
     if setting != "auto":
         return int(setting)
     reach = float(np.max(fs.uav_reach)) if fs.uavs else 0.0
     free = fs.max_speed_mps * fs.epoch_s
     if reach <= 0.0 or free <= reach:
         return AUTO_HORIZON_SLOTS
-    return math.ceil(AUTO_HORIZON_SLOTS * free / reach - 1e-9)
+    # within 0.1 % of a whole number of slots counts as it (a nearly unbounded a_max keeps
+    # 10), and no more than the schema's bound on an explicit H
+    ratio = min(free / max(reach, 1e-9), float(MAX_HORIZON_SLOTS))
+    return min(math.ceil(AUTO_HORIZON_SLOTS * ratio * (1.0 - 1e-3)), MAX_HORIZON_SLOTS)
 
 
 def horizon_goals(fs: FleetSnapshot, horizon: int) -> dict[int, FloatArray]:

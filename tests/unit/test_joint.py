@@ -356,8 +356,14 @@ def test_a_relocating_uav_keeps_the_urllc_user_it_covers():
         assert plan.targets[0].tolist() == [40.0, 100.0], solver
         assert plan.plans[0].urllc_covered == (0,), solver
         assert plan.association.tolist() == [0, 0] + [-1] * 6, solver
-    # the URLLC user 31 m off (beyond R: not covered from where the UAV is): nothing to keep,
-    # and the UAV flies its full reach east
+    # within R but not covered (its disk of 10 m reaches 35 m > R): nothing to keep, and the UAV
+    # flies its full reach east
+    fs = fleet(
+        here + crowd, [[40.0, 100.0]], urllc=[True] + [False] * 7, radius=[10.0] + [0.0] * 7, antennas=8
+    )
+    plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 20})).plan_fleet(fs)
+    assert plan.targets[0] == pytest.approx([50.0, 100.0], abs=1e-9)
+    # the URLLC user 31 m off (beyond R: not covered from where the UAV is): the same
     fs = fleet([[9.0, 100.0], [15.0, 102.0], *crowd], [[40.0, 100.0]], urllc=[True] + [False] * 7, antennas=8)
     plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 20})).plan_fleet(fs)
     assert plan.targets[0] == pytest.approx([50.0, 100.0], abs=1e-9)
@@ -373,6 +379,20 @@ def test_auto_horizon_looks_as_far_as_ten_slots_at_full_speed(make_scenario):
     assert horizon_slots(paper, "auto") == 10
     assert horizon_slots(fs, "auto") == 10
     assert horizon_slots(dataclasses.replace(fs, max_speed_mps=12.0), 7) == 7
+    # a nearly unbounded a_max (reach 35.99986 of 36 m) keeps 10; a crawl is capped at 10⁴
+    nearly = dataclasses.replace(fs, max_speed_mps=12.0, uav_reach=np.array([35.999856]))
+    assert horizon_slots(nearly, "auto") == 10
+    crawl = dataclasses.replace(fs, max_speed_mps=12.0, uav_reach=np.array([1e-300]))
+    assert horizon_slots(crawl, "auto") == 10_000
+    # and it reaches the plan: a crowd 150 m off, 11.25 m a slot, is served after
+    # ⌈(150 − (30 − √18))/11.25⌉ − 1 = 11 slots: worth nothing in 10, chased in 32
+    crowd = [[170.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
+    far = dataclasses.replace(fleet(crowd, [[20.0, 100.0]], antennas=8, reach=11.25), max_speed_mps=12.0)
+    auto = Joint(PlannerSection(kind="joint")).plan_fleet(far)
+    assert auto.plans[0].stage.endswith("-relocating")
+    assert auto.targets[0] == pytest.approx([31.25, 100.0], abs=1e-9)
+    ten = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 10})).plan_fleet(far)
+    assert ten.targets[0].tolist() == [20.0, 100.0]
     # the engine gives the planner V_max: with a_max = 5 m/s² a 3 s slot's reach is 11.25 m
     for accel, expect in (("5.0", 32), ("inf", 10)):
         sc = make_scenario("uavs.max_speed_mps=12.0", "scenario.epoch_s=3.0", f"uavs.max_accel_mps2={accel}")
