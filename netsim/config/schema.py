@@ -327,7 +327,7 @@ class JointSection(_Section):
     # look-ahead: a UAV relocates toward a disk of the upper bound's optimum when serving its
     # users there for the horizon's remaining slots beats what it serves here over the horizon
     # (0: the one-slot objective alone; "auto": as far as 10 slots at V_max take a UAV,
-    # ⌈10·V_max·Δt / reach⌉ slots, so 10 in the paper's motion: netsim.planning.joint.horizon)
+    # ⌈10·V_max·Δt / reach⌉ slots, so 10 in the paper's motion: netsim.planning.joint.horizon_slots)
     horizon_slots: SlotsOrAuto = "auto"
 
 

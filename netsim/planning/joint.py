@@ -623,7 +623,8 @@ def horizon_slots(fs: FleetSnapshot, setting: int | str) -> int:
     default a_max = 5 m/s² on the suburb). A UAV that covers a third of the ground a slot needs
     three times the slots for the same trip; with H = 10 in slots, a trip of more than 10
     reaches never paid, and the suburb's UAVs waited for crowds within 112 m (docs/planners.md,
-    "Look-ahead", gives the paired figures). Unknown V_max (0) or no reach: 10; at most 10⁴."""
+    the history of its figures, gives the paired ones). Unknown V_max (0) or no reach: 10; at
+    most 10⁴."""
     if setting != "auto":
         return int(setting)
     reach = float(np.max(fs.uav_reach)) if fs.uavs else 0.0
