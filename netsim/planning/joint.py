@@ -294,9 +294,15 @@ class Joint:
         return "exact" if fs.uavs <= j.exact_max_uavs and most <= j.exact_max_users else "fast"
 
     def tables(
-        self, fs: FleetSnapshot, vertices: bool = True
+        self,
+        fs: FleetSnapshot,
+        vertices: bool = True,
+        held: frozenset[int] = frozenset(),
+        cache: dict[tuple[int, tuple[float, ...]], UavTable] | None = None,
     ) -> tuple[list[UavTable], dict[tuple[int, int], BoolArray]]:
-        """Every UAV's (pruned) table and the separation conflicts of each pair that can meet."""
+        """Every UAV's (pruned) table and the separation conflicts of each pair that can meet;
+        the UAVs in ``held`` take no trip (:meth:`relocations`). ``cache`` keeps the tables
+        already built for this snapshot, keyed by UAV and goal."""
         sep = fs.min_separation_m
         k = fs.uavs
         near = [
@@ -307,17 +313,21 @@ class Joint:
             and np.hypot(*(fs.uav_pos[a] - fs.uav_pos[b])) < fs.uav_reach[a] + fs.uav_reach[b] + sep
         ]
         lonely = set(range(k)) - {a for pair in near for a in pair}
-        goals = self.relocations(fs)
+        goals = self.relocations(fs, held)
+        cache = {} if cache is None else cache
         tabs = []
         for j in range(k):
-            if j in goals:  # its candidates: its full reach toward the goal, or stay (see committed)
-                p, goal = fs.uav_pos[j], goals[j]
-                delta = goal - p
-                step = p + delta * min(1.0, float(fs.uav_reach[j]) / float(np.hypot(*delta)))
-                toward = np.clip(step, 0.0, np.array(fs.region_m))
-                tabs.append(committed(uav_table(fs, self.cfg, j, np.vstack([p, toward]), goal)))
-            else:
-                tabs.append(uav_table(fs, self.cfg, j, vertices=vertices))
+            key = (j, tuple(goals[j].tolist()) if j in goals else ())
+            if key not in cache:
+                if j in goals:  # its candidates: its full reach toward the goal, or stay (see committed)
+                    p, goal = fs.uav_pos[j], goals[j]
+                    delta = goal - p
+                    step = p + delta * min(1.0, float(fs.uav_reach[j]) / float(np.hypot(*delta)))
+                    toward = np.clip(step, 0.0, np.array(fs.region_m))
+                    cache[key] = committed(uav_table(fs, self.cfg, j, np.vstack([p, toward]), goal))
+                else:
+                    cache[key] = uav_table(fs, self.cfg, j, vertices=vertices)
+            tabs.append(cache[key])
         if vertices:  # the exact solver: fewer candidates make a smaller MILP (fast needs none)
             tabs = [prune(tab) if j in lonely else tab for j, tab in enumerate(tabs)]
         conf = {}
@@ -327,19 +337,31 @@ class Joint:
                 conf[(a, b)] = m
         return tabs, conf
 
-    def relocations(self, fs: FleetSnapshot) -> dict[int, FloatArray]:
+    def relocations(self, fs: FleetSnapshot, held: frozenset[int] = frozenset()) -> dict[int, FloatArray]:
         """The UAVs that relocate this slot, each with its goal (:func:`horizon_goals`): those
-        whose best use over the next H slots is a user set beyond this slot's reach."""
+        whose best use over the next H slots is a user set beyond this slot's reach (never one
+        of ``held``)."""
         horizon = horizon_slots(fs, self.cfg.joint.horizon_slots)
         if horizon == 0 or fs.users == 0 or fs.users > BOUND_MAX_USERS:
             return {}
-        return horizon_goals(fs, horizon)
+        return horizon_goals(fs, horizon, held)
 
     def plan_fleet(self, fs: FleetSnapshot) -> FleetPlan:
         t0 = time.perf_counter()
         solver = self.solver(fs)
-        tabs, conf = self.tables(fs, vertices=solver == "exact")
-        choice = solve_exact(fs, tabs, conf) if solver == "exact" else self.solve_fast(fs, tabs, conf)
+        held: frozenset[int] = frozenset()
+        cache: dict[tuple[int, tuple[float, ...]], UavTable] = {}
+        while True:
+            tabs, conf = self.tables(fs, solver == "exact", held, cache)
+            choice = solve_exact(fs, tabs, conf) if solver == "exact" else self.solve_fast(fs, tabs, conf)
+            # a relocating UAV its covered URLLC users keep home takes no trip this slot: the
+            # look-ahead is solved again without it, so another UAV may go in its place
+            home = frozenset(
+                j for j, tab in enumerate(tabs) if tab.relocating and choice[j] == 0 and tab.covered[0].any()
+            )
+            if home <= held:
+                break
+            held |= home
         # at the chosen targets, the exact association: a relocating UAV held home serves there
         assoc, _, per_uav = associate_at(fs, [uncommitted(t) for t in tabs], choice)
         wall = (time.perf_counter() - t0) / max(fs.uavs, 1)
@@ -637,7 +659,9 @@ def horizon_slots(fs: FleetSnapshot, setting: int | str) -> int:
     return min(math.ceil(AUTO_HORIZON_SLOTS * ratio * (1.0 - 1e-3)), MAX_HORIZON_SLOTS)
 
 
-def horizon_goals(fs: FleetSnapshot, horizon: int) -> dict[int, FloatArray]:
+def horizon_goals(
+    fs: FleetSnapshot, horizon: int, held: frozenset[int] = frozenset()
+) -> dict[int, FloatArray]:
     """Where the UAVs should be headed, over ``horizon`` slots: each UAV j picks at most one
     of the maximal user sets s one disk of radius R can hold (:func:`netsim.planning.bound.
     candidate_sets`; c_s and ρ_s the centre and radius of its users' smallest enclosing
@@ -663,6 +687,8 @@ def horizon_goals(fs: FleetSnapshot, horizon: int) -> dict[int, FloatArray]:
     # (τ + 1)·reach ≥ dist − (R − ρ_s)
     tau = np.maximum(np.ceil((dist - slack[None, :]) / reach[:, None] - 1e-9) - 1, 0)
     value = np.maximum(horizon - tau, 0.0)  # (K, S)
+    for j in held:  # no trip: only the sets it serves from this slot's reach
+        value[j, tau[j] >= 1] = 0.0
     xj, xs = np.nonzero(value > 0)
     nx = len(xj)
     if nx == 0:

@@ -344,7 +344,9 @@ def test_a_relocating_uav_leaves_the_users_it_has_for_its_goal():
 def test_a_relocating_uav_keeps_the_urllc_user_it_covers():
     # the trip above, with one of the two users URLLC and covered where the UAV is (25 m, R = 30):
     # the look-ahead counts users of either class alike and still sends the UAV, but its step
-    # (to 35 m of that user) would uncover it, and tier 1 comes first: it stays and serves both.
+    # (to 35 m of that user) would uncover it, and tier 1 comes first: it is held home. Then it
+    # takes no trip this slot and plans as any other UAV: it covers the URLLC user, serves both
+    # and draws nearer them (their T grows as it nears: tier 3), its full reach west.
     # With both users eMBB the same UAV leaves them (the test above)
     here = [[15.0, 100.0], [15.0, 102.0]]
     crowd = [[150.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
@@ -352,8 +354,8 @@ def test_a_relocating_uav_keeps_the_urllc_user_it_covers():
     for solver in ("exact", "fast"):
         cfg = PlannerSection(kind="joint", joint={"horizon_slots": 20, "solver": solver})
         plan = Joint(cfg).plan_fleet(fs)
-        assert plan.plans[0].stage.endswith("-relocating"), solver
-        assert plan.targets[0].tolist() == [40.0, 100.0], solver
+        assert not plan.plans[0].stage.endswith("-relocating"), solver
+        assert plan.targets[0] == pytest.approx([30.0, 100.0], abs=1e-9), solver
         assert plan.plans[0].urllc_covered == (0,), solver
         assert plan.association.tolist() == [0, 0] + [-1] * 6, solver
     # within R but not covered (its disk of 10 m reaches 35 m > R): nothing to keep, and the UAV
@@ -367,6 +369,37 @@ def test_a_relocating_uav_keeps_the_urllc_user_it_covers():
     fs = fleet([[9.0, 100.0], [15.0, 102.0], *crowd], [[40.0, 100.0]], urllc=[True] + [False] * 7, antennas=8)
     plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 20})).plan_fleet(fs)
     assert plan.targets[0] == pytest.approx([50.0, 100.0], abs=1e-9)
+
+
+def test_another_uav_goes_where_a_held_one_cannot():
+    # the case above with a second, idle UAV 290 m east of UAV 0 (180 m from the crowd's centre:
+    # ⌈(180 − (30 − √18))/10⌉ − 1 = 15 slots away). Counting users alike, the look-ahead gives the
+    # crowd to UAV 0 (8 slots away: (20 − 8)·6 = 72 against 2·20 + (20 − 15)·6 = 70), whose
+    # covered URLLC user keeps it home. Solved again without a trip for UAV 0, it sends UAV 1,
+    # its full reach west; UAV 0 serves its two
+    here = [[15.0, 100.0], [15.0, 102.0]]
+    crowd = [[150.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
+    fs = fleet(
+        here + crowd,
+        [[40.0, 100.0], [330.0, 100.0]],
+        urllc=[True] + [False] * 7,
+        antennas=8,
+        region=(400.0, 200.0),
+    )
+    for solver in ("exact", "fast"):
+        cfg = PlannerSection(kind="joint", joint={"horizon_slots": 20, "solver": solver})
+        plan = Joint(cfg).plan_fleet(fs)
+        assert plan.plans[1].stage.endswith("-relocating"), solver
+        assert plan.targets[1] == pytest.approx([320.0, 100.0], abs=1e-9), solver
+        assert not plan.plans[0].stage.endswith("-relocating"), solver
+        assert plan.plans[0].urllc_covered == (0,), solver
+        assert plan.association.tolist() == [0, 0] + [-1] * 6, solver
+    # with the URLLC user eMBB, nothing holds UAV 0 and the crowd is its: UAV 1 stays idle
+    plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 20})).plan_fleet(
+        dataclasses.replace(fs, is_urllc=np.zeros(8, bool))
+    )
+    assert plan.plans[0].stage.endswith("-relocating")
+    assert plan.targets[1].tolist() == [330.0, 100.0]
 
 
 def test_auto_horizon_looks_as_far_as_ten_slots_at_full_speed(make_scenario):
