@@ -104,6 +104,8 @@ class UavTable:
     # a committed relocating UAV's (eligible, covered, t) from its position, as they really are
     # (:func:`committed`): its association, where it has to stay, is made with them
     stay_row: tuple[BoolArray, BoolArray, FloatArray] | None = None
+    # a committed relocating UAV whose step would uncover a URLLC user it covers where it is
+    uncovers: bool = False
 
 
 @dataclass(frozen=True)
@@ -297,12 +299,13 @@ class Joint:
         self,
         fs: FleetSnapshot,
         vertices: bool = True,
-        held: frozenset[int] = frozenset(),
+        held: dict[int, UavTable] | None = None,
         cache: dict[tuple[int, tuple[float, ...]], UavTable] | None = None,
     ) -> tuple[list[UavTable], dict[tuple[int, int], BoolArray]]:
-        """Every UAV's (pruned) table and the separation conflicts of each pair that can meet;
-        the UAVs in ``held`` take no trip (:meth:`relocations`). ``cache`` keeps the tables
-        already built for this snapshot, keyed by UAV and goal."""
+        """Every UAV's (pruned) table and the separation conflicts of each pair that can meet.
+        A UAV in ``held`` keeps the table given there and the look-ahead gives it no trip
+        (:meth:`plan_fleet`); ``cache`` keeps the tables already built, keyed by UAV and goal,
+        for one snapshot and one ``vertices``."""
         sep = fs.min_separation_m
         k = fs.uavs
         near = [
@@ -313,10 +316,14 @@ class Joint:
             and np.hypot(*(fs.uav_pos[a] - fs.uav_pos[b])) < fs.uav_reach[a] + fs.uav_reach[b] + sep
         ]
         lonely = set(range(k)) - {a for pair in near for a in pair}
-        goals = self.relocations(fs, held)
+        held = {} if held is None else held
+        goals = self.relocations(fs, frozenset(held))
         cache = {} if cache is None else cache
         tabs = []
         for j in range(k):
+            if j in held:
+                tabs.append(held[j])
+                continue
             key = (j, tuple(goals[j].tolist()) if j in goals else ())
             if key not in cache:
                 if j in goals:  # its candidates: its full reach toward the goal, or stay (see committed)
@@ -349,21 +356,26 @@ class Joint:
     def plan_fleet(self, fs: FleetSnapshot) -> FleetPlan:
         t0 = time.perf_counter()
         solver = self.solver(fs)
-        held: frozenset[int] = frozenset()
+        held: dict[int, UavTable] = {}
         cache: dict[tuple[int, tuple[float, ...]], UavTable] = {}
-        while True:
+        best = None
+        for _ in range(fs.uavs + 1):  # each pass holds one UAV more, or is the last
             tabs, conf = self.tables(fs, solver == "exact", held, cache)
             choice = solve_exact(fs, tabs, conf) if solver == "exact" else self.solve_fast(fs, tabs, conf)
-            # a relocating UAV its covered URLLC users keep home takes no trip this slot: the
-            # look-ahead is solved again without it, so another UAV may go in its place
-            home = frozenset(
-                j for j, tab in enumerate(tabs) if tab.relocating and choice[j] == 0 and tab.covered[0].any()
-            )
-            if home <= held:
+            # at the chosen targets, the exact association: a relocating UAV held home serves there
+            assoc, value, per_uav = associate_at(fs, [uncommitted(t) for t in tabs], choice)
+            if best is not None and value.covered < best[-1].covered:
+                break  # the look-ahead solved again cost a URLLC user this slot: tier 1 first
+            best = (tabs, choice, assoc, per_uav, value)
+            # a relocating UAV that stays because its step would uncover a URLLC user it covers
+            # is held: it keeps its table (it stays, serving whom it can), and the look-ahead is
+            # solved again without its trip, so that another UAV may go in its place
+            home = [j for j, tab in enumerate(tabs) if tab.uncovers and choice[j] == 0 and j not in held]
+            if not home:
                 break
-            held |= home
-        # at the chosen targets, the exact association: a relocating UAV held home serves there
-        assoc, _, per_uav = associate_at(fs, [uncommitted(t) for t in tabs], choice)
+            held.update((j, tabs[j]) for j in home)
+        assert best is not None
+        tabs, choice, assoc, per_uav, _ = best
         wall = (time.perf_counter() - t0) / max(fs.uavs, 1)
         plans = []
         users = []
@@ -608,7 +620,10 @@ def committed(tab: UavTable) -> UavTable:
     row = (eligible[0].copy(), covered[0].copy(), t[0].copy())
     eligible[0] = covered[0]
     t[0] = 0.0
-    return dataclasses.replace(tab, eligible=eligible, covered=covered, t=t, relocating=True, stay_row=row)
+    uncovers = bool((covered[0] & ~covered[1:].any(axis=0)).any())
+    return dataclasses.replace(
+        tab, eligible=eligible, covered=covered, t=t, relocating=True, stay_row=row, uncovers=uncovers
+    )
 
 
 def uncommitted(tab: UavTable) -> UavTable:

@@ -344,20 +344,22 @@ def test_a_relocating_uav_leaves_the_users_it_has_for_its_goal():
 def test_a_relocating_uav_keeps_the_urllc_user_it_covers():
     # the trip above, with one of the two users URLLC and covered where the UAV is (25 m, R = 30):
     # the look-ahead counts users of either class alike and still sends the UAV, but its step
-    # (to 35 m of that user) would uncover it, and tier 1 comes first: it is held home. Then it
-    # takes no trip this slot and plans as any other UAV: it covers the URLLC user, serves both
-    # and draws nearer them (their T grows as it nears: tier 3), its full reach west.
+    # (to 35 m of that user) would uncover it, and tier 1 comes first: it stays and serves both,
+    # slot after slot (it does not go back and forth between serving them and leaving).
     # With both users eMBB the same UAV leaves them (the test above)
     here = [[15.0, 100.0], [15.0, 102.0]]
     crowd = [[150.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
     fs = fleet(here + crowd, [[40.0, 100.0]], urllc=[True] + [False] * 7, antennas=8)
     for solver in ("exact", "fast"):
         cfg = PlannerSection(kind="joint", joint={"horizon_slots": 20, "solver": solver})
-        plan = Joint(cfg).plan_fleet(fs)
-        assert not plan.plans[0].stage.endswith("-relocating"), solver
-        assert plan.targets[0] == pytest.approx([30.0, 100.0], abs=1e-9), solver
-        assert plan.plans[0].urllc_covered == (0,), solver
-        assert plan.association.tolist() == [0, 0] + [-1] * 6, solver
+        slot = fs
+        for _ in range(4):
+            plan = Joint(cfg).plan_fleet(slot)
+            assert plan.plans[0].stage.endswith("-relocating"), solver
+            assert plan.targets[0].tolist() == [40.0, 100.0], solver
+            assert plan.plans[0].urllc_covered == (0,), solver
+            assert plan.association.tolist() == [0, 0] + [-1] * 6, solver
+            slot = dataclasses.replace(slot, uav_pos=plan.targets.copy(), serving=plan.association)
     # within R but not covered (its disk of 10 m reaches 35 m > R): nothing to keep, and the UAV
     # flies its full reach east
     fs = fleet(
@@ -376,7 +378,7 @@ def test_another_uav_goes_where_a_held_one_cannot():
     # ⌈(180 − (30 − √18))/10⌉ − 1 = 15 slots away). Counting users alike, the look-ahead gives the
     # crowd to UAV 0 (8 slots away: (20 − 8)·6 = 72 against 2·20 + (20 − 15)·6 = 70), whose
     # covered URLLC user keeps it home. Solved again without a trip for UAV 0, it sends UAV 1,
-    # its full reach west; UAV 0 serves its two
+    # its full reach west; UAV 0 stays and serves its two
     here = [[15.0, 100.0], [15.0, 102.0]]
     crowd = [[150.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
     fs = fleet(
@@ -391,7 +393,7 @@ def test_another_uav_goes_where_a_held_one_cannot():
         plan = Joint(cfg).plan_fleet(fs)
         assert plan.plans[1].stage.endswith("-relocating"), solver
         assert plan.targets[1] == pytest.approx([320.0, 100.0], abs=1e-9), solver
-        assert not plan.plans[0].stage.endswith("-relocating"), solver
+        assert plan.targets[0].tolist() == [40.0, 100.0], solver
         assert plan.plans[0].urllc_covered == (0,), solver
         assert plan.association.tolist() == [0, 0] + [-1] * 6, solver
     # with the URLLC user eMBB, nothing holds UAV 0 and the crowd is its: UAV 1 stays idle
@@ -400,6 +402,65 @@ def test_another_uav_goes_where_a_held_one_cannot():
     )
     assert plan.plans[0].stage.endswith("-relocating")
     assert plan.targets[1].tolist() == [330.0, 100.0]
+
+
+def test_held_uavs_one_after_another_and_the_sets_they_keep():
+    # a chain: UAV 1 (270 m, its own URLLC user 25 m east) is held as UAV 0 is; then the crowd
+    # goes to UAV 2 (420 m: 270 − (30 − √18) → 24 slots; over 30, 6·6 = 36), its full reach west
+    here = [[15.0, 100.0], [15.0, 102.0]]
+    crowd = [[150.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
+    there = [[295.0, 100.0], [295.0, 102.0]]
+    fs = fleet(
+        here + crowd + there,
+        [[40.0, 100.0], [270.0, 100.0], [420.0, 100.0]],
+        urllc=[True] + [False] * 7 + [True, False],
+        antennas=8,
+        region=(450.0, 200.0),
+    )
+    for solver in ("exact", "fast"):
+        cfg = PlannerSection(kind="joint", joint={"horizon_slots": 30, "solver": solver})
+        plan = Joint(cfg).plan_fleet(fs)
+        assert plan.targets[:2].tolist() == [[40.0, 100.0], [270.0, 100.0]], solver
+        assert plan.targets[2] == pytest.approx([410.0, 100.0], abs=1e-9), solver
+        assert plan.association.tolist() == [0, 0] + [-1] * 6 + [1, 1], solver
+    # a held UAV keeps, in the look-ahead, the set it serves from where it is: with four in the
+    # crowd and UAV 1 50 m north of UAV 0's two, UAV 1 still goes for the crowd (it would take
+    # UAV 0's two if the held UAV lost its set: 2·20 = 40 against (20 − 13)·4 = 28)
+    crowd4 = [[150.0 + dx, 100.0 + dy] for dx in (-3, 3) for dy in (-3, 3)]
+    fs = fleet(
+        here + crowd4,
+        [[40.0, 100.0], [15.0, 150.0]],
+        urllc=[True] + [False] * 5,
+        antennas=8,
+        region=(400.0, 200.0),
+    )
+    plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 20})).plan_fleet(fs)
+    step = plan.targets[1] - [15.0, 150.0]
+    assert np.hypot(*step) == pytest.approx(10.0) and step[0] > 9.0  # toward the crowd
+    assert plan.association.tolist() == [0, 0] + [-1] * 4
+
+
+def test_the_look_ahead_solved_again_never_costs_a_urllc_user():
+    # UAV 0 (40 m) covers a URLLC user 25 m west; UAV 1 (270 m) can cover one 35 m east by
+    # moving 5 m. The look-ahead gives the crowd to UAV 0 ((20 − 8)·6 + 20 = 92 against 20 +
+    # (20 − 9)·6 = 86), which its user holds home; solved again without UAV 0's trip it sends
+    # UAV 1 (86 against 40), whose trip would leave its URLLC user uncovered: 1 covered instead
+    # of 2. Tier 1 first: the first solve's plan is kept, UAV 1 covers its user
+    crowd = [[150.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
+    fs = fleet(
+        [[15.0, 100.0], *crowd, [305.0, 100.0]],
+        [[40.0, 100.0], [270.0, 100.0]],
+        urllc=[True] + [False] * 6 + [True],
+        antennas=8,
+        region=(400.0, 200.0),
+    )
+    for solver in ("exact", "fast"):
+        plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 20, "solver": solver})).plan_fleet(
+            fs
+        )
+        assert plan.targets[0].tolist() == [40.0, 100.0], solver
+        assert plan.targets[1] == pytest.approx([275.0, 100.0], abs=1e-9), solver
+        assert [p.urllc_covered for p in plan.plans] == [(0,), (7,)], solver
 
 
 def test_auto_horizon_looks_as_far_as_ten_slots_at_full_speed(make_scenario):
@@ -448,6 +509,24 @@ def test_a_relocating_uav_stays_where_the_separation_forbids_its_step():
         # held home, it serves the two it can (the crowd is beyond either UAV's R)
         assert plan.plans[0].stage.endswith("-relocating")
         assert plan.association.tolist() == [0, 0] + [-1] * 6, solver
+    # with a URLLC user 5 m west, which its step would keep covered, and an idle third UAV
+    # 290 m east: only the separation keeps UAV 0 home, which the look-ahead does not undo,
+    # so the crowd stays UAV 0's and UAV 2 idle (held as for a URLLC user, UAV 0 would give the
+    # crowd to UAV 2)
+    fs = fleet(
+        [[35.0, 100.0], [15.0, 102.0], *crowd],
+        [[40.0, 100.0], [52.0, 100.0], [330.0, 100.0]],
+        urllc=[True] + [False] * 7,
+        antennas=8,
+        sep=10.0,
+        region=(400.0, 200.0),
+    )
+    fs = dataclasses.replace(fs, uav_reach=np.array([10.0, 0.0, 10.0]))
+    for solver in ("exact", "fast"):
+        cfg = PlannerSection(kind="joint", joint={"horizon_slots": 20, "solver": solver})
+        plan = Joint(cfg).plan_fleet(fs)
+        assert plan.targets.tolist() == [[40.0, 100.0], [52.0, 100.0], [330.0, 100.0]], solver
+        assert plan.plans[0].urllc_covered == (0,), solver
 
 
 # -- the upper bound against enumeration ------------------------------------------------------------
