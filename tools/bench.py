@@ -494,11 +494,11 @@ def bench_joint() -> None:
         cases.append((name, snaps, PlannerSection(kind="joint")))  # type: ignore[arg-type]
     print(
         f"  {'problems':46s} {'n':>4s} {'median gap':>10s} {'p90':>7s} {'> 10 %':>7s} {'worst':>7s}"
-        f" {'exact':>9s} {'fast':>9s}"
+        f" {'exact':>9s} {'fast':>9s} {'epoch':>9s}"
     )
     for name, snaps, cfg in cases:
         joint = Joint(cfg)
-        gaps, t_e, t_f = [], [], []
+        gaps, t_e, t_f, t_p = [], [], [], []
         for fs in snaps:
             t0 = time.perf_counter()
             tabs, conf = joint.tables(fs, vertices=True)
@@ -511,14 +511,19 @@ def bench_joint() -> None:
             t_f.append(time.perf_counter() - t0)
             _, vf, _ = associate_at(fs, tabs_f, cf)
             gaps.append(gap(ve, vf))
+            t0 = time.perf_counter()
+            joint.plan_fleet(fs)
+            t_p.append(time.perf_counter() - t0)
         g = np.array(gaps)
         print(
             f"  {name:46s} {len(snaps):4d} {100 * np.median(g):9.2f}% {100 * np.percentile(g, 90):6.2f}%"
             f" {100 * np.mean(g > 0.1):6.1f}% {100 * g.max():6.1f}%"
             f" {fmt(statistics.median(t_e)):>9s} {fmt(statistics.median(t_f)):>9s}"
+            f" {fmt(statistics.median(t_p)):>9s}"
         )
     print("  (exact: tables with the arrangement's vertices + MILP; fast: lattice and nearest points +")
-    print("  greedy, local search, pairs and groups of three; medians per epoch)")
+    print("  greedy, local search, pairs and groups of three; epoch: the planner's whole epoch as it")
+    print("  runs, its own solver, the look-ahead solved again where a UAV is held; medians per epoch)")
 
 
 def bench_log() -> None:

@@ -85,3 +85,11 @@ def test_every_doc_link_resolves():
             if "://" in target:
                 continue
             assert (doc.parent / target).exists(), (doc.name, target)
+
+
+def test_embedded_tables_match_their_sources():
+    # docs/energy.md quotes docs/energy/pareto.md, which tools/energy_pareto.py writes: a run
+    # that rewrote the one and not the other once left a stale copy in the prose
+    doc = (ROOT / "docs" / "energy.md").read_text()
+    table = (ROOT / "docs" / "energy" / "pareto.md").read_text().strip()
+    assert table in doc
