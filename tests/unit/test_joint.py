@@ -424,8 +424,9 @@ def test_held_uavs_one_after_another_and_the_sets_they_keep():
         assert plan.targets[2] == pytest.approx([410.0, 100.0], abs=1e-9), solver
         assert plan.association.tolist() == [0, 0] + [-1] * 6 + [1, 1], solver
     # a held UAV keeps, in the look-ahead, the set it serves from where it is: with four in the
-    # crowd and UAV 1 50 m north of UAV 0's two, UAV 1 still goes for the crowd (it would take
-    # UAV 0's two if the held UAV lost its set: 2·20 = 40 against (20 − 13)·4 = 28)
+    # crowd and UAV 1 50 m north of UAV 0's two, UAV 1 still goes for the crowd (144 m off:
+    # ⌈(144 − (30 − √18))/10⌉ − 1 = 11 slots, (20 − 11)·4 = 36). It would take UAV 0's two if
+    # the held UAV lost its set (49 m from their centre, within R − 1 after 1 slot: 19·2 = 38)
     crowd4 = [[150.0 + dx, 100.0 + dy] for dx in (-3, 3) for dy in (-3, 3)]
     fs = fleet(
         here + crowd4,
