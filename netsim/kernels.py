@@ -182,6 +182,17 @@ def _cell_range(lo, hi, cell_m, n):
     return int(a), int(b)
 
 
+@_inline
+def _cell_span(lo, hi, inv_cell, n):
+    """:func:`_cell_range` by a multiplication with the reciprocal of the cell size, for a
+    range widened by a margin far above rounding (``lo`` and ``hi`` at least 10⁻⁹ relative
+    outside what they bound): the product then lands in the cell the quotient does, or in
+    one that still holds every building the margin-free range meets (docs/performance.md)."""
+    a = min(max(math.floor(lo * inv_cell), 0.0), n - 1.0)
+    b = min(max(math.floor(hi * inv_cell), 0.0), n - 1.0)
+    return int(a), int(b)
+
+
 @_jit
 def _below(px, py, pz, qx, qy, qz, top):
     """The x and y ranges of the part of the segment at or below height ``top`` (nothing
@@ -205,39 +216,53 @@ def _below(px, py, pz, qx, qy, qz, top):
     return min(ax, bx) - ex, max(ax, bx) + ex, min(ay, by) - ey, max(ay, by) + ey
 
 
-@_inline
-def _hits_any(px, py, pz, qx, qy, qz, use_z, obs, box_top):
-    """Does the segment touch any obstacle in the index cells of its bounding box? (With
-    heights, of the bounding box of its part at or below ``box_top``, the tallest box.)
+@_jit
+def _widened(px, py, qx, qy):
+    """The segment's x and y ranges, widened as :func:`_below` widens them."""
+    ex = 1e-9 * (1.0 + abs(px) + abs(qx))
+    ey = 1e-9 * (1.0 + abs(py) + abs(qy))
+    return min(px, qx) - ex, max(px, qx) + ex, min(py, qy) - ey, max(py, qy) + ey
 
-    (Boxes and prisms have a loop each: one loop over both kinds measured ~15 % slower.)"""
-    boxes, cm, nx, ny, start, items, tri, height, _b, pcm, pnx, pny, pstart, pitems = obs
-    if len(boxes):
-        if use_z:
-            x0, x1, y0, y1 = _below(px, py, pz, qx, qy, qz, box_top)
-        else:
-            x0, x1, y0, y1 = min(px, qx), max(px, qx), min(py, qy), max(py, qy)
+
+# The per-segment tests take the obstacle tuple's fields as separate arguments: passed as one
+# tuple into the inlined test, the same loop ran ~30 % slower on the 500-box city of
+# docs/performance.md ("Line of sight against Embree"), as did other orders of the same
+# arguments: code layout. Boxes first, then prisms, each only when the city has some.
+
+
+@_inline
+def _hits_boxes(px, py, pz, qx, qy, qz, use_z, boxes, cm, inv_cm, nx, ny, start, items, top):
+    """Does the segment touch a box in the index cells of its bounding box? (With heights,
+    of the bounding box of its part at or below ``top``, the tallest box.)"""
+    if use_z:
+        x0, x1, y0, y1 = _below(px, py, pz, qx, qy, qz, top)
         if x0 > x1:  # above every box
-            ix0, ix1, iy0, iy1 = 0, -1, 0, -1
-        else:
-            ix0, ix1 = _cell_range(x0, x1, cm, nx)
-            iy0, iy1 = _cell_range(y0, y1, cm, ny)
-        # canonical order once for all the boxes (hit_box's arithmetic, per box the same)
-        cx, cy, cz, ux, uy, uz = _canonical(px, py, pz, qx, qy, qz, use_z)
-        ux, uy, uz = ux - cx, uy - cy, uz - cz
-        for ix in range(ix0, ix1 + 1):
-            for iy in range(iy0, iy1 + 1):
-                for k in range(start[ix * ny + iy], start[ix * ny + iy + 1]):
-                    if _hit_box_canonical(cx, cy, cz, ux, uy, uz, boxes, items[k], use_z):
-                        return True
-    if len(tri):
-        ix0, ix1 = _cell_range(min(px, qx), max(px, qx), pcm, pnx)
-        iy0, iy1 = _cell_range(min(py, qy), max(py, qy), pcm, pny)
-        for ix in range(ix0, ix1 + 1):
-            for iy in range(iy0, iy1 + 1):
-                for k in range(pstart[ix * pny + iy], pstart[ix * pny + iy + 1]):
-                    if hit_prism(px, py, pz, qx, qy, qz, tri, height, pitems[k], use_z):
-                        return True
+            return False
+    else:
+        x0, x1, y0, y1 = _widened(px, py, qx, qy)
+    ix0, ix1 = _cell_span(x0, x1, inv_cm, nx)
+    iy0, iy1 = _cell_span(y0, y1, inv_cm, ny)
+    # canonical order once for all the boxes (hit_box's arithmetic, per box the same)
+    cx, cy, cz, ux, uy, uz = _canonical(px, py, pz, qx, qy, qz, use_z)
+    ux, uy, uz = ux - cx, uy - cy, uz - cz
+    for ix in range(ix0, ix1 + 1):
+        # cells (ix, iy0) … (ix, iy1) are consecutive in the index: one run of its items
+        for k in range(start[ix * ny + iy0], start[ix * ny + iy1 + 1]):
+            if _hit_box_canonical(cx, cy, cz, ux, uy, uz, boxes, items[k], use_z):
+                return True
+    return False
+
+
+@_inline
+def _hits_prisms(px, py, pz, qx, qy, qz, use_z, tri, height, cm, inv_cm, nx, ny, start, items):
+    """Does the segment touch a prism in the index cells of its bounding box?"""
+    x0, x1, y0, y1 = _widened(px, py, qx, qy)
+    ix0, ix1 = _cell_span(x0, x1, inv_cm, nx)
+    iy0, iy1 = _cell_span(y0, y1, inv_cm, ny)
+    for ix in range(ix0, ix1 + 1):
+        for k in range(start[ix * ny + iy0], start[ix * ny + iy1 + 1]):
+            if hit_prism(px, py, pz, qx, qy, qz, tri, height, items[k], use_z):
+                return True
     return False
 
 
@@ -251,27 +276,103 @@ def _top(boxes):
 
 @_jit
 def _blocked_serial(p, q, obs):
+    boxes, cm, nx, ny, start, items, tri, height, _b, pcm, pnx, pny, pstart, pitems = obs
     m = p.shape[0]
     use_z = p.shape[1] == 3
     out = np.zeros(m, dtype=np.bool_)
-    box_top = _top(obs[0])
+    top, inv_cm, inv_pcm = _top(boxes), 1.0 / cm, 1.0 / pcm
+    some_boxes, some_prisms = len(boxes) > 0, len(tri) > 0
     for k in range(m):
+        px, py, qx, qy = p[k, 0], p[k, 1], q[k, 0], q[k, 1]
         pz = p[k, 2] if use_z else 0.0
         qz = q[k, 2] if use_z else 0.0
-        out[k] = _hits_any(p[k, 0], p[k, 1], pz, q[k, 0], q[k, 1], qz, use_z, obs, box_top)
+        hit = some_boxes and _hits_boxes(
+            px, py, pz, qx, qy, qz, use_z, boxes, cm, inv_cm, nx, ny, start, items, top
+        )
+        if some_prisms and not hit:
+            hit = _hits_prisms(
+                px, py, pz, qx, qy, qz, use_z, tri, height, pcm, inv_pcm, pnx, pny, pstart, pitems
+            )
+        out[k] = hit
     return out
 
 
 @nb.njit(cache=True, nogil=True, parallel=True)
 def _blocked_parallel(p, q, obs):
+    """:func:`_blocked_serial` with the segments split over the threads (its loop, line for line)."""
+    boxes, cm, nx, ny, start, items, tri, height, _b, pcm, pnx, pny, pstart, pitems = obs
     m = p.shape[0]
     use_z = p.shape[1] == 3
     out = np.zeros(m, dtype=np.bool_)
-    box_top = _top(obs[0])
+    top, inv_cm, inv_pcm = _top(boxes), 1.0 / cm, 1.0 / pcm
+    some_boxes, some_prisms = len(boxes) > 0, len(tri) > 0
     for k in nb.prange(m):  # each segment on its own: the same answers on any number of threads
+        px, py, qx, qy = p[k, 0], p[k, 1], q[k, 0], q[k, 1]
         pz = p[k, 2] if use_z else 0.0
         qz = q[k, 2] if use_z else 0.0
-        out[k] = _hits_any(p[k, 0], p[k, 1], pz, q[k, 0], q[k, 1], qz, use_z, obs, box_top)
+        hit = some_boxes and _hits_boxes(
+            px, py, pz, qx, qy, qz, use_z, boxes, cm, inv_cm, nx, ny, start, items, top
+        )
+        if some_prisms and not hit:
+            hit = _hits_prisms(
+                px, py, pz, qx, qy, qz, use_z, tri, height, pcm, inv_pcm, pnx, pny, pstart, pitems
+            )
+        out[k] = hit
+    return out
+
+
+@_jit
+def _boxes_blocked_serial(p, q, boxes, cm, nx, ny, start, items):
+    """:func:`_blocked_serial` for the common case, 3-D segments against box buildings alone:
+    the same tests, with the height cut always on and no prism loop (~25 % faster)."""
+    m = p.shape[0]
+    out = np.zeros(m, dtype=np.bool_)
+    top, inv_cm = _top(boxes), 1.0 / cm
+    for k in range(m):
+        out[k] = _hits_boxes(
+            p[k, 0],
+            p[k, 1],
+            p[k, 2],
+            q[k, 0],
+            q[k, 1],
+            q[k, 2],
+            True,
+            boxes,
+            cm,
+            inv_cm,
+            nx,
+            ny,
+            start,
+            items,
+            top,
+        )
+    return out
+
+
+@nb.njit(cache=True, nogil=True, parallel=True)
+def _boxes_blocked_parallel(p, q, boxes, cm, nx, ny, start, items):
+    """:func:`_boxes_blocked_serial` with the segments split over the threads."""
+    m = p.shape[0]
+    out = np.zeros(m, dtype=np.bool_)
+    top, inv_cm = _top(boxes), 1.0 / cm
+    for k in nb.prange(m):
+        out[k] = _hits_boxes(
+            p[k, 0],
+            p[k, 1],
+            p[k, 2],
+            q[k, 0],
+            q[k, 1],
+            q[k, 2],
+            True,
+            boxes,
+            cm,
+            inv_cm,
+            nx,
+            ny,
+            start,
+            items,
+            top,
+        )
     return out
 
 
@@ -301,9 +402,10 @@ if os.environ.get("NETSIM_THREADS", "").strip():  # only then: numba starts its 
 def blocked_segments(p: Any, q: Any, obs: Any) -> Any:
     """Segment k from p[k] to q[k], (M, 2) ground paths or (M, 3): does it touch a building?
     A batch of :data:`PARALLEL_MIN` segments or more is split over the threads."""
-    if len(p) >= PARALLEL_MIN and threads() > 1:
-        return _blocked_parallel(p, q, obs)
-    return _blocked_serial(p, q, obs)
+    split = len(p) >= PARALLEL_MIN and threads() > 1
+    if p.shape[1] == 3 and len(obs[6]) == 0:  # no prisms: the specialised loop
+        return (_boxes_blocked_parallel if split else _boxes_blocked_serial)(p, q, *obs[:6])
+    return (_blocked_parallel if split else _blocked_serial)(p, q, obs)
 
 
 # ------------------------------------------------- culling for whole point sets

@@ -784,13 +784,15 @@ def _embree_city(count, generate_buildings, line_of_sight, BuildingsSection, rtc
     kernels.set_threads(cores)
     if cores > 1:  # every core against one: the same batch split over the threads
         p, q, obs = kernels.ro(uav), kernels.ro(ue), kernels.obstacles(city)
-        kernels._blocked_parallel(p, q, obs)
+        kernels.blocked_segments(p, q, obs)
         one, many = [], []
         for _ in range(7):
+            kernels.set_threads(1)
             t0 = time.perf_counter()
-            kernels._blocked_serial(p, q, obs)
+            kernels.blocked_segments(p, q, obs)
             t1 = time.perf_counter()
-            kernels._blocked_parallel(p, q, obs)
+            kernels.set_threads(cores)
+            kernels.blocked_segments(p, q, obs)
             t2 = time.perf_counter()
             one.append(t1 - t0)
             many.append(t2 - t1)

@@ -66,6 +66,25 @@ def test_blocked_segments_equal_the_numpy_slab_test(seed):
     assert np.array_equal(blocked(city, p[:, :2], q[:, :2]), every2.any(axis=1))
 
 
+def test_a_segment_ending_on_a_cell_line_finds_the_box_beyond_it():
+    """The index's cells are found by multiplying by 1 / cell size, which can land one cell
+    short where division lands exactly: with cells of 3.3 m, x = 7 · 3.3 (as a double) gives
+    x / 3.3 = 7 but x · (1 / 3.3) < 7. A box whose face is that cell line, and a segment that
+    ends on the face, touch (grazing contact blocks); only the range's margin finds the box."""
+    cell = 3.3
+    x = 7 * cell
+    assert x / cell == 7.0 and x * (1.0 / cell) < 7.0  # the case itself
+    city = Buildings.from_boxes(np.array([[x, 10.0, 0.0, x + 5.0, 20.0, 30.0]]), (60.0, 60.0), cell_m=cell)
+    assert city.index.cell_m == cell
+    p = np.array([[10.0, 15.0], [10.0, 25.0]])  # the second passes beside the box
+    q = np.array([[x, 15.0], [x, 25.0]])
+    assert blocked(city, p, q).tolist() == [True, False]  # ground paths (footprints only)
+    p3, q3 = np.column_stack([p, [PT_Z, PT_Z]]), np.column_stack([q, [PT_Z, PT_Z]])
+    assert blocked(city, p3, q3).tolist() == [True, False]  # in 3-D, at ground level
+    # and from above: a UAV over the box's far side, down to the face's foot
+    assert blocked(city, np.array([[x + 2.0, 15.0, SRC_Z]]), np.array([[x, 15.0, PT_Z]])).tolist() == [True]
+
+
 def polygon_city(rng, n=12, heights=(30.0, 45.0)):
     """Simple polygons with lattice vertices (some fail the simplicity check and are skipped)."""
     good = []
@@ -198,6 +217,8 @@ def test_los_is_the_same_on_any_number_of_threads():
             kernels.set_threads(t)
             assert np.array_equal(kernels.blocked_segments(p, q, obs), serial), t
             assert np.array_equal(kernels._blocked_parallel(p, q, obs), serial), t
+            assert np.array_equal(kernels._boxes_blocked_parallel(p, q, *obs[:6]), serial), t
+            assert np.array_equal(kernels._boxes_blocked_serial(p, q, *obs[:6]), serial), t
     finally:
         kernels.set_threads(before)
 
