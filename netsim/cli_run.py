@@ -76,6 +76,23 @@ def _simulate(
         return sim.run()
 
 
+def look_ahead(sc: Scenario) -> str:
+    """For ``joint``, its look-ahead in slots as the run uses it (``"auto"`` resolved):
+    `` (look-ahead 32 slots, auto)``; nothing for the other planners."""
+    if sc.planner.kind != "joint":
+        return ""
+    from netsim.planning.joint import BOUND_MAX_USERS, look_ahead_slots
+    from netsim.vehicle.motion import slot_reach
+
+    if sc.users.count > BOUND_MAX_USERS:
+        return f" (no look-ahead: over {BOUND_MAX_USERS} users)"
+    v, setting, dt = sc.uavs, sc.planner.joint.horizon_slots, sc.scenario.epoch_s
+    h = look_ahead_slots(setting, v.max_speed_mps, dt, slot_reach(v.max_speed_mps, v.max_accel_mps2, dt))
+    if h == 0:
+        return " (no look-ahead)"
+    return f" (look-ahead {h} slots{', auto' if setting == 'auto' else ''})"
+
+
 def run_command(
     scenario: Path,
     seed: int | None,
@@ -152,7 +169,7 @@ def run_command(
         raise OutputError(f"{partial}: cannot write the log: {exc.strerror or exc}") from None
     if not quiet:
         console.print(
-            f"{sc.scenario.name} · seed {sc.scenario.seed} · planner {result.planner} · "
+            f"{sc.scenario.name} · seed {sc.scenario.seed} · planner {result.planner}{look_ahead(sc)} · "
             f"{sc.users.count} users, {sc.uavs.count} UAVs x {sc.uavs.antennas} antennas",
             soft_wrap=True,
         )

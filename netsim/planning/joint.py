@@ -662,10 +662,17 @@ def horizon_slots(fs: FleetSnapshot, setting: int | str) -> int:
     reaches never paid, and the suburb's UAVs waited for crowds within 112 m (docs/planners.md,
     the history of its figures, gives the paired ones). Unknown V_max (0) or no reach: 10; at
     most 10⁴."""
+    reach = float(np.max(fs.uav_reach)) if fs.uavs else 0.0
+    return look_ahead_slots(setting, fs.max_speed_mps, fs.epoch_s, reach)
+
+
+def look_ahead_slots(setting: int | str, max_speed_mps: float, epoch_s: float, reach_m: float) -> int:
+    """:func:`horizon_slots` from its parts: the setting, V_max, Δt and the UAVs' reach a slot
+    (the one the run header prints: every UAV of a run has the same reach)."""
     if setting != "auto":
         return int(setting)
-    reach = float(np.max(fs.uav_reach)) if fs.uavs else 0.0
-    free = fs.max_speed_mps * fs.epoch_s
+    reach = reach_m
+    free = max_speed_mps * epoch_s
     if reach <= 0.0 or free <= reach:
         return AUTO_HORIZON_SLOTS
     # within 0.1 % of a whole number of slots counts as it (a nearly unbounded a_max keeps

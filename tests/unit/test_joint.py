@@ -496,6 +496,21 @@ def test_auto_horizon_looks_as_far_as_ten_slots_at_full_speed(make_scenario):
         assert horizon_slots(snap, sc.planner.joint.horizon_slots) == expect, accel
 
 
+def test_the_run_header_names_the_look_ahead_the_run_uses(make_scenario):
+    # `netsim run` prints joint's H with "auto" resolved, by hand as above: V_max = 12 m/s,
+    # Δt = 3 s, a_max = 5 m/s²: reach 7.5 · 1.5 = 11.25 m, H = 32; a_max = ∞: 10; a number as
+    # given; 0: none; more users than the look-ahead is solved for: none either
+    from netsim.cli_run import look_ahead
+
+    base = ("planner.kind='joint'", "uavs.max_speed_mps=12.0", "scenario.epoch_s=3.0")
+    assert look_ahead(make_scenario(*base, "uavs.max_accel_mps2=5.0")) == " (look-ahead 32 slots, auto)"
+    assert look_ahead(make_scenario(*base, "uavs.max_accel_mps2=inf")) == " (look-ahead 10 slots, auto)"
+    assert look_ahead(make_scenario(*base, "planner.joint.horizon_slots=7")) == " (look-ahead 7 slots)"
+    assert look_ahead(make_scenario(*base, "planner.joint.horizon_slots=0")) == " (no look-ahead)"
+    assert look_ahead(make_scenario(*base, "users.count=401")) == " (no look-ahead: over 400 users)"
+    assert look_ahead(make_scenario("planner.kind='paper'")) == ""
+
+
 def test_a_relocating_uav_stays_where_the_separation_forbids_its_step():
     # the same UAV with a second one that cannot move (reach 0) 12 m east, on its way: the step
     # would take it within 10 m, so it stays put, and the second keeps its place
