@@ -42,9 +42,12 @@ def simulate(path: Path, *overrides: str):
 
 @pytest.fixture(autouse=True)
 def _close_figures():
-    yield
+    # some tests hold every figure of a report at once (more than matplotlib's 20 before it
+    # warns of a leak): they are closed here, after each test
     import matplotlib.pyplot as plt
 
+    with plt.rc_context({"figure.max_open_warning": 0}):
+        yield
     plt.close("all")
 
 
