@@ -177,8 +177,12 @@ def hit_prism(px, py, pz, qx, qy, qz, tris, heights, i, use_z):
 
 @_jit
 def _cell_range(lo, hi, cell_m, n):
-    a = min(max(math.floor(lo / cell_m), 0.0), n - 1.0)
-    b = min(max(math.floor(hi / cell_m), 0.0), n - 1.0)
+    """The index cells from ``lo`` to ``hi`` along one axis of ``n`` cells, clipped to the
+    grid. Clipped before the floor, which is the same for every finite coordinate and does
+    not overflow: numba's floor of a float is an int64 (a coordinate 10¹⁹ cells out wrapped
+    to cell 0)."""
+    a = math.floor(min(max(lo / cell_m, 0.0), n - 1.0))
+    b = math.floor(min(max(hi / cell_m, 0.0), n - 1.0))
     return int(a), int(b)
 
 
@@ -186,10 +190,12 @@ def _cell_range(lo, hi, cell_m, n):
 def _cell_span(lo, hi, inv_cell, n):
     """:func:`_cell_range` by a multiplication with the reciprocal of the cell size, for a
     range widened by a margin far above rounding (``lo`` and ``hi`` at least 10⁻⁹ relative
-    outside what they bound): the product then lands in the cell the quotient does, or in
-    one that still holds every building the margin-free range meets (docs/performance.md)."""
-    a = min(max(math.floor(lo * inv_cell), 0.0), n - 1.0)
-    b = min(max(math.floor(hi * inv_cell), 0.0), n - 1.0)
+    outside what they bound). The product can land a cell short of the quotient's or a cell
+    beyond it where the quotient is within rounding of a whole number; the margin is some
+    10⁶ times that rounding at any magnitude, so the cells still hold every building the
+    margin-free range meets (docs/performance.md)."""
+    a = math.floor(min(max(lo * inv_cell, 0.0), n - 1.0))
+    b = math.floor(min(max(hi * inv_cell, 0.0), n - 1.0))
     return int(a), int(b)
 
 

@@ -7,6 +7,9 @@ exactly the cases where a different order of operations, or a cull without a
 margin, would change an answer.
 """
 
+import dataclasses
+import math
+
 import numpy as np
 import pytest
 
@@ -15,6 +18,7 @@ from netsim.geometry import segments_hit_boxes
 from netsim.geometry.polygons import segments_hit_prisms
 from netsim.planning.coverage import PointSets, point_sets
 from netsim.world import Buildings, blocked
+from netsim.world.buildings import GridIndex
 
 SRC_Z, PT_Z = 60.0, 0.0
 
@@ -66,23 +70,62 @@ def test_blocked_segments_equal_the_numpy_slab_test(seed):
     assert np.array_equal(blocked(city, p[:, :2], q[:, :2]), every2.any(axis=1))
 
 
-def test_a_segment_ending_on_a_cell_line_finds_the_box_beyond_it():
-    """The index's cells are found by multiplying by 1 / cell size, which can land one cell
-    short where division lands exactly: with cells of 3.3 m, x = 7 · 3.3 (as a double) gives
-    x / 3.3 = 7 but x · (1 / 3.3) < 7. A box whose face is that cell line, and a segment that
-    ends on the face, touch (grazing contact blocks); only the range's margin finds the box."""
-    cell = 3.3
-    x = 7 * cell
-    assert x / cell == 7.0 and x * (1.0 / cell) < 7.0  # the case itself
-    city = Buildings.from_boxes(np.array([[x, 10.0, 0.0, x + 5.0, 20.0, 30.0]]), (60.0, 60.0), cell_m=cell)
-    assert city.index.cell_m == cell
+def _on_a_cell_line(cell, short):
+    """x = k · cell (a double) where x / cell is k but x · (1 / cell) lands a cell short of it
+    (``short``) or, the other way, where x / cell falls just below k and the product is k."""
+    for k in range(1, 1000):
+        x = k * cell
+        q, m = math.floor(x / cell), math.floor(x * (1.0 / cell))
+        if (q == k and m < k) if short else (q < k and m == k):
+            return x
+    raise AssertionError(cell)
+
+
+def _both_ways(city, p, q):
+    """The segments as ground paths and in 3-D at ground level."""
+    z = np.full((len(p), 1), PT_Z)
+    return blocked(city, p, q).tolist(), blocked(city, np.hstack([p, z]), np.hstack([q, z])).tolist()
+
+
+def test_a_segment_ending_on_a_cell_line_finds_the_building_beyond_it():
+    """The index's cells are found by multiplying by 1 / cell size, which can land a cell short
+    of the quotient's (cells of 3.3 m: x = 7 · 3.3 as a double gives x / 3.3 = 7 but
+    x · (1 / 3.3) < 7) or a cell beyond it (cells of 1.1 m: 15 · 1.1 / 1.1 < 15 but the product
+    is 15). A building whose face is that cell line, and a segment that ends on the face, touch
+    (grazing contact blocks): only the range's margin finds the building, at either end of the
+    range, for boxes and for polygon buildings (prisms)."""
+    x = _on_a_cell_line(3.3, short=True)
+    assert x == 7 * 3.3 and x / 3.3 == 7.0 and x * (1.0 / 3.3) < 7.0  # the case itself
+    city = Buildings.from_boxes(np.array([[x, 10.0, 0.0, x + 5.0, 20.0, 30.0]]), (60.0, 60.0), cell_m=3.3)
+    assert city.index.cell_m == 3.3
     p = np.array([[10.0, 15.0], [10.0, 25.0]])  # the second passes beside the box
     q = np.array([[x, 15.0], [x, 25.0]])
-    assert blocked(city, p, q).tolist() == [True, False]  # ground paths (footprints only)
-    p3, q3 = np.column_stack([p, [PT_Z, PT_Z]]), np.column_stack([q, [PT_Z, PT_Z]])
-    assert blocked(city, p3, q3).tolist() == [True, False]  # in 3-D, at ground level
-    # and from above: a UAV over the box's far side, down to the face's foot
-    assert blocked(city, np.array([[x + 2.0, 15.0, SRC_Z]]), np.array([[x, 15.0, PT_Z]])).tolist() == [True]
+    assert _both_ways(city, p, q) == ([True, False], [True, False])
+    # the range's low end: a box whose far face is the cell line, a segment that starts on it
+    x = _on_a_cell_line(1.1, short=False)
+    assert x == 15 * 1.1 and x / 1.1 < 15.0 and x * (1.0 / 1.1) == 15.0
+    city = Buildings.from_boxes(np.array([[x - 5.0, 10.0, 0.0, x, 20.0, 30.0]]), (60.0, 60.0), cell_m=1.1)
+    p, q = np.array([[x, 15.0], [x, 25.0]]), np.array([[x + 10.0, 15.0], [x + 10.0, 25.0]])
+    assert _both_ways(city, p, q) == ([True, False], [True, False])
+    # a polygon building (two triangles) with its west wall on a cell line of its index
+    x = _on_a_cell_line(3.3, short=True)
+    square = np.array([[x, 10.0], [x + 5.0, 10.0], [x + 5.0, 20.0], [x, 20.0]])
+    city = Buildings.from_polygons([square], np.array([30.0]), (60.0, 60.0))
+    pr = city.prisms
+    city = dataclasses.replace(
+        city, prisms=dataclasses.replace(pr, index=GridIndex.build(pr.bounds, (60.0, 60.0), 3.3))
+    )
+    p, q = np.array([[10.0, 15.0], [10.0, 25.0]]), np.array([[x, 15.0], [x, 25.0]])
+    assert _both_ways(city, p, q) == ([True, False], [True, False])
+
+
+def test_a_segment_far_out_of_the_city_still_finds_its_buildings():
+    """A coordinate 10¹⁹ cells out (numba's floor of a float is an int64, which wrapped to cell
+    0 before the clip to the grid): the segment from inside a tall box out to it is blocked."""
+    city = Buildings.from_boxes(np.array([[50.0, 50.0, 0.0, 60.0, 60.0, np.inf]]), (60.0, 60.0), cell_m=3.3)
+    p, q = np.array([[55.0, 55.0]]), np.array([[1e20, 55.0]])
+    assert _both_ways(city, p, q) == ([True], [True])
+    assert blocked(city, np.array([[55.0, 55.0, 30.0]]), np.array([[55.0, 1e20, 30.0]])).tolist() == [True]
 
 
 def polygon_city(rng, n=12, heights=(30.0, 45.0)):
