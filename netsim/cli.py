@@ -146,6 +146,14 @@ OVERRIDES = click.option(
 )
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar and no table.")
 @MAX_MEMORY
+@click.option(
+    "--threads",
+    type=click.IntRange(min=1),
+    default=None,
+    metavar="N",
+    help="Threads of the compiled kernels, at most the cores; the same results on any number "
+    "[default: NETSIM_THREADS, else every core].",
+)
 def run(
     scenario: Path,
     seed: int | None,
@@ -157,11 +165,16 @@ def run(
     reproducible: bool,
     quiet: bool,
     max_memory: float | None,
+    threads: int | None,
 ) -> None:
     """Run SCENARIO (a TOML file) and print its results table."""
     from netsim.cli_run import run_command
 
     with _user_errors():
+        if threads is not None:
+            from netsim import kernels
+
+            kernels.set_threads(threads)
         run_command(scenario, seed, duration, overrides, out, no_log, quiet, reproducible, force, max_memory)
 
 

@@ -39,6 +39,7 @@ BoolArray = NDArray[np.bool_]
 
 _jit: Any = nb.njit(cache=True, nogil=True)
 _inline: Any = nb.njit(cache=True, nogil=True, inline="always")  # small helpers in hot loops
+_parallel: Any = nb.njit(cache=True, nogil=True, parallel=True)  # loops split over the threads by prange
 
 
 def cached() -> bool:
@@ -303,7 +304,7 @@ def _blocked_serial(p, q, obs):
     return out
 
 
-@nb.njit(cache=True, nogil=True, parallel=True)
+@_parallel
 def _blocked_parallel(p, q, obs):
     """:func:`_blocked_serial` with the segments split over the threads (its loop, line for line)."""
     boxes, cm, nx, ny, start, items, tri, height, _b, pcm, pnx, pny, pstart, pitems = obs
@@ -355,7 +356,7 @@ def _boxes_blocked_serial(p, q, boxes, cm, nx, ny, start, items):
     return out
 
 
-@nb.njit(cache=True, nogil=True, parallel=True)
+@_parallel
 def _boxes_blocked_parallel(p, q, boxes, cm, nx, ny, start, items):
     """:func:`_boxes_blocked_serial` with the segments split over the threads."""
     m = p.shape[0]
@@ -1212,14 +1213,84 @@ def _disks_shadowed(
 ):
     """For every pair (cell, disk): does the disk, minus the footprints, meet a building's
     shadow cast from the cell at src_z onto the plane pt_z? (See :func:`disks_shadowed`.)"""
-    pieces_v, pieces_n, walls = ground
-    boxes, tri, bounds = obs[0], obs[6], obs[8]
     near_start, near = _shortlists(src, src_z, center, radius, pt_z, pair_src, pair_set, obs)
+    feet = (foot_start, foot_items, wall_start, wall_items)
+    _shadowed_pairs(
+        src,
+        src_z,
+        center,
+        radius,
+        pt_z,
+        pair_src,
+        pair_set,
+        obs,
+        ground,
+        feet,
+        near_start,
+        near,
+        out,
+        0,
+        len(pair_set),
+    )
+
+
+@_parallel
+def _disks_shadowed_parallel(
+    src,
+    src_z,
+    center,
+    radius,
+    pt_z,
+    pair_src,
+    pair_set,
+    obs,
+    ground,
+    foot_start,
+    foot_items,
+    wall_start,
+    wall_items,
+    out,
+    parts,
+):
+    """:func:`_disks_shadowed` with the pairs cut into ``parts`` runs, over the threads: each
+    pair's answer is its own, so the same answers on any number of threads or parts."""
+    near_start, near = _shortlists(src, src_z, center, radius, pt_z, pair_src, pair_set, obs)
+    feet = (foot_start, foot_items, wall_start, wall_items)
+    n = len(pair_set)
+    for c in nb.prange(parts):
+        a, b = c * n // parts, (c + 1) * n // parts
+        _shadowed_pairs(
+            src,
+            src_z,
+            center,
+            radius,
+            pt_z,
+            pair_src,
+            pair_set,
+            obs,
+            ground,
+            feet,
+            near_start,
+            near,
+            out,
+            a,
+            b,
+        )
+
+
+@_jit
+def _shadowed_pairs(
+    src, src_z, center, radius, pt_z, pair_src, pair_set, obs, ground, feet, near_start, near, out, k0, k1
+):
+    """:func:`_disks_shadowed` for pairs k0 … k1 − 1, with buffers of its own."""
+    pieces_v, pieces_n, walls = ground
+    foot_start, foot_items, wall_start, wall_items = feet
+    boxes, tri, bounds = obs[0], obs[6], obs[8]
     size = max(len(boxes) + len(tri), 1)
     buf, shadow, work = np.zeros(size, np.int64), np.empty((size, 4)), np.empty((4, 17))
     scratch = np.empty((5, max(len(pieces_n), 8)))
     fx, fy, qx, qy = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
-    for k in range(len(pair_set)):
+    for k in range(k0, k1):
         i, z = pair_set[k], pair_src[k]
         sx, sy = src[z, 0], src[z, 1]
         cx, cy, r = center[i, 0], center[i, 1], radius[i]
@@ -1412,13 +1483,23 @@ def disks_shadowed(q: SetQuery, ground: Ground) -> BoolArray:
     out = np.zeros(len(q.pair_set), dtype=np.bool_)
     if len(q.pair_set) == 0:
         return out
+    n = threads()
+    if len(out) >= SHADOW_PARALLEL_MIN and n > 1:
+        _disks_shadowed_parallel(*_shadow_inputs(q, ground), out, 4 * n)
+    else:
+        _disks_shadowed(*_shadow_inputs(q, ground), out)
+    return out
+
+
+def _shadow_inputs(q: SetQuery, ground: Ground) -> tuple[Any, ...]:
+    """The arguments of :func:`_disks_shadowed` but its output."""
     center = np.asarray(q.center, np.float64).reshape(-1, 2)
     radius = np.asarray(q.radius, np.float64).reshape(-1)
     grow = 1e-9 * np.maximum(radius, 1.0) + 1e-9
     foot = _per_disk(ground.pieces_box, ground.pieces_sweep, center, radius, grow)
     wall = _per_disk(ground.walls_box, ground.walls_sweep, center, radius, grow)
     args = q.args()
-    _disks_shadowed(
+    return (
         args[0],
         args[1],
         args[4],
@@ -1432,9 +1513,10 @@ def disks_shadowed(q: SetQuery, ground: Ground) -> BoolArray:
         foot[1],
         wall[0],
         wall[1],
-        out,
     )
-    return out
+
+
+SHADOW_PARALLEL_MIN = 2_000  # pairs from which disks_shadowed splits them over the threads
 
 
 # ------------------------------------------- exact LoS areas for Algorithm 2 (polar quadrature)

@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from cli_helpers import netsim
+from cli_helpers import netsim, netsim_here
 from mcap.reader import make_reader
 
 from netsim import __version__
@@ -228,3 +228,30 @@ def test_validate_knows_sweep_files_and_sweep_knows_scenarios():
     s = netsim("sweep", str(URBAN))
     assert s.returncode == 2 and len(s.stderr.strip().splitlines()) == 1
     assert "a scenario file, not a sweep file" in s.stderr
+
+
+def test_a_run_is_the_same_on_any_number_of_threads(monkeypatch, tmp_path):
+    """--threads N sets the compiled kernels' threads; every kernel that splits its work over
+    them is made to split every call (the thresholds set to 1), and the reproducible logs of
+    one thread and of two hold the same messages (downtown: its towers block links, where
+    the urban scenario's served links are all in line of sight)."""
+    from netsim import kernels
+
+    monkeypatch.setattr(kernels, "PARALLEL_MIN", 1)
+    monkeypatch.setattr(kernels, "SHADOW_PARALLEL_MIN", 1)
+    before = kernels.threads()
+
+    def messages(threads: str) -> list[tuple[str, int, bytes]]:
+        out = tmp_path / f"t{threads}.mcap"
+        args = ["run", str(ROOT / "scenarios" / "downtown.toml"), "--duration", "12", "-q"]
+        done = netsim_here(*args, "--reproducible", "--threads", threads, "--out", str(out))
+        assert done.returncode == 0, done.stderr
+        assert kernels.threads() == min(int(threads), kernels._CORES)
+        with open(out, "rb") as f:
+            return [(c.topic, m.log_time, m.data) for _, c, m in make_reader(f).iter_messages()]
+
+    try:
+        one = messages("1")
+        assert len(one) > 100 and one == messages("2")
+    finally:
+        kernels.set_threads(before)

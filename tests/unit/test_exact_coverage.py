@@ -144,3 +144,33 @@ def check_against_oracle(rng, polygons, cities):
                     dense = disk_samples(rng, centers[i], radii[i], 200_000, union)
                     assert blocked_by_prisms(dense, src, shapes, heights).any(), "shadowed, but no point is"
     assert covered > cities and shadowed_count > cities  # both answers are exercised
+
+
+@pytest.mark.parametrize("polygons", [False, True])
+def test_exact_coverage_is_the_same_on_any_number_of_threads(polygons):
+    """From kernels.SHADOW_PARALLEL_MIN pairs the (cell, disk) pairs are cut into runs over the
+    threads: each pair's answer is its own, so any number of threads or runs gives the serial
+    answers, pair for pair."""
+    rng = np.random.default_rng(11 if polygons else 12)
+    buildings = random_city(rng, polygons)[0]
+    src = rng.uniform(0, 100, (60, 2))
+    centers, radii = rng.uniform(0, 100, (50, 2)), rng.uniform(0.5, 6.0, 50)
+    pair_src, pair_set = np.repeat(np.arange(60), 50), np.tile(np.arange(50), 60)
+    assert len(pair_set) >= kernels.SHADOW_PARALLEL_MIN
+    q = kernels.SetQuery(
+        src, H, centers, np.arange(51), centers, radii, HU, pair_src, pair_set, kernels.obstacles(buildings)
+    )
+    before = kernels.threads()
+    try:
+        kernels.set_threads(1)
+        serial = kernels.disks_shadowed(q, buildings.ground)
+        assert 0 < serial.sum() < len(serial)  # some shadowed, some clear
+        kernels.set_threads(2)
+        assert np.array_equal(kernels.disks_shadowed(q, buildings.ground), serial)
+        # and cut into any number of runs, more than the pairs included
+        for parts in (1, 3, 7, 4096):
+            out = np.zeros(len(pair_set), dtype=np.bool_)
+            kernels._disks_shadowed_parallel(*kernels._shadow_inputs(q, buildings.ground), out, parts)
+            assert np.array_equal(out, serial), parts
+    finally:
+        kernels.set_threads(before)
