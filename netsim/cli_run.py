@@ -86,6 +86,8 @@ def look_ahead(sc: Scenario) -> str:
 
     if sc.users.count > BOUND_MAX_USERS:
         return f" (no look-ahead: over {BOUND_MAX_USERS} users)"
+    if sc.users.count == 0:
+        return " (no look-ahead: no users)"
     v, setting, dt = sc.uavs, sc.planner.joint.horizon_slots, sc.scenario.epoch_s
     h = look_ahead_slots(setting, v.max_speed_mps, dt, slot_reach(v.max_speed_mps, v.max_accel_mps2, dt))
     if h == 0:

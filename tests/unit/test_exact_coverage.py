@@ -151,6 +151,8 @@ def test_exact_coverage_is_the_same_on_any_number_of_threads(polygons):
     """From kernels.SHADOW_PARALLEL_MIN pairs the (cell, disk) pairs are cut into runs over the
     threads: each pair's answer is its own, so any number of threads or runs gives the serial
     answers, pair for pair."""
+    if kernels._CORES < 2:
+        pytest.skip("one core: nothing to split over")
     rng = np.random.default_rng(11 if polygons else 12)
     buildings = random_city(rng, polygons)[0]
     src = rng.uniform(0, 100, (60, 2))
@@ -166,7 +168,8 @@ def test_exact_coverage_is_the_same_on_any_number_of_threads(polygons):
         serial = kernels.disks_shadowed(q, buildings.ground)
         assert 0 < serial.sum() < len(serial)  # some shadowed, some clear
         kernels.set_threads(2)
-        assert np.array_equal(kernels.disks_shadowed(q, buildings.ground), serial)
+        for _ in range(30):  # a race between the runs shows in some calls only
+            assert np.array_equal(kernels.disks_shadowed(q, buildings.ground), serial)
         # and cut into any number of runs, more than the pairs included
         for parts in (1, 3, 7, 4096):
             out = np.zeros(len(pair_set), dtype=np.bool_)

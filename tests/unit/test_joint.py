@@ -508,6 +508,7 @@ def test_the_run_header_names_the_look_ahead_the_run_uses(make_scenario):
     assert look_ahead(make_scenario(*base, "planner.joint.horizon_slots=7")) == " (look-ahead 7 slots)"
     assert look_ahead(make_scenario(*base, "planner.joint.horizon_slots=0")) == " (no look-ahead)"
     assert look_ahead(make_scenario(*base, "users.count=401")) == " (no look-ahead: over 400 users)"
+    assert look_ahead(make_scenario(*base, "users.count=0")) == " (no look-ahead: no users)"
     assert look_ahead(make_scenario("planner.kind='paper'")) == ""
 
 

@@ -269,20 +269,35 @@ def test_los_is_the_same_on_any_number_of_threads():
 @pytest.mark.parametrize(("env", "want"), [(None, "1"), ("2", "2")])
 def test_a_sweep_worker_uses_one_thread_unless_told(env, want):
     """The workers already take the cores: each one's kernels run on one thread, unless
-    NETSIM_THREADS says otherwise (the worker preload)."""
+    NETSIM_THREADS says otherwise (the worker preload), also in the thread a task runs on:
+    numba's count is per thread, and a Dask worker runs its tasks on a pool of its own (the
+    task stops at its scenario's loading, where it says how many threads it has)."""
     import os
     import subprocess
     import sys
 
-    code = "from netsim.sweep import quiet; from netsim import kernels; "
-    code += "quiet.dask_setup(None); print(kernels.threads())"
+    code = """
+from concurrent.futures import ThreadPoolExecutor
+import netsim.config
+from netsim import kernels
+from netsim.sweep import quiet, runner
+from netsim.sweep.spec import Task
+quiet.dask_setup(None)
+print(kernels.threads())
+def stop(*args, **kwargs):
+    raise RuntimeError(f"threads {kernels.threads()}")
+netsim.config.load_scenario = stop
+with ThreadPoolExecutor(1) as pool:
+    row = pool.submit(runner.run_task, Task("r", 0, (), 1, "base.toml", ())).result()
+print(row["error"].split(" (")[0])
+"""
     environ = {k: v for k, v in os.environ.items() if k != "NETSIM_THREADS"}
     if env is not None:
         environ["NETSIM_THREADS"] = env
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, env=environ, timeout=120
     )
-    assert out.stdout.strip() == want, out.stderr
+    assert out.stdout.split("\n")[:2] == [want, f"RuntimeError: threads {want}"], out.stderr
 
 
 def test_a_sweep_worker_keeps_quiet_about_its_closing_cluster_only():
