@@ -387,29 +387,45 @@ PARALLEL_MIN = 20_000  # segments from which a batch is split over the threads
 _CORES = int(nb.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]  # numba's ceiling: the cores
 
 
+def _from_env() -> int:
+    env = os.environ.get("NETSIM_THREADS", "").strip()
+    return int(env) if env.isdigit() and int(env) > 0 else _CORES
+
+
+_wanted = max(1, min(_from_env(), _CORES))  # the process's setting: set_threads, else NETSIM_THREADS
+
+
 def threads() -> int:
-    """The threads the compiled kernels use now (``NETSIM_THREADS`` if set, else every core)."""
-    return int(nb.get_num_threads())
+    """The threads the compiled kernels use (``set_threads``, else ``NETSIM_THREADS``, else
+    every core)."""
+    return _wanted
 
 
 def set_threads(n: int | None = None) -> int:
-    """Use ``n`` threads (default: ``NETSIM_THREADS``, else every core); returns the count."""
-    if n is None:
-        env = os.environ.get("NETSIM_THREADS", "").strip()
-        n = int(env) if env.isdigit() and int(env) > 0 else _CORES
-    n = max(1, min(int(n), _CORES))
-    nb.set_num_threads(n)
-    return n
+    """Use ``n`` threads (default: ``NETSIM_THREADS``, else every core); returns the count.
+
+    For the whole process: numba's own count belongs to the thread that sets it (a Dask
+    worker runs its tasks on threads of its own), and setting it starts numba's threads, so
+    it is set in the calling thread just before a kernel splits its work (:func:`_split`)."""
+    global _wanted
+    _wanted = max(1, min(int(_from_env() if n is None else n), _CORES))
+    return _wanted
 
 
-if os.environ.get("NETSIM_THREADS", "").strip():  # only then: numba starts its threads on demand
-    set_threads()
+def _split(work: int, least: int) -> bool:
+    """Should a kernel split ``work`` items over the threads (``least`` or more, and more than
+    one thread)? If so, numba's count in this thread is made :func:`threads` first."""
+    if work < least or _wanted < 2:
+        return False
+    if nb.get_num_threads() != _wanted:
+        nb.set_num_threads(_wanted)
+    return True
 
 
 def blocked_segments(p: Any, q: Any, obs: Any) -> Any:
     """Segment k from p[k] to q[k], (M, 2) ground paths or (M, 3): does it touch a building?
     A batch of :data:`PARALLEL_MIN` segments or more is split over the threads."""
-    split = len(p) >= PARALLEL_MIN and threads() > 1
+    split = _split(len(p), PARALLEL_MIN)
     if p.shape[1] == 3 and len(obs[6]) == 0:  # no prisms: the specialised loop
         return (_boxes_blocked_parallel if split else _boxes_blocked_serial)(p, q, *obs[:6])
     return (_blocked_parallel if split else _blocked_serial)(p, q, obs)
@@ -1483,9 +1499,8 @@ def disks_shadowed(q: SetQuery, ground: Ground) -> BoolArray:
     out = np.zeros(len(q.pair_set), dtype=np.bool_)
     if len(q.pair_set) == 0:
         return out
-    n = threads()
-    if len(out) >= SHADOW_PARALLEL_MIN and n > 1:
-        _disks_shadowed_parallel(*_shadow_inputs(q, ground), out, 4 * n)
+    if _split(len(out), SHADOW_PARALLEL_MIN):
+        _disks_shadowed_parallel(*_shadow_inputs(q, ground), out, 4 * threads())
     else:
         _disks_shadowed(*_shadow_inputs(q, ground), out)
     return out

@@ -35,14 +35,10 @@ log = logging.getLogger(__name__)
 
 def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
     """Run one task and return its row; never raises (a failure is a row with its error)."""
-    from netsim import kernels
     from netsim.config import load_scenario
     from netsim.engine import Simulation, build_world
     from netsim.record import NullSink, Sink
 
-    # numba's thread count belongs to the thread that sets it, and a Dask worker runs its
-    # tasks on threads of its own: set it here (NETSIM_THREADS, 1 on the sweep's own workers)
-    kernels.set_threads()
     row = _row_head(task)
     sink: Sink = NullSink()
     try:

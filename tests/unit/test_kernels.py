@@ -9,6 +9,7 @@ margin, would change an answer.
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +22,7 @@ from netsim.world import Buildings, blocked
 from netsim.world.buildings import GridIndex
 
 SRC_Z, PT_Z = 60.0, 0.0
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def lattice_city(rng, n, size=60.0, tall=False):
@@ -270,26 +272,23 @@ def test_los_is_the_same_on_any_number_of_threads():
 def test_a_sweep_worker_uses_one_thread_unless_told(env, want):
     """The workers already take the cores: each one's kernels run on one thread, unless
     NETSIM_THREADS says otherwise (the worker preload), also in the thread a task runs on:
-    numba's count is per thread, and a Dask worker runs its tasks on a pool of its own (the
-    task stops at its scenario's loading, where it says how many threads it has)."""
+    numba's own count is per thread, and a Dask worker runs its tasks on a pool of its own
+    (so the count is set in the thread that splits a kernel's work, when it does)."""
     import os
     import subprocess
     import sys
 
     code = """
 from concurrent.futures import ThreadPoolExecutor
-import netsim.config
+import numba
 from netsim import kernels
-from netsim.sweep import quiet, runner
-from netsim.sweep.spec import Task
+from netsim.sweep import quiet
 quiet.dask_setup(None)
-print(kernels.threads())
-def stop(*args, **kwargs):
-    raise RuntimeError(f"threads {kernels.threads()}")
-netsim.config.load_scenario = stop
+def task():
+    split = kernels._split(10**6, 1)
+    return kernels.threads(), numba.get_num_threads() if split else 1
 with ThreadPoolExecutor(1) as pool:
-    row = pool.submit(runner.run_task, Task("r", 0, (), 1, "base.toml", ())).result()
-print(row["error"].split(" (")[0])
+    print(*pool.submit(task).result())
 """
     environ = {k: v for k, v in os.environ.items() if k != "NETSIM_THREADS"}
     if env is not None:
@@ -297,7 +296,30 @@ print(row["error"].split(" (")[0])
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, env=environ, timeout=120
     )
-    assert out.stdout.split("\n")[:2] == [want, f"RuntimeError: threads {want}"], out.stderr
+    assert out.stdout.split() == [want, want], out.stderr
+
+
+def test_a_run_starts_no_kernel_threads_it_does_not_split_work_over():
+    """numba's threads start when its count is first read or set; a process with threads it
+    never uses may lose a signal to them (the interrupted serial sweep of test_faults.py ran
+    to its end once they were started at every run). A run whose batches are all small, and
+    a change of the setting, start none."""
+    import subprocess
+    import sys
+
+    code = """
+from numba.np.ufunc import parallel
+from netsim import kernels
+from netsim.cli import main
+kernels.set_threads(2)
+try:
+    main(["run", "scenarios/urban.toml", "--duration", "6", "--no-log", "-q", "--threads", "2"])
+except SystemExit:
+    pass
+print(parallel._is_initialized)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert out.stdout.split()[-1:] == ["False"], out.stderr
 
 
 def test_a_sweep_worker_keeps_quiet_about_its_closing_cluster_only():
