@@ -328,6 +328,28 @@ def _blocked_parallel(p, q, obs):
     return out
 
 
+@_inline
+def _box_segment(p, q, k, boxes, cm, inv_cm, nx, ny, start, items, top):
+    """:func:`_hits_boxes` for 3-D segment k of the batch (the loops below share it)."""
+    return _hits_boxes(
+        p[k, 0],
+        p[k, 1],
+        p[k, 2],
+        q[k, 0],
+        q[k, 1],
+        q[k, 2],
+        True,
+        boxes,
+        cm,
+        inv_cm,
+        nx,
+        ny,
+        start,
+        items,
+        top,
+    )
+
+
 @_jit
 def _boxes_blocked_serial(p, q, boxes, cm, nx, ny, start, items):
     """:func:`_blocked_serial` for the common case, 3-D segments against box buildings alone:
@@ -336,23 +358,7 @@ def _boxes_blocked_serial(p, q, boxes, cm, nx, ny, start, items):
     out = np.zeros(m, dtype=np.bool_)
     top, inv_cm = _top(boxes), 1.0 / cm
     for k in range(m):
-        out[k] = _hits_boxes(
-            p[k, 0],
-            p[k, 1],
-            p[k, 2],
-            q[k, 0],
-            q[k, 1],
-            q[k, 2],
-            True,
-            boxes,
-            cm,
-            inv_cm,
-            nx,
-            ny,
-            start,
-            items,
-            top,
-        )
+        out[k] = _box_segment(p, q, k, boxes, cm, inv_cm, nx, ny, start, items, top)
     return out
 
 
@@ -363,23 +369,7 @@ def _boxes_blocked_parallel(p, q, boxes, cm, nx, ny, start, items):
     out = np.zeros(m, dtype=np.bool_)
     top, inv_cm = _top(boxes), 1.0 / cm
     for k in nb.prange(m):
-        out[k] = _hits_boxes(
-            p[k, 0],
-            p[k, 1],
-            p[k, 2],
-            q[k, 0],
-            q[k, 1],
-            q[k, 2],
-            True,
-            boxes,
-            cm,
-            inv_cm,
-            nx,
-            ny,
-            start,
-            items,
-            top,
-        )
+        out[k] = _box_segment(p, q, k, boxes, cm, inv_cm, nx, ny, start, items, top)
     return out
 
 
@@ -1231,23 +1221,8 @@ def _disks_shadowed(
     shadow cast from the cell at src_z onto the plane pt_z? (See :func:`disks_shadowed`.)"""
     near_start, near = _shortlists(src, src_z, center, radius, pt_z, pair_src, pair_set, obs)
     feet = (foot_start, foot_items, wall_start, wall_items)
-    _shadowed_pairs(
-        src,
-        src_z,
-        center,
-        radius,
-        pt_z,
-        pair_src,
-        pair_set,
-        obs,
-        ground,
-        feet,
-        near_start,
-        near,
-        out,
-        0,
-        len(pair_set),
-    )
+    sets = (src, src_z, center, radius, pt_z, pair_src, pair_set)
+    _shadowed_pairs(sets, obs, ground, feet, near_start, near, out, 0, len(pair_set))
 
 
 @_parallel
@@ -1272,33 +1247,17 @@ def _disks_shadowed_parallel(
     pair's answer is its own, so the same answers on any number of threads or parts."""
     near_start, near = _shortlists(src, src_z, center, radius, pt_z, pair_src, pair_set, obs)
     feet = (foot_start, foot_items, wall_start, wall_items)
+    sets = (src, src_z, center, radius, pt_z, pair_src, pair_set)
     n = len(pair_set)
     for c in nb.prange(parts):
         a, b = c * n // parts, (c + 1) * n // parts
-        _shadowed_pairs(
-            src,
-            src_z,
-            center,
-            radius,
-            pt_z,
-            pair_src,
-            pair_set,
-            obs,
-            ground,
-            feet,
-            near_start,
-            near,
-            out,
-            a,
-            b,
-        )
+        _shadowed_pairs(sets, obs, ground, feet, near_start, near, out, a, b)
 
 
 @_jit
-def _shadowed_pairs(
-    src, src_z, center, radius, pt_z, pair_src, pair_set, obs, ground, feet, near_start, near, out, k0, k1
-):
+def _shadowed_pairs(sets, obs, ground, feet, near_start, near, out, k0, k1):
     """:func:`_disks_shadowed` for pairs k0 … k1 − 1, with buffers of its own."""
+    src, src_z, center, radius, pt_z, pair_src, pair_set = sets
     pieces_v, pieces_n, walls = ground
     foot_start, foot_items, wall_start, wall_items = feet
     boxes, tri, bounds = obs[0], obs[6], obs[8]
