@@ -78,7 +78,7 @@ def _simulate(
 
 def look_ahead(sc: Scenario) -> str:
     """For ``joint``, its look-ahead in slots as the run uses it (``"auto"`` resolved):
-    `` (look-ahead 32 slots, auto)``; nothing for the other planners."""
+    `` (look-ahead 11 slots, auto)``; nothing for the other planners."""
     if sc.planner.kind != "joint":
         return ""
     from netsim.planning.joint import BOUND_MAX_USERS, look_ahead_slots
@@ -89,7 +89,8 @@ def look_ahead(sc: Scenario) -> str:
     if sc.users.count == 0:
         return " (no look-ahead: no users)"
     v, setting, dt = sc.uavs, sc.planner.joint.horizon_slots, sc.scenario.epoch_s
-    h = look_ahead_slots(setting, v.max_speed_mps, dt, slot_reach(v.max_speed_mps, v.max_accel_mps2, dt))
+    reach = slot_reach(v.max_speed_mps, v.max_accel_mps2, dt)
+    h = look_ahead_slots(setting, v.max_speed_mps, dt, reach, v.max_accel_mps2)
     if h == 0:
         return " (no look-ahead)"
     return f" (look-ahead {h} slots{', auto' if setting == 'auto' else ''})"

@@ -212,8 +212,9 @@ class UavsSection(_Section):
     # the least horizontal distance between two UAVs at every instant (planners that plan as
     # a fleet keep it: "joint"; every run logs the least pairwise distance per tick)
     min_separation_m: Annotated[float, Field(ge=0, le=10_000, allow_inf_nan=False)] = 10.0
-    # the bound on horizontal acceleration (docs/energy.md, "Kinematics"): each slot's move is
-    # rest to rest; inf is the paper's constant-speed motion (a UAV covers V_max·Δt in a slot)
+    # the bound on horizontal acceleration (docs/energy.md, "Kinematics"): a slot's move is
+    # rest to rest, joint's trips carry their speed; inf is the paper's constant-speed motion
+    # (a UAV covers V_max·Δt in a slot)
     max_accel_mps2: InfOr1e6 = 5.0
     # the battery [Wh] (inf: never runs out) and the state of charge at which a UAV leaves
     # for uavs.base (a point [m]; default the region's corner (0, 0)) at its best-range speed

@@ -78,7 +78,7 @@ from netsim.record.records import (
 from netsim.record.sink import Sink, TeeSink
 from netsim.tolerances import within
 from netsim.vehicle import Moves, SlotEnergy, direct_moves, hold, propulsion, slot_moves, slot_reach
-from netsim.vehicle.motion import merge
+from netsim.vehicle.motion import MOVING_MPS, brake_moves, merge, trip_moves
 from netsim.world.los import line_of_sight
 from netsim.world.traces import TraceMobility
 
@@ -284,6 +284,7 @@ class Simulation:
             events += self.named(landed, "land")
         if now % self.epoch_ms == 0 and math.isfinite(self.capacity_j):
             low = (st.mode == Mode.AIR) & (st.charge_j >= (1.0 - v.reserve_fraction) * self.capacity_j)
+            low &= np.hypot(st.uav_vel[:, 0], st.uav_vel[:, 1]) <= MOVING_MPS  # a moving UAV brakes first
             if np.any(low):
                 base = np.broadcast_to(np.asarray(v.base, np.float64), st.uav_pos.shape)
                 home = direct_moves(st.uav_pos, base, t, self.return_mps, v.max_accel_mps2)
@@ -427,9 +428,48 @@ class Simulation:
                 if air[uav]:
                     st.uav_target[uav] = np.clip(np.asarray(plan.target, dtype=np.float64), 0.0, size)
             slot = slot_moves(st.uav_pos, st.uav_target, t, epoch_s, v.max_speed_mps, v.max_accel_mps2)
+            if not math.isinf(v.max_accel_mps2):
+                slot = self.trips(slot, fleet, air, t)
             st.moves = merge(st.moves, slot, air)
             st.uav_vel = st.moves.velocity(t)
             st.fleet_plan = fleet
+
+    def stopping(self) -> NDArray[np.bool_]:
+        """The UAVs in service that are moving at their battery's reserve: they brake to rest
+        this slot, whatever their plan, and leave for base at the next epoch."""
+        st, v = self.state, self.sc.uavs
+        if not math.isfinite(self.capacity_j):
+            return np.zeros(len(st.mode), dtype=bool)
+        moving = np.hypot(st.uav_vel[:, 0], st.uav_vel[:, 1]) > MOVING_MPS
+        low = st.charge_j >= (1.0 - v.reserve_fraction) * self.capacity_j
+        return np.asarray((st.mode == Mode.AIR) & moving & low)
+
+    def trips(self, slot: Moves, fleet: FleetPlan, air: NDArray[np.bool_], t: float) -> Moves:
+        """The slot's moves with bounded acceleration: a UAV whose plan has a goal flies its
+        trip there (:func:`~netsim.vehicle.motion.trip_moves`), carrying its speed; a moving UAV
+        whose plan has none, or which is at its battery's reserve, brakes to rest (it cannot
+        stop where it is), and leaves for its base once at rest; the others move from rest as
+        before. ``st.uav_target`` becomes where each is at the slot's end."""
+        st, v = self.state, self.sc.uavs
+        speed = np.hypot(st.uav_vel[:, 0], st.uav_vel[:, 1])
+        moving = air & (speed > MOVING_MPS)
+        goals = np.array([p is not None and p.goal is not None for p in fleet.plans]) & air
+        goals &= ~self.stopping()
+        if not (np.any(goals) or np.any(moving)):
+            return slot
+        if np.any(goals):
+            g = np.array([p.goal if ok and p.goal is not None else st.uav_pos[j] for j, (p, ok) in
+                          enumerate(zip(fleet.plans, goals, strict=True))], dtype=np.float64)  # fmt: skip
+            trip = trip_moves(
+                st.uav_pos, st.uav_vel, g, t, v.max_speed_mps, v.max_accel_mps2, self.sc.region.size_m
+            )
+            slot = merge(slot, trip, goals)
+        stop = moving & ~goals
+        if np.any(stop):
+            slot = merge(slot, brake_moves(st.uav_pos, st.uav_vel, t, v.max_accel_mps2), stop)
+        changed = goals | stop
+        st.uav_target = np.where(changed[:, None], slot.position(t + self.sc.scenario.epoch_s), st.uav_target)
+        return slot
 
     def plan_in_service(self, air: NDArray[np.bool_]) -> FleetPlan:
         """The fleet plan when some UAVs are out of service: the in-service ones planned as a
@@ -695,8 +735,18 @@ class Simulation:
             uav_pos=uav_pos,
             uav_reach=np.full(len(uav_pos), self.reach_m),
             max_speed_mps=sc.uavs.max_speed_mps,
+            max_accel_mps2=sc.uavs.max_accel_mps2,
+            uav_vel=st.uav_vel if uavs is None else st.uav_vel[uavs],
+            uav_stopping=self.stopping() if uavs is None else self.stopping()[uavs],
             move_energy=self.slot_energy,
+            moves_energy=self.moves_energy if self.propulsion is not None else None,
             energy_weight=sc.planner.energy_weight,
+        )
+
+    def moves_energy(self, moves: Moves) -> FloatArray:
+        """The propulsion energy [J] of ``moves`` over the slot that starts at their t0."""
+        return moves.energy(
+            self.propulsion, float(moves.t0[0]), float(moves.t0[0]) + self.sc.scenario.epoch_s
         )
 
     def snapshot(self, uav: int) -> Snapshot:

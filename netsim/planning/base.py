@@ -96,6 +96,10 @@ class Plan:
     embb_throughput_bps: float = 0.0
     candidates: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     wall_time_s: float = 0.0
+    # a trip's goal beyond this slot (``joint`` with a_max finite): the UAV flies the least-time
+    # move to rest there, carrying its speed into the next slot; ``target`` is where it is at
+    # the slot's end (netsim.vehicle.motion.trip_moves)
+    goal: FloatArray | None = None
 
 
 class Planner(Protocol):

@@ -15,6 +15,7 @@ otherwise falls back to its own optimal assignment over the same link table.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -25,6 +26,7 @@ from numpy.typing import NDArray
 from netsim.planning.base import Plan, Planner, Snapshot, _ro
 from netsim.radio.channel import Channel
 from netsim.tolerances import within
+from netsim.vehicle.motion import MOVING_MPS, Moves
 from netsim.world.buildings import Buildings
 
 FloatArray = NDArray[np.float64]
@@ -37,7 +39,8 @@ class FleetSnapshot:
     """The whole fleet's view at a planning epoch. Arrays are read-only copies.
 
     Users: positions e_i (m), disk radii r_i = v_i·Δt (m), class, and the UAV serving each
-    in the slot that ends now (−1: unserved). UAVs: positions and reach (m)."""
+    in the slot that ends now (−1: unserved). UAVs: positions, velocities (m/s: nonzero only
+    for a UAV on a trip, :mod:`netsim.vehicle.motion`) and reach from rest (m)."""
 
     time_s: float
     epoch_s: float
@@ -57,12 +60,41 @@ class FleetSnapshot:
     uav_pos: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     uav_reach: FloatArray = field(default_factory=lambda: np.zeros(0))
     max_speed_mps: float = 0.0  # V_max (0: not given); with uav_reach, how far ahead joint looks
+    max_accel_mps2: float = math.inf  # a_max (inf: the paper's motion, no trips)
+    uav_vel: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))  # (K, 2); empty: at rest
+    # (K,): a moving UAV that must brake to rest this slot (at its battery's reserve: it leaves
+    # for base once at rest); empty: none
+    uav_stopping: BoolArray = field(default_factory=lambda: np.zeros(0, bool))
     move_energy: Callable[[FloatArray, FloatArray], FloatArray] | None = field(default=None, repr=False)
     energy_weight: float = 0.0  # λ [Mbit/J] (see Snapshot)
+    # the propulsion energy [J] over the slot of any moves (trips and brakes; None: no model)
+    moves_energy: Callable[[Moves], FloatArray] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
-        for name in ("user_pos", "user_radius", "is_urllc", "serving", "uav_pos", "uav_reach"):
+        if len(self.uav_vel) != len(self.uav_pos):
+            object.__setattr__(self, "uav_vel", np.zeros((len(self.uav_pos), 2)))
+        if len(self.uav_stopping) != len(self.uav_pos):
+            object.__setattr__(self, "uav_stopping", np.zeros(len(self.uav_pos), bool))
+        names = (
+            "user_pos",
+            "user_radius",
+            "is_urllc",
+            "serving",
+            "uav_pos",
+            "uav_reach",
+            "uav_vel",
+            "uav_stopping",
+        )
+        for name in names:
             object.__setattr__(self, name, _ro(getattr(self, name)))
+
+    @property
+    def trips(self) -> bool:
+        """Whether UAVs fly trips that carry speed from one slot to the next (a_max finite)."""
+        return not math.isinf(self.max_accel_mps2)
+
+    def moving(self, uav: int) -> bool:
+        return bool(np.hypot(*self.uav_vel[uav]) > MOVING_MPS)
 
     @property
     def users(self) -> int:

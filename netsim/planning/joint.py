@@ -14,10 +14,13 @@ Constraints: z_j in its reach disk and the region (a candidate of UAV j: its pos
 lattice of its reach at ``planner.joint.cell_m``, and with ``planner.candidates =
 "vertices"`` the vertices of the arrangement of the R-disks and coverable disks of the users
 it can reach); and every two UAVs at least ``uavs.min_separation_m`` apart at every instant
-of the slot. UAVs fly straight at constant speed and arrive at the slot's end, so the
+of the slot. UAVs fly straight and arrive at the slot's end with one progress shape, so the
 distance of a pair is |Δp + s(Δz − Δp)| for s in [0, 1], whose minimum is closed-form. A pair
 already closer than the separation must not get closer than it is (staying put is always
-feasible).
+feasible). With bounded acceleration a relocating UAV flies a trip that carries its speed
+into the next slot, and a moving UAV's first candidate is its brake (:func:`trip_table`);
+pairs with such moves are checked on their paths over the slot and a brake after it
+(:func:`conflicts_moves`).
 
 Solvers (``planner.joint.solver``):
 
@@ -72,6 +75,18 @@ from netsim.planning.coverage import (
 from netsim.planning.fleet import FleetPlan, FleetSnapshot
 from netsim.planning.milp import Rows, add_assignment, solve
 from netsim.tolerances import within
+from netsim.vehicle.motion import (
+    MOVING_MPS,
+    Moves,
+    brake_moves,
+    concat,
+    edge_distance,
+    least_distance,
+    slot_moves,
+    take,
+    travel_time,
+    trip_moves,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -106,6 +121,12 @@ class UavTable:
     stay_row: tuple[BoolArray, BoolArray, FloatArray] | None = None
     # a committed relocating UAV whose step would uncover a URLLC user it covers where it is
     uncovers: bool = False
+    # each candidate's move over the slot, where they are not the slot's moves from rest
+    # (a_max finite: a trip, or a moving UAV's brake); None: rest to rest, one progress shape
+    moves: Moves | None = None
+    # (C, 2): the trip goal each candidate's move flies to (a_max finite; NaN: none, the UAV
+    # brakes or moves from rest); None: no candidate has one
+    goals: FloatArray | None = None
 
 
 @dataclass(frozen=True)
@@ -161,11 +182,46 @@ def conflicts(pa: FloatArray, za: FloatArray, pb: FloatArray, zb: FloatArray, se
     return np.asarray(min_distance(pa, za, pb, zb) < need - 1e-9)
 
 
-def reachable(fs: FleetSnapshot, j: int) -> BoolArray:
-    """The users within reach + R of UAV j: those it could serve at the slot's end."""
+def reachable(fs: FleetSnapshot, j: int, reach: float | None = None) -> BoolArray:
+    """The users within reach + R of UAV j: those it could serve at the slot's end (``reach``:
+    the farthest of its candidates, default its reach from rest)."""
     p = fs.uav_pos[j]
     d0 = np.hypot(fs.user_pos[:, 0] - p[0], fs.user_pos[:, 1] - p[1])
-    return np.asarray(within(d0, float(fs.uav_reach[j]) + fs.coverage_radius_m))
+    r = float(fs.uav_reach[j]) if reach is None else max(reach, float(fs.uav_reach[j]))
+    return np.asarray(within(d0, r + fs.coverage_radius_m))
+
+
+def conflicts_moves(fs: FleetSnapshot, a: int, ma: Moves, b: int, mb: Moves, sep: float) -> BoolArray:
+    """:func:`conflicts` for moves of any shape (a trip, a brake; a_max finite): closer than
+    min(sep, the pair's distance now) at some instant of the slot, or of the next one if both
+    then brake to rest (or hold): so that braking, or holding, stays feasible next slot. Both
+    first candidates (a UAV's stay, or its brake) never conflict: that fallback stays feasible
+    even where an earlier plan was not flown as planned."""
+    need = min(sep, float(np.hypot(*(fs.uav_pos[a] - fs.uav_pos[b]))))
+    t0, t1 = fs.time_s, fs.time_s + fs.epoch_s
+    d = least_distance(ma, mb, t0, t1)
+    acc = fs.max_accel_mps2
+    ta = brake_moves(ma.position(t1), ma.velocity(t1), t1, acc)
+    tb = brake_moves(mb.position(t1), mb.velocity(t1), t1, acc)
+    last = max(float(np.max(ta.duration, initial=0.0)), float(np.max(tb.duration, initial=0.0)))
+    d = np.minimum(d, least_distance(ta, tb, t1, t1 + last))
+    m = np.asarray(d < need - 1e-9)
+    m[0, 0] = False
+    return m
+
+
+def slot_candidates(fs: FleetSnapshot, j: int, cells: FloatArray) -> Moves:
+    """The slot's moves from rest of UAV j to each of ``cells``."""
+    p = np.broadcast_to(fs.uav_pos[j], cells.shape)
+    return slot_moves(p, cells, fs.time_s, fs.epoch_s, fs.max_speed_mps, fs.max_accel_mps2)
+
+
+def extent(fs: FleetSnapshot, tab: UavTable) -> float:
+    """How far from where it is UAV ``tab.uav`` may get over this slot and a brake after it."""
+    if tab.moves is None:
+        return float(fs.uav_reach[tab.uav])
+    v, a = fs.max_speed_mps, fs.max_accel_mps2
+    return v * fs.epoch_s + v * v / (2.0 * a)
 
 
 def uav_table(
@@ -175,15 +231,19 @@ def uav_table(
     cells: FloatArray | None = None,
     goal: FloatArray | None = None,
     vertices: bool = True,
+    moves: Moves | None = None,
+    goals: FloatArray | None = None,
 ) -> UavTable:
     """UAV j's candidates (``cells``, or its own: see the module doc; the arrangement's
     vertices with ``vertices``, or for at most FAST_VERTEX_USERS users) and, for every user
     within reach + R of it, eligibility, coverage and T_iz from each candidate; ``disp`` is
-    the distance from each candidate to ``goal`` (default: the UAV's position)."""
+    the distance from each candidate to ``goal`` (default: the UAV's position); ``moves``,
+    the candidates' moves where they are not the slot's moves from rest (a trip, a brake)."""
     R = fs.coverage_radius_m
     p = fs.uav_pos[j]
     reach = float(fs.uav_reach[j])
-    snap = fs.uav_snapshot(j, reachable(fs, j))
+    farthest = None if cells is None else float(np.max(np.hypot(*(cells - p).T), initial=0.0))
+    snap = fs.uav_snapshot(j, reachable(fs, j, farthest))
     nu = len(snap.urllc_ids)
     ids = np.concatenate([snap.urllc_ids, snap.embb_ids]).astype(np.int64)
     pos = np.vstack([snap.urllc_pos, snap.embb_pos]).reshape(-1, 2)
@@ -221,9 +281,11 @@ def uav_table(
     g = p if goal is None else goal
     disp = np.hypot(cells[:, 0] - g[0], cells[:, 1] - g[1])
     cost = np.zeros(len(cells))
-    if fs.energy_weight > 0 and fs.move_energy is not None:
+    if fs.energy_weight > 0 and moves is not None and fs.moves_energy is not None:
+        cost = fs.energy_weight * fs.moves_energy(moves) * (1e6 / fs.epoch_s)
+    elif fs.energy_weight > 0 and fs.move_energy is not None:
         cost = fs.energy_weight * fs.move_energy(p, cells) * (1e6 / fs.epoch_s)
-    return UavTable(j, cells, ids, eligible, covered, t, disp, cost=cost)
+    return UavTable(j, cells, ids, eligible, covered, t, disp, cost=cost, moves=moves, goals=goals)
 
 
 def nearest_points(
@@ -271,6 +333,8 @@ def prune(table: UavTable) -> UavTable:
         t=t[idx],
         disp=disp[idx],
         cost=cost[idx],
+        moves=None if table.moves is None else take(table.moves, idx),
+        goals=None if table.goals is None else table.goals[idx],
     )
 
 
@@ -308,16 +372,10 @@ class Joint:
         for one snapshot and one ``vertices``."""
         sep = fs.min_separation_m
         k = fs.uavs
-        near = [
-            (a, b)
-            for a in range(k)
-            for b in range(a + 1, k)
-            if sep > 0
-            and np.hypot(*(fs.uav_pos[a] - fs.uav_pos[b])) < fs.uav_reach[a] + fs.uav_reach[b] + sep
-        ]
-        lonely = set(range(k)) - {a for pair in near for a in pair}
         held = {} if held is None else held
-        goals = self.relocations(fs, frozenset(held))
+        # a UAV that must brake (at its reserve) gets no trip: its one candidate is its brake
+        stops = frozenset(np.flatnonzero(fs.uav_stopping).tolist()) if fs.trips else frozenset()
+        goals = self.relocations(fs, frozenset(held) | stops)
         cache = {} if cache is None else cache
         tabs = []
         for j in range(k):
@@ -326,7 +384,9 @@ class Joint:
                 continue
             key = (j, tuple(goals[j].tolist()) if j in goals else ())
             if key not in cache:
-                if j in goals:  # its candidates: its full reach toward the goal, or stay (see committed)
+                if fs.trips and (j in goals or fs.moving(j)):
+                    cache[key] = trip_table(fs, self.cfg, j, goals.get(j), stops=j not in stops)
+                elif j in goals:  # its candidates: its full reach toward the goal, or stay (see committed)
                     p, goal = fs.uav_pos[j], goals[j]
                     delta = goal - p
                     step = p + delta * min(1.0, float(fs.uav_reach[j]) / float(np.hypot(*delta)))
@@ -335,11 +395,25 @@ class Joint:
                 else:
                     cache[key] = uav_table(fs, self.cfg, j, vertices=vertices)
             tabs.append(cache[key])
+        reach = [extent(fs, tab) for tab in tabs]
+        near = [
+            (a, b)
+            for a in range(k)
+            for b in range(a + 1, k)
+            if sep > 0 and np.hypot(*(fs.uav_pos[a] - fs.uav_pos[b])) < reach[a] + reach[b] + sep
+        ]
+        lonely = set(range(k)) - {a for pair in near for a in pair}
         if vertices:  # the exact solver: fewer candidates make a smaller MILP (fast needs none)
             tabs = [prune(tab) if j in lonely else tab for j, tab in enumerate(tabs)]
         conf = {}
         for a, b in near:
-            m = conflicts(fs.uav_pos[a], tabs[a].cells, fs.uav_pos[b], tabs[b].cells, sep)
+            ta, tb = tabs[a], tabs[b]
+            if ta.moves is None and tb.moves is None:  # one progress shape: the closed form
+                m = conflicts(fs.uav_pos[a], ta.cells, fs.uav_pos[b], tb.cells, sep)
+            else:
+                ma = ta.moves if ta.moves is not None else slot_candidates(fs, a, ta.cells)
+                mb = tb.moves if tb.moves is not None else slot_candidates(fs, b, tb.cells)
+                m = conflicts_moves(fs, a, ma, b, mb, sep)
             if m.any():
                 conf[(a, b)] = m
         return tabs, conf
@@ -382,9 +456,12 @@ class Joint:
         for j, tab in enumerate(tabs):
             mine = np.flatnonzero(assoc == j)
             cov_ids = tuple(int(i) for i in mine if per_uav[j][0].get(int(i), False))
+            goal = None if tab.goals is None else tab.goals[choice[j]]
+            trip = goal is not None and bool(np.all(np.isfinite(goal)))
             plans.append(
                 Plan(
                     target=tab.cells[choice[j]].copy(),
+                    goal=goal.copy() if trip and goal is not None else None,
                     stage=f"joint-{solver}" + ("-relocating" if tab.relocating else ""),
                     reach_cells=len(tab.cells),
                     urllc_covered=cov_ids,
@@ -605,6 +682,40 @@ class Joint:
         return trial
 
 
+def trip_table(
+    fs: FleetSnapshot, cfg: PlannerSection, j: int, goal: FloatArray | None, stops: bool = True
+) -> UavTable:
+    """UAV j's candidates with bounded acceleration where it is moving or relocates: first its
+    stay (moving: braking to rest, the nearest it can stop), then, with a goal, its trip there
+    (:func:`netsim.vehicle.motion.trip_moves`, committed like any relocation). A moving UAV
+    with no goal (its trip's set now within reach, say) may also stop anywhere farther on its
+    line, every ``planner.joint.cell_m`` up to as far as a slot at V_max takes it past its brake
+    (``stops``; a UAV that must stop, at its reserve, brakes)."""
+    p, vel = fs.uav_pos[j : j + 1], fs.uav_vel[j : j + 1]
+    acc, vmax = fs.max_accel_mps2, fs.max_speed_mps
+    stay = brake_moves(p, vel, fs.time_s, acc)
+    end = fs.time_s + fs.epoch_s
+    none = np.full((1, 2), np.nan)
+    if goal is None:
+        speed = float(np.hypot(*vel[0]))
+        if not stops or speed <= MOVING_MPS or vmax <= 0:
+            return uav_table(fs, cfg, j, stay.position(end), moves=stay, goals=none)
+        u = vel / speed
+        brake = speed * speed / (2.0 * acc)
+        far = min(brake + vmax * fs.epoch_s, float(edge_distance(p, u, fs.region_m)[0]))
+        dist = brake + cfg.joint.cell_m * np.arange(1, max(int((far - brake) / cfg.joint.cell_m), 0) + 1)
+        ends = p + u * dist[:, None]
+        n = len(dist)
+        line = trip_moves(np.repeat(p, n, 0), np.repeat(vel, n, 0), ends, fs.time_s, vmax, acc, fs.region_m)
+        moves = concat(stay, line)
+        return uav_table(fs, cfg, j, moves.position(end), moves=moves, goals=np.vstack([none, ends]))
+    trip = trip_moves(p, vel, goal[None, :], fs.time_s, vmax, acc, fs.region_m)
+    both = concat(stay, trip)
+    return committed(
+        uav_table(fs, cfg, j, both.position(end), goal, moves=both, goals=np.vstack([none, goal]))
+    )
+
+
 def committed(tab: UavTable) -> UavTable:
     """A relocating UAV's table (candidates: stay, step) committed to the trip: for choosing
     its target, its stay keeps the URLLC users it covers where it is (tier 1 comes first, trip
@@ -654,25 +765,33 @@ MAX_HORIZON_SLOTS = 10_000  # as for a number given (planner.joint.horizon_slots
 
 
 def horizon_slots(fs: FleetSnapshot, setting: int | str) -> int:
-    """H, the look-ahead in slots: ``planner.joint.horizon_slots``, or with ``"auto"`` as far
-    as AUTO_HORIZON_SLOTS slots at V_max take a UAV, ⌈10·V_max·Δt / reach⌉: 10 where a UAV
-    covers V_max·Δt a slot (the paper's motion), 32 where it covers 11.25 of 36 m (netsim's
-    default a_max = 5 m/s² on the suburb). A UAV that covers a third of the ground a slot needs
-    three times the slots for the same trip; with H = 10 in slots, a trip of more than 10
-    reaches never paid, and the suburb's UAVs waited for crowds within 112 m (docs/planners.md,
-    the history of its figures, gives the paired ones). Unknown V_max (0) or no reach: 10; at
-    most 10⁴."""
+    """H, the look-ahead in slots: ``planner.joint.horizon_slots``, or with ``"auto"`` as many
+    slots as a trip of AUTO_HORIZON_SLOTS·V_max·Δt takes (:func:`look_ahead_slots`)."""
     reach = float(np.max(fs.uav_reach)) if fs.uavs else 0.0
-    return look_ahead_slots(setting, fs.max_speed_mps, fs.epoch_s, reach)
+    return look_ahead_slots(setting, fs.max_speed_mps, fs.epoch_s, reach, fs.max_accel_mps2)
 
 
-def look_ahead_slots(setting: int | str, max_speed_mps: float, epoch_s: float, reach_m: float) -> int:
-    """:func:`horizon_slots` from its parts: the setting, V_max, Δt and the UAVs' reach a slot
-    (the one the run header prints: every UAV of a run has the same reach)."""
+def look_ahead_slots(
+    setting: int | str, max_speed_mps: float, epoch_s: float, reach_m: float, accel: float = math.inf
+) -> int:
+    """:func:`horizon_slots` from its parts: the setting, V_max, Δt, the UAVs' reach a slot and
+    a_max (the one the run header prints: every UAV of a run has the same).
+
+    ``"auto"`` looks as far as AUTO_HORIZON_SLOTS slots at V_max take a UAV. With trips (a_max
+    finite) that is the slots a trip of 10·V_max·Δt from rest takes, ⌈(10·Δt + V_max/a_max)/Δt⌉
+    where the trip reaches V_max:
+    11 at the defaults (V_max 12 m/s, a_max 5 m/s², Δt 3 s). In the paper's motion it is 10;
+    a snapshot whose reach is below V_max·Δt there (built by hand) gets ⌈10·V_max·Δt / reach⌉,
+    as many slots as its reach needs for the same ground. Unknown V_max (0) or no reach: 10;
+    at most 10⁴. Moves from rest only, 11.25 of 36 m a slot, needed 32 (docs/planners.md,
+    the history of its figures)."""
     if setting != "auto":
         return int(setting)
-    reach = reach_m
     free = max_speed_mps * epoch_s
+    if not math.isinf(accel) and free > 0.0:
+        trip = float(travel_time(np.array([AUTO_HORIZON_SLOTS * free]), np.zeros(1), max_speed_mps, accel)[0])
+        return min(math.ceil(trip / epoch_s * (1.0 - 1e-3)), MAX_HORIZON_SLOTS)
+    reach = reach_m
     if reach <= 0.0 or free <= reach:
         return AUTO_HORIZON_SLOTS
     # within 0.1 % of a whole number of slots counts as it (a nearly unbounded a_max keeps
@@ -706,8 +825,11 @@ def horizon_goals(
         fs.uav_pos[:, None, 0] - centres[None, :, 0], fs.uav_pos[:, None, 1] - centres[None, :, 1]
     )
     # the set is served from anywhere within R − ρ_s of c_s: after slot τ + 1 where
-    # (τ + 1)·reach ≥ dist − (R − ρ_s)
-    tau = np.maximum(np.ceil((dist - slack[None, :]) / reach[:, None] - 1e-9) - 1, 0)
+    # (τ + 1)·reach ≥ dist − (R − ρ_s); with trips, where the trip there takes τ + 1 slots
+    if fs.trips:
+        tau = trip_slots(fs, centres, dist, slack)
+    else:
+        tau = np.maximum(np.ceil((dist - slack[None, :]) / reach[:, None] - 1e-9) - 1, 0)
     value = np.maximum(horizon - tau, 0.0)  # (K, S)
     for j in held:  # no trip: only the sets it serves from this slot's reach
         value[j, tau[j] >= 1] = 0.0
@@ -732,6 +854,33 @@ def horizon_goals(
         if tau[xj[x], xs[x]] >= 1:
             out[int(xj[x])] = centres[xs[x]].copy()
     return out
+
+
+ON_LINE = 0.99  # cos of the angle within which a moving UAV's set counts as on its line
+
+
+def trip_slots(fs: FleetSnapshot, centres: FloatArray, dist: FloatArray, slack: FloatArray) -> FloatArray:
+    """τ_js with trips (a_max finite): the slots before UAV j, flying its trip to set s, ends a
+    slot within R − ρ_s of c_s, less one (at least 0). A UAV moving toward the set, on its line,
+    keeps its speed; any other moving UAV brakes to rest first and flies from where it stops
+    (:func:`netsim.vehicle.motion.travel_time`)."""
+    a = fs.max_accel_mps2
+    e = (centres[None, :, :] - fs.uav_pos[:, None, :]) / np.maximum(dist, 1e-9)[..., None]
+    speed = np.hypot(fs.uav_vel[:, 0], fs.uav_vel[:, 1])
+    toward = np.einsum("kc,ksc->ks", fs.uav_vel, e)
+    # on its line (within ON_LINE of it, or at rest): its speed toward the set is a head start
+    on_line = (toward >= ON_LINE * speed[:, None]) | (speed[:, None] <= MOVING_MPS)
+    left = np.maximum(dist - slack[None, :], 0.0)
+    ahead = travel_time(left, np.maximum(toward, 0.0), fs.max_speed_mps, a)
+    # otherwise it brakes to rest first, then flies from where it stops
+    u = np.divide(fs.uav_vel, np.maximum(speed, 1e-300)[:, None])
+    stop = fs.uav_pos + u * (speed**2 / (2.0 * a))[:, None]
+    rest = np.hypot(centres[None, :, 0] - stop[:, None, 0], centres[None, :, 1] - stop[:, None, 1])
+    behind = (speed / a)[:, None] + travel_time(
+        np.maximum(rest - slack[None, :], 0.0), np.zeros_like(rest), fs.max_speed_mps, a
+    )
+    time = np.where(on_line, ahead, behind)
+    return np.asarray(np.maximum(np.ceil(time / fs.epoch_s - 1e-9) - 1, 0))
 
 
 def associate_at(

@@ -1,25 +1,32 @@
-"""How a UAV moves: straight, rest to rest, with bounded speed and acceleration.
+"""How a UAV moves: straight, with bounded speed and acceleration.
 
-A move starts at rest at ``p0`` at time ``t0``, flies straight along the unit vector ``u``,
-and ends at rest ``dist`` metres on after ``duration`` seconds. Its speed is a trapezoid: up
-at a constant rate for ``ramp`` seconds to the cruise speed ``vc``, cruise, down for ``ramp``
-seconds (``ramp = 0``: the cruise starts and ends at once, the constant-speed motion of an
-unbounded acceleration; ``2·ramp = duration``: a triangle). So
+A move starts at ``p0`` at time ``t0`` at speed ``v0``, flies straight along the unit vector
+``u`` and ends at rest ``dist`` metres on after ``duration`` seconds. Its speed is a
+trapezoid: linearly from ``v0`` to the cruise speed ``vc`` over ``ramp`` seconds, cruise,
+down to 0 over ``down`` seconds (``ramp = down = 0``: the cruise starts and ends at once, the
+constant-speed motion of an unbounded acceleration).
 
-    dist = vc · (duration − ramp).
+A planning slot's move from rest (:func:`slot_moves`) lasts the whole slot Δt, like the
+constant-speed model it generalises (arrive at the slot's end): every such move of a slot
+shares the ramp
 
-A planning slot's move (:func:`slot_moves`) lasts the whole slot Δt, like the constant-speed
-model it generalises (arrive at the slot's end): every UAV of a slot shares the ramp
-
-    τ = min(V_max / a_max, Δt / 2)
+    τ = min(V_max / a_max, Δt / 2)   (v0 = 0, down = ramp = τ, dist = vc · (Δt − τ))
 
 and so the shape of its progress s(t)/dist, whatever its distance. A UAV at rest covers at
-most ``reach = min(V_max, a_max·τ)·(Δt − τ)`` in a slot (V_max·Δt with a_max = ∞, a_max·Δt²/4
-for a triangle), the most any rest-to-rest profile under both bounds covers; a target beyond
-it is approached by ``reach`` and the UAV stops short. The acceleration of a move of ``dist``
-≤ reach is vc/τ ≤ a_max. Because every move of a slot has the same progress shape, the
-least distance between two UAVs over the slot is that of two constant-speed moves (closed
-form, used by the ``joint`` planner's separation).
+most ``reach = min(V_max, a_max·τ)·(Δt − τ)`` in such a move (V_max·Δt with a_max = ∞,
+a_max·Δt²/4 for a triangle), the most any rest-to-rest profile under both bounds covers; a
+target beyond it is approached by ``reach`` and the UAV stops short. The acceleration of a
+move of ``dist`` ≤ reach is vc/τ ≤ a_max. Because every such move has the same progress
+shape, the least distance between two UAVs over the slot is that of two constant-speed moves
+(closed form, used by the ``joint`` planner's separation).
+
+A trip (:func:`trip_moves`, a_max finite) is the least-time move to rest at a goal beyond the
+slot: up at a_max to V_max, cruise, down at a_max, from the speed the UAV has. It may outlast
+the slot, and the UAV then enters the next slot moving; a moving UAV continues along its
+line (to the goal's projection on it) or brakes at a_max (:func:`brake_moves`): it turns
+only from rest, so every move stays straight. From rest a trip covers 21.6 m in a 3 s slot
+at the defaults (V_max 12 m/s, a_max 5 m/s²) and 36 m a slot at cruise, where moves from rest
+cover 11.25 m. :func:`least_distance` gives the least distance of two moves of any shape.
 
 A return to base (:func:`direct_moves`) is the least-time profile at a given cruise speed:
 ramp = vc/a_max, lasting dist/vc + ramp (a triangle when it is too short to reach vc).
@@ -33,6 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -63,30 +71,42 @@ def slot_reach(v_max: float, a_max: float, slot_s: float) -> float:
 
 @dataclass
 class Moves:
-    """One move per UAV (arrays of length K; ``p0``, ``u`` and ``end`` are (K, 2))."""
+    """One move per UAV (arrays of length K; ``p0``, ``u`` and ``end`` are (K, 2)).
+
+    A move's speed along ``u`` goes linearly from ``v0`` to ``vc`` over its first ``ramp``
+    seconds, holds ``vc``, and goes linearly to 0 over its last ``down`` seconds; ``duration``
+    in all. A slot's move from rest has ``v0 = 0`` and ``down = ramp``."""
 
     t0: FloatArray
     duration: FloatArray
-    ramp: FloatArray
+    ramp: FloatArray  # the first phase's length [s]: v0 → vc
     vc: FloatArray
     p0: FloatArray
     u: FloatArray
     end: FloatArray  # where it stops: its target, exactly, when it gets there (K, 2)
+    v0: FloatArray  # the speed it starts with [m/s]
+    down: FloatArray  # the last phase's length [s]: vc → 0
 
     @property
     def dist(self) -> FloatArray:
-        return np.asarray(self.vc * (self.duration - self.ramp))
+        return np.asarray(
+            (self.v0 + self.vc) * self.ramp / 2.0
+            + self.vc * (self.duration - (self.ramp + self.down))
+            + self.vc * self.down / 2.0
+        )
 
-    def progress(self, t: float) -> FloatArray:
+    def progress(self, t: float | FloatArray) -> FloatArray:
         """s(t): the distance flown by time ``t`` (0 before t0, dist after the end)."""
         x = np.clip(t - self.t0, 0.0, self.duration)
-        tau, vc, d = self.ramp, self.vc, self.duration
-        safe = np.where(tau > 0, tau, 1.0)
-        up = vc * np.minimum(x, tau) ** 2 / (2.0 * safe)
-        cruise = vc * np.clip(x - tau, 0.0, d - 2.0 * tau)
-        left = np.clip(x - (d - tau), 0.0, tau)  # time into the ramp down
-        down = vc * (left - left**2 / (2.0 * safe))
-        return np.asarray(np.where(tau > 0, up, 0.0) + cruise + np.where(tau > 0, down, 0.0))
+        up, down, vc, v0, d = self.ramp, self.down, self.vc, self.v0, self.duration
+        safe_up = np.where(up > 0, up, 1.0)
+        safe_down = np.where(down > 0, down, 1.0)
+        x1 = np.minimum(x, up)
+        first = v0 * x1 + (vc - v0) * x1**2 / (2.0 * safe_up)
+        cruise = vc * np.clip(x - up, 0.0, d - (up + down))
+        left = np.clip(x - (d - down), 0.0, down)  # time into the ramp down
+        last = vc * (left - left**2 / (2.0 * safe_down))
+        return np.asarray(np.where(up > 0, first, 0.0) + cruise + np.where(down > 0, last, 0.0))
 
     def position(self, t: float) -> FloatArray:
         """Every UAV's position at ``t`` (its end, exactly, once the move is over)."""
@@ -94,13 +114,25 @@ class Moves:
         over = t >= self.t0 + self.duration
         return np.asarray(np.where(over[:, None], self.end, self.p0 + self.u * s[:, None]))
 
-    def speed(self, t: float) -> FloatArray:
+    def speed(self, t: float | FloatArray) -> FloatArray:
         """V(t) (right-continuous: a move at its start has its first speed, at its end 0)."""
         x = t - self.t0
-        tau, vc, d = self.ramp, self.vc, self.duration
-        safe = np.where(tau > 0, tau, 1.0)
-        v = np.where(x < tau, vc * x / safe, np.where(x < d - tau, vc, vc * (d - x) / safe))
+        up, down, vc, v0, d = self.ramp, self.down, self.vc, self.v0, self.duration
+        safe_up = np.where(up > 0, up, 1.0)
+        safe_down = np.where(down > 0, down, 1.0)
+        v = np.where(
+            x < up, v0 + (vc - v0) * x / safe_up, np.where(x < d - down, vc, vc * (d - x) / safe_down)
+        )
         return np.asarray(np.where((x >= 0) & (x < d), v, 0.0))
+
+    def acceleration(self, t: float | FloatArray) -> FloatArray:
+        """dV/dt along ``u`` at ``t`` (right-continuous; 0 outside the move)."""
+        x = t - self.t0
+        up, down, vc, v0, d = self.ramp, self.down, self.vc, self.v0, self.duration
+        safe_up = np.where(up > 0, up, 1.0)
+        safe_down = np.where(down > 0, down, 1.0)
+        acc = np.where(x < up, (vc - v0) / safe_up, np.where(x < d - down, 0.0, -vc / safe_down))
+        return np.asarray(np.where((x >= 0) & (x < d), acc, 0.0))
 
     def velocity(self, t: float) -> FloatArray:
         return np.asarray(self.u * self.speed(t)[:, None])
@@ -111,11 +143,11 @@ class Moves:
         k = len(self.t0)
         if model is None:
             return np.zeros(k)
-        tau, vc, d, t0 = self.ramp, self.vc, self.duration, self.t0
+        up, down, vc, d, t0 = self.ramp, self.down, self.vc, self.duration, self.t0
         phases = (  # (start, end, speed at start, speed at end), absolute times
-            (t0, t0 + tau, np.zeros(k), vc),
-            (t0 + tau, t0 + d - tau, vc, vc),
-            (t0 + d - tau, t0 + d, vc, np.zeros(k)),
+            (t0, t0 + up, self.v0, vc),
+            (t0 + up, t0 + d - down, vc, vc),
+            (t0 + d - down, t0 + d, vc, np.zeros(k)),
         )
         total = np.zeros(k)
         flown = np.zeros(k)
@@ -146,7 +178,9 @@ def slot_moves(
     top = slot_top_speed(v_max, a_max, slot_s)
     vc = np.minimum(flown / (slot_s - tau), top)  # = the top speed exactly where the target is beyond reach
     end = np.where((flown < dist)[:, None], p + u * flown[:, None], target)
-    return Moves(np.full(k, float(t0)), np.full(k, float(slot_s)), np.full(k, tau), vc, p.copy(), u, end)
+    z = np.zeros(k)
+    taus = np.full(k, tau)
+    return Moves(np.full(k, float(t0)), np.full(k, float(slot_s)), taus, vc, p.copy(), u, end, z, taus.copy())
 
 
 def direct_moves(p: FloatArray, target: FloatArray, t0: float, cruise_mps: float, a_max: float) -> Moves:
@@ -166,7 +200,193 @@ def direct_moves(p: FloatArray, target: FloatArray, t0: float, cruise_mps: float
         tau = vc / a_max
     # at rest (vc = 0) a move of any length never ends; one of no length is over at once
     duration = np.where(vc > 0, dist / np.where(vc > 0, vc, 1.0) + tau, np.where(dist > 0, np.inf, 0.0))
-    return Moves(np.full(k, float(t0)), duration, tau, vc, p.copy(), u, np.asarray(target, np.float64).copy())
+    end = np.asarray(target, np.float64).copy()
+    return Moves(
+        np.full(k, float(t0)), duration, tau, vc, p.copy(), u, end, np.zeros(k), np.array(tau, copy=True)
+    )
+
+
+MOVING_MPS = 1e-6  # slower than this a UAV is at rest (a move's end, to rounding)
+
+
+def travel_time(dist: FloatArray, v0: FloatArray, v_max: float, a_max: float) -> FloatArray:
+    """The least time to cover ``dist`` ≥ 0 along a line starting at speed ``v0`` toward it
+    and ending at rest, under both bounds (:func:`trip_moves`' profile); a UAV that cannot
+    stop in ``dist`` brakes, turns and comes back (from rest, the same profile)."""
+    dist = np.asarray(dist, np.float64)
+    v0 = np.asarray(v0, np.float64)
+    if v_max <= 0:  # it cannot fly
+        return np.asarray(np.where(dist > 0, np.inf, 0.0))
+    if math.isinf(a_max):
+        return np.asarray(dist / v_max)
+    stop = v0**2 / (2.0 * a_max)
+    over = dist < stop
+    d = np.where(over, stop - dist, dist)  # what is left after braking, from rest
+    v = np.where(over, 0.0, v0)
+    up, cruise, down, _ = _to_rest(d, v, v_max, a_max)
+    return np.asarray(np.where(over, v0 / a_max, 0.0) + up + cruise + down)
+
+
+def _to_rest(
+    d: FloatArray, v0: FloatArray, v_max: float, a_max: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The least-time profile over ``d`` ≥ v0²/(2·a_max) from speed ``v0`` to rest: (time up
+    to the top speed, cruise time, time down, the top speed)."""
+    rise = (v_max**2 - v0**2) / (2.0 * a_max)
+    fall = v_max**2 / (2.0 * a_max)
+    full = rise + fall <= d
+    top = np.where(full, v_max, np.sqrt(np.maximum(a_max * d + v0**2 / 2.0, v0**2)))
+    up = np.maximum(top - v0, 0.0) / a_max
+    cruise = np.where(full, (d - rise - fall) / v_max if v_max > 0 else 0.0, 0.0)
+    return up, cruise, top / a_max, top
+
+
+def trip_moves(
+    p: FloatArray,
+    vel: FloatArray,
+    goal: FloatArray,
+    t0: float,
+    v_max: float,
+    a_max: float,
+    region: tuple[float, float] | None = None,
+) -> Moves:
+    """Each UAV's least-time move from its state (position ``p``, velocity ``vel``) to rest at
+    its ``goal``, straight, under both bounds (a_max finite): from rest, toward the goal; moving,
+    along its velocity to the goal's projection on that line (the rest of the way is a move
+    from rest, once there), or, where it cannot stop before that point, braking at a_max
+    (:func:`brake_moves`). With ``region``, a stop beyond its edge is moved back onto it (where
+    it can still stop there: a UAV on a trip always can, its trip ending inside). The
+    move may outlast the slot: the next slot's move starts from where it is then, as it is."""
+    p = np.asarray(p, np.float64)
+    vel = np.asarray(vel, np.float64)
+    if v_max <= 0:  # it cannot fly: it stops
+        return brake_moves(p, vel, t0, a_max)
+    delta = np.asarray(goal, np.float64) - p
+    v0 = np.hypot(vel[:, 0], vel[:, 1])
+    moving = v0 > MOVING_MPS
+    far = np.hypot(delta[:, 0], delta[:, 1])
+    toward = np.divide(delta, far[:, None], out=np.zeros_like(delta), where=far[:, None] > 0)
+    u = np.where(moving[:, None], vel / np.where(moving, v0, 1.0)[:, None], toward)
+    v0 = np.where(moving, v0, 0.0)
+    d = np.where(moving, np.einsum("kc,kc->k", delta, u), far)
+    if region is not None:
+        d = np.minimum(d, edge_distance(p, u, region))
+    stop = v0**2 / (2.0 * a_max)
+    brake = moving & (d < stop)
+    d = np.where(brake, stop, np.maximum(d, 0.0))
+    up, cruise, down, top = _to_rest(np.where(brake, 0.0, d), np.where(brake, 0.0, v0), v_max, a_max)
+    up = np.where(brake, v0 / a_max, up)
+    down = np.where(brake, 0.0, down)
+    top = np.where(brake, 0.0, top)
+    duration = up + np.where(brake, 0.0, cruise) + down
+    end = p + u * d[:, None]
+    return Moves(np.full(len(p), float(t0)), duration, up, top, p.copy(), u, end, v0, down)
+
+
+def brake_moves(p: FloatArray, vel: FloatArray, t0: float, a_max: float) -> Moves:
+    """Each UAV braking at ``a_max`` from its velocity to rest, straight on (at rest: holding)."""
+    p = np.asarray(p, np.float64)
+    vel = np.asarray(vel, np.float64)
+    v0 = np.hypot(vel[:, 0], vel[:, 1])
+    moving = v0 > MOVING_MPS
+    v0 = np.where(moving, v0, 0.0)
+    u = np.where(moving[:, None], vel / np.where(moving, v0, 1.0)[:, None], 0.0)
+    up = v0 / a_max
+    z = np.zeros(len(p))
+    end = p + u * (v0**2 / (2.0 * a_max))[:, None]
+    return Moves(np.full(len(p), float(t0)), up.copy(), up, z.copy(), p.copy(), u, end, v0, z.copy())
+
+
+def edge_distance(p: FloatArray, u: FloatArray, region: tuple[float, float]) -> FloatArray:
+    """How far each point ``p`` inside the region [0, W] × [0, H] is from its edge along ``u``."""
+    out = np.full(len(p), np.inf)
+    for c in range(2):
+        size = float(region[c])
+        uc = u[:, c]
+        pos = np.where(uc > 0, (size - p[:, c]) / np.where(uc > 0, uc, 1.0), np.inf)
+        neg = np.where(uc < 0, -p[:, c] / np.where(uc < 0, uc, 1.0), np.inf)
+        out = np.minimum(out, np.minimum(pos, neg))
+    return np.asarray(np.maximum(out, 0.0))
+
+
+def _pieces(m: Moves, index: tuple[Any, ...]) -> Moves:
+    """The moves' fields with axes added (``index`` for the K axis) so they broadcast."""
+    vec = (*index, slice(None))
+    return Moves(
+        m.t0[index], m.duration[index], m.ramp[index], m.vc[index], m.p0[vec], m.u[vec], m.end[vec],
+        m.v0[index], m.down[index],
+    )  # fmt: skip
+
+
+def _state(m: Moves, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Position, velocity and acceleration vectors at ``t`` (right-continuous), broadcast."""
+    over = (t >= m.t0 + m.duration)[..., None]
+    pos = np.where(over, m.end, m.p0 + m.u * m.progress(t)[..., None])
+    return pos, m.u * m.speed(t)[..., None], m.u * m.acceleration(t)[..., None]
+
+
+GRID = 9  # points per piece the least distance starts its search from
+NEWTON = 4  # Newton steps on d|r|²/dt from each
+
+
+def least_distance(a: Moves, b: Moves, t_from: float, t_to: float) -> FloatArray:
+    """The least distance over [t_from, t_to] between each move of ``a`` and each of ``b``:
+    (len(a), len(b)). Both positions are piecewise quadratic in t (a move's three phases, then
+    rest at its end); on each piece the squared distance is a quartic, minimised from GRID
+    points and their Newton steps on its derivative (a cubic), the piece's ends included."""
+    ka, kb = len(a.t0), len(b.t0)
+    A, B = _pieces(a, (slice(None), None)), _pieces(b, (None, slice(None)))
+
+    def marks(m: Moves) -> FloatArray:
+        return np.stack(
+            np.broadcast_arrays(m.t0, m.t0 + m.ramp, m.t0 + m.duration - m.down, m.t0 + m.duration), -1
+        )
+
+    cuts = np.concatenate(
+        [
+            np.broadcast_to(marks(A), (ka, kb, 4)),
+            np.broadcast_to(marks(B), (ka, kb, 4)),
+            np.full((ka, kb, 2), [t_from, t_to]),
+        ],
+        axis=-1,
+    )
+    cuts = np.sort(np.clip(cuts, t_from, t_to), axis=-1)
+    s, e = cuts[..., :-1], cuts[..., 1:]  # (ka, kb, 9) pieces
+    A3, B3 = _pieces(A, (Ellipsis, None)), _pieces(B, (Ellipsis, None))
+    # position and velocity are continuous: taken at the piece's start; the acceleration is
+    # not, and a phase's end rounds either way, so it is taken at the piece's middle
+    mid = (s + e) / 2.0
+    pa, va, _ = _state(A3, s)
+    pb, vb, _ = _state(B3, s)
+    aa = A3.u * A3.acceleration(mid)[..., None]
+    ab = B3.u * B3.acceleration(mid)[..., None]
+    dp, dv, da = pa - pb, va - vb, aa - ab
+    span = (e - s)[..., None]
+    tau = span * np.linspace(0.0, 1.0, GRID)  # (ka, kb, 9, GRID)
+    dp, dv, da = dp[..., None, :], dv[..., None, :], da[..., None, :]
+    c3 = 0.5 * np.einsum("...k,...k->...", da, da)
+    c2 = 1.5 * np.einsum("...k,...k->...", dv, da)
+    c1 = np.einsum("...k,...k->...", dv, dv) + np.einsum("...k,...k->...", dp, da)
+    c0 = np.einsum("...k,...k->...", dp, dv)
+    x = tau
+    for _ in range(NEWTON):
+        g = ((c3 * x + c2) * x + c1) * x + c0
+        dg = (3.0 * c3 * x + 2.0 * c2) * x + c1
+        x = np.clip(x - g / np.where(dg > 0, dg, np.inf), 0.0, span)
+    pts = np.concatenate([tau, x], axis=-1)
+    r = dp + dv * pts[..., None] + 0.5 * da * pts[..., None] ** 2
+    return np.asarray(np.sqrt(np.min(np.einsum("...k,...k->...", r, r), axis=(-2, -1))))
+
+
+def take(m: Moves, idx: NDArray[np.int64]) -> Moves:
+    """The moves of ``m`` at ``idx``."""
+    return _pieces(m, (idx,))
+
+
+def concat(*ms: Moves) -> Moves:
+    """The moves of ``ms`` one after another, as one :class:`Moves`."""
+    names = ("t0", "duration", "ramp", "vc", "p0", "u", "end", "v0", "down")
+    return Moves(*(np.concatenate([getattr(m, n) for m in ms]) for n in names))
 
 
 def hold(p: FloatArray, t0: float) -> Moves:
@@ -174,7 +394,17 @@ def hold(p: FloatArray, t0: float) -> Moves:
     k = len(p)
     z = np.zeros(k)
     p = np.asarray(p, np.float64)
-    return Moves(np.full(k, float(t0)), z.copy(), z.copy(), z.copy(), p.copy(), np.zeros((k, 2)), p.copy())
+    return Moves(
+        np.full(k, float(t0)),
+        z.copy(),
+        z.copy(),
+        z.copy(),
+        p.copy(),
+        np.zeros((k, 2)),
+        p.copy(),
+        z.copy(),
+        z.copy(),
+    )
 
 
 def merge(a: Moves, b: Moves, take_b: NDArray[np.bool_]) -> Moves:
@@ -188,6 +418,8 @@ def merge(a: Moves, b: Moves, take_b: NDArray[np.bool_]) -> Moves:
         np.where(m[:, None], b.p0, a.p0),
         np.where(m[:, None], b.u, a.u),
         np.where(m[:, None], b.end, a.end),
+        np.where(m, b.v0, a.v0),
+        np.where(m, b.down, a.down),
     )
 
 

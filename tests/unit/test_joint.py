@@ -488,8 +488,15 @@ def test_auto_horizon_looks_as_far_as_ten_slots_at_full_speed(make_scenario):
     assert auto.targets[0] == pytest.approx([31.25, 100.0], abs=1e-9)
     ten = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 10})).plan_fleet(far)
     assert ten.targets[0].tolist() == [20.0, 100.0]
-    # the engine gives the planner V_max: with a_max = 5 m/s² a 3 s slot's reach is 11.25 m
-    for accel, expect in (("5.0", 32), ("inf", 10)):
+    # with trips (a_max finite) the slots a trip of 10·V_max·Δt from rest takes, by hand:
+    # ⌈(30 + 12/5)/3⌉ = ⌈10.8⌉ = 11; ⌈(30 + 10/2)/3⌉ = ⌈11.67⌉ = 12; ⌈(30 + 10/100)/3⌉ = 11
+    trips = dataclasses.replace(fs, max_speed_mps=12.0, max_accel_mps2=5.0)
+    assert horizon_slots(trips, "auto") == 11
+    assert horizon_slots(dataclasses.replace(trips, max_speed_mps=10.0, max_accel_mps2=2.0), "auto") == 12
+    assert horizon_slots(dataclasses.replace(trips, max_speed_mps=10.0, max_accel_mps2=100.0), "auto") == 11
+    assert horizon_slots(trips, 7) == 7
+    # the engine gives the planner V_max and a_max
+    for accel, expect in (("5.0", 11), ("inf", 10)):
         sc = make_scenario("uavs.max_speed_mps=12.0", "scenario.epoch_s=3.0", f"uavs.max_accel_mps2={accel}")
         snap = Simulation(build_world(sc), MemorySink()).fleet_snapshot()
         assert snap.max_speed_mps == 12.0
@@ -498,12 +505,12 @@ def test_auto_horizon_looks_as_far_as_ten_slots_at_full_speed(make_scenario):
 
 def test_the_run_header_names_the_look_ahead_the_run_uses(make_scenario):
     # `netsim run` prints joint's H with "auto" resolved, by hand as above: V_max = 12 m/s,
-    # Δt = 3 s, a_max = 5 m/s²: reach 7.5 · 1.5 = 11.25 m, H = 32; a_max = ∞: 10; a number as
+    # Δt = 3 s, a_max = 5 m/s²: a trip of 360 m takes 32.4 s, H = 11; a_max = ∞: 10; a number as
     # given; 0: none; more users than the look-ahead is solved for: none either
     from netsim.cli_run import look_ahead
 
     base = ("planner.kind='joint'", "uavs.max_speed_mps=12.0", "scenario.epoch_s=3.0")
-    assert look_ahead(make_scenario(*base, "uavs.max_accel_mps2=5.0")) == " (look-ahead 32 slots, auto)"
+    assert look_ahead(make_scenario(*base, "uavs.max_accel_mps2=5.0")) == " (look-ahead 11 slots, auto)"
     assert look_ahead(make_scenario(*base, "uavs.max_accel_mps2=inf")) == " (look-ahead 10 slots, auto)"
     assert look_ahead(make_scenario(*base, "planner.joint.horizon_slots=7")) == " (look-ahead 7 slots)"
     assert look_ahead(make_scenario(*base, "planner.joint.horizon_slots=0")) == " (no look-ahead)"
@@ -815,3 +822,193 @@ def test_energy_aware_solvers_against_brute_force(weight):
     assert Joint(PlannerSection(kind="joint", joint={"cell_m": 6.0})).solver(
         dataclasses.replace(fs, energy_weight=0.0)
     ) == ("exact" if fs.uavs <= 4 else "fast")
+
+
+def test_a_joint_run_with_trips_keeps_the_vehicle_and_the_separation():
+    """The shipped suburb (a_max 5 m/s²) with joint: relocating UAVs fly trips that carry their
+    speed over slot boundaries, yet the velocity never changes faster than a_max, each tick's
+    move is what its velocities say, and no two UAVs come closer than 10 m."""
+    from netsim.config import load_scenario
+    from netsim.record.records import UavState
+
+    root = Path(__file__).resolve().parents[2]
+    sc = load_scenario(
+        root / "scenarios/suburb.toml", ["planner.kind=joint", "scenario.duration_s=90.0"]
+    ).config
+    sink = MemorySink()
+    Simulation(build_world(sc), sink).run()
+    states = sink.topic(UavState.topic)
+    dt, a = sc.scenario.tick_s, sc.uavs.max_accel_mps2
+    xy = np.array([np.column_stack([r.x, r.y]) for r in states])  # (T, K, 2)
+    v = np.array([np.column_stack([r.vx, r.vy]) for r in states])
+    assert np.all(np.hypot(*np.moveaxis(np.diff(v, axis=0), -1, 0)) <= a * dt + 1e-9)
+    # the displacement of a tick is its mean velocity's, to the ramps' curvature (≤ a·dt²/2)
+    off = np.diff(xy, axis=0) - (v[1:] + v[:-1]) / 2.0 * dt
+    assert np.all(np.hypot(*np.moveaxis(off, -1, 0)) <= a * dt * dt / 2.0 + 1e-9)
+    epochs = [i for i, r in enumerate(states) if r.time_ns % 3_000_000_000 == 0 and r.time_ns > 0]
+    speed = np.hypot(v[epochs, :, 0], v[epochs, :, 1])
+    assert speed.max() > 11.0  # trips at V_max (12 m/s) across slot boundaries
+    per_slot = np.hypot(*np.moveaxis(np.diff(xy[[0, *epochs]], axis=0), -1, 0))
+    assert per_slot.max() > 30.0  # farther than rest to rest's 11.25 m a slot
+    least = [r.min_uav_distance_m for r in sink.records if isinstance(r, MetricsRecord)]
+    assert min(least) >= sc.uavs.min_separation_m - 1e-6
+
+
+def test_a_trip_must_leave_room_to_brake_before_another_uav():
+    """UAV 0 at rest at (0, 100) flies a trip east (21.6 m in the slot, then 12 m/s); UAV 1 hovers
+    at (45, 100), 10 m separation. Within the slot they stay 23.4 m apart, but braking after
+    it would take UAV 0 to 36 m, 9 m from UAV 1: the trip conflicts with UAV 1's stay. With
+    UAV 1 at (47, 100) the brake ends 11 m off: no conflict."""
+    from netsim.planning.joint import conflicts_moves, slot_candidates
+    from netsim.vehicle.motion import brake_moves, concat, trip_moves
+
+    for x1, clash in ((45.0, True), (47.0, False)):
+        fs = dataclasses.replace(
+            fleet([[150.0, 100.0]], [[0.0, 100.0], [x1, 100.0]], reach=11.25),
+            max_speed_mps=12.0,
+            max_accel_mps2=5.0,
+        )
+        p = fs.uav_pos[:1]
+        ma = concat(
+            brake_moves(p, np.zeros((1, 2)), 0.0, 5.0),
+            trip_moves(p, np.zeros((1, 2)), np.array([[150.0, 100.0]]), 0.0, 12.0, 5.0),
+        )
+        mb = slot_candidates(fs, 1, fs.uav_pos[1:2].copy())  # UAV 1 stays
+        m = conflicts_moves(fs, 0, ma, 1, mb, 10.0)
+        assert m.tolist() == [[False], [clash]], x1
+
+
+def test_trip_slots_by_hand():
+    """τ with trips: a set whose users' circle has slack R − ρ = 10 m, its centre 100 m east:
+    90 m to go. From rest 90/12 + 2.4 = 9.9 s: 4 slots, τ = 3; moving toward it at 12 m/s
+    (90 − 14.4)/12 + 2.4 = 8.7 s: τ = 2; moving away at 12 m/s 2.4 s to stop, then 104.4 m
+    from rest, 104.4/12 + 2.4 s: 13.5 s, τ = 4."""
+    from netsim.planning.joint import trip_slots
+
+    fs = dataclasses.replace(
+        fleet([[100.0, 0.0]], [[0.0, 0.0]] * 4, reach=11.25, sep=0.0),
+        max_speed_mps=12.0,
+        max_accel_mps2=5.0,
+        uav_vel=np.array([[0.0, 0.0], [12.0, 0.0], [-12.0, 0.0], [0.0, 12.0]]),
+    )
+    tau = trip_slots(fs, np.array([[100.0, 0.0]]), np.full((4, 1), 100.0), np.array([10.0]))
+    # moving north at 12 m/s: it brakes to (0, 14.4), then flies |(100, −14.4)| − 10 = 91.03 m
+    # from rest, 91.03/12 + 2.4 s: 2.4 + 9.99 = 12.39 s, τ = 4 (not a head start)
+    assert tau[:, 0].tolist() == [3.0, 2.0, 4.0, 4.0]
+
+
+def test_joint_sends_a_uav_on_a_trip_and_a_moving_one_without_a_goal_brakes():
+    # a crowd of 6 centred 150 m east of a UAV at rest: with trips (a_max 5 m/s²) it is 5 slots
+    # off (124.2 m beyond R − ρ: 124.2/12 + 2.4 = 12.8 s), worth it in H = 11: its plan is the
+    # trip, at 21.6 m at the slot's end, with the crowd's centre as its goal
+    crowd = [[170.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
+    base = dataclasses.replace(
+        fleet(crowd, [[20.0, 100.0]], antennas=8, reach=11.25), max_speed_mps=12.0, max_accel_mps2=5.0
+    )
+    plan = Joint(PlannerSection(kind="joint")).plan_fleet(base)
+    assert plan.plans[0].stage.endswith("-relocating")
+    assert plan.targets[0] == pytest.approx([41.6, 100.0], abs=1e-9)
+    goal = plan.plans[0].goal
+    assert goal is not None and goal == pytest.approx([170.0, 100.0], abs=1e-9)
+    # moving north at 12 m/s with no crowd worth a trip (H = 1): it cannot stop where it
+    # is, and its one candidate is its brake, 14.4 m on
+    moving = dataclasses.replace(base, uav_vel=np.array([[0.0, 12.0]]))
+    plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 1})).plan_fleet(moving)
+    assert plan.targets[0] == pytest.approx([20.0, 114.4], abs=1e-9)
+    assert plan.plans[0].goal is None and plan.plans[0].reach_cells == 1  # its line stops: dominated
+    # with a crowd ahead on its line (centred 50 m north) it stops for it instead: its brake
+    # (114.4) leaves the crowd beyond R = 30 m; of its line stops, every 5 m past the brake,
+    # the one nearest the crowd's centre, 149.4, gives the most throughput (tier 3): it
+    # cruises the slot (36 m) and stops there in the next
+    ahead = [[20.0 + dx, 150.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
+    moving = dataclasses.replace(
+        fleet(ahead, [[20.0, 100.0]], antennas=8, reach=11.25),
+        max_speed_mps=12.0,
+        max_accel_mps2=5.0,
+        uav_vel=np.array([[0.0, 12.0]]),
+    )
+    plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 1})).plan_fleet(moving)
+    assert plan.association is not None and (plan.association == 0).all()
+    stop = plan.plans[0].goal
+    assert stop is not None and stop == pytest.approx([20.0, 149.4], abs=1e-9)
+    # 49.4 m to go from 12 m/s: cruise 35 m (2.917 s), then brake; at 3 s 35 + 12·0.083 − 2.5·0.083²
+    tail = 3.0 - 35.0 / 12.0
+    assert plan.targets[0] == pytest.approx([20.0, 100.0 + 35.0 + 12.0 * tail - 2.5 * tail**2], abs=1e-9)
+
+
+def test_a_trips_energy_cost_is_its_own_profiles(make_scenario):
+    """Energy-aware planning weighs a trip by the energy of the trip's own speed profile over the
+    slot (up from rest at 5 m/s² to 12 m/s, then cruise), not by a move from rest's."""
+    from scipy.integrate import quad
+
+    from netsim.planning.joint import trip_table
+    from netsim.vehicle import RotaryWing
+
+    sc = make_scenario(
+        "planner.kind=joint",
+        "planner.energy_weight=0.01",
+        "uavs.max_speed_mps=12.0",
+        "uavs.max_accel_mps2=5.0",
+        "region.size_m=[600.0, 600.0]",
+    )
+    fs = Simulation(build_world(sc), MemorySink()).fleet_snapshot()
+    goal = fs.uav_pos[0] + np.array([200.0, 0.0])
+    tab = trip_table(fs, sc.planner, 0, goal)
+    model = RotaryWing()
+
+    def speed(t: float) -> float:
+        return min(5.0 * t, 12.0)
+
+    joules = quad(lambda t: float(model.power_w(speed(t))), 0.0, 3.0, points=[2.4])[0]
+    hover = float(model.power_w(0.0)) * 3.0
+    assert tab.cost.tolist() == pytest.approx([0.01 * e * 1e6 / 3.0 for e in (hover, joules)], rel=1e-9)
+
+
+def test_a_uav_that_must_stop_is_given_its_brake_alone():
+    # moving east at 12 m/s toward a crowd 150 m off: a trip; at its battery's reserve
+    # (uav_stopping, the engine's flag) its one candidate is its brake, 14.4 m on, with no goal
+    crowd = [[170.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
+    base = dataclasses.replace(
+        fleet(crowd, [[20.0, 100.0]], antennas=8, reach=11.25),
+        max_speed_mps=12.0,
+        max_accel_mps2=5.0,
+        uav_vel=np.array([[12.0, 0.0]]),
+    )
+    go = Joint(PlannerSection(kind="joint")).plan_fleet(base)
+    assert go.plans[0].goal is not None and go.targets[0] == pytest.approx([56.0, 100.0], abs=1e-9)
+    stop = Joint(PlannerSection(kind="joint")).plan_fleet(
+        dataclasses.replace(base, uav_stopping=np.array([True]))
+    )
+    assert stop.plans[0].goal is None and stop.targets[0] == pytest.approx([34.4, 100.0], abs=1e-9)
+
+
+def test_a_pruned_trip_table_keeps_each_candidates_move_and_goal():
+    """Dominance pruning drops candidates of a lonely UAV's table; each remaining candidate
+    must keep its own move and trip goal (where they take the UAV at the slot's end)."""
+    from netsim.planning.joint import prune, trip_table
+    from netsim.vehicle.motion import brake_moves, trip_moves
+
+    # moving north at 12 m/s toward a user 62 m ahead, within R = 30 m only of the slot's
+    # last stops: the stops before them serve no one, as the brake, from farther: dominated
+    users = [[20.0, 162.0]]
+    fs = dataclasses.replace(
+        fleet(users, [[20.0, 100.0]], antennas=8, reach=11.25),
+        max_speed_mps=12.0,
+        max_accel_mps2=5.0,
+        uav_vel=np.array([[0.0, 12.0]]),
+    )
+    cfg = PlannerSection(kind="joint")
+    full = trip_table(fs, cfg, 0, None)
+    tab = prune(full)
+    assert 1 < len(tab.cells) < len(full.cells)  # the test needs some dropped, some kept
+    assert tab.moves is not None and tab.goals is not None
+    end = fs.time_s + fs.epoch_s
+    p, v = fs.uav_pos[:1], fs.uav_vel[:1]
+    for k, cell in enumerate(tab.cells):
+        g = tab.goals[k]
+        if np.all(np.isnan(g)):
+            want = brake_moves(p, v, fs.time_s, 5.0).position(end)[0]
+        else:
+            want = trip_moves(p, v, g[None], fs.time_s, 12.0, 5.0, fs.region_m).position(end)[0]
+        assert cell == pytest.approx(want, abs=1e-9)
+        assert tab.moves.position(end)[k] == pytest.approx(want, abs=1e-9)

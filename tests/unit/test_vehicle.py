@@ -559,3 +559,214 @@ def test_a_fixed_wing_ramp_through_stall_is_integrated_on_either_side():
     assert ramp_energy(m, np.array([30.0]), np.array([35.0]), np.array([5.0]))[0] == pytest.approx(
         above, rel=1e-12
     )
+
+
+# -- trips: a UAV that carries its speed from one slot to the next ---------------------------------
+V, A = 12.0, 5.0  # the defaults' V_max and a_max: 2.4 s and 14.4 m to reach V_max, as to stop
+
+
+def test_a_trip_from_rest_is_the_least_time_profile_and_carries_its_speed():
+    from netsim.vehicle.motion import trip_moves
+
+    m = trip_moves(np.zeros((1, 2)), np.zeros((1, 2)), np.array([[100.0, 0.0]]), 0.0, V, A)
+    # up 2.4 s (14.4 m), cruise (100 − 28.8)/12 = 5.933 s, down 2.4 s: 10.733 s in all
+    assert m.duration[0] == pytest.approx(2.4 + 71.2 / 12.0 + 2.4)
+    # at the slot's end (3 s): 14.4 m + 0.6 s at 12 m/s = 21.6 m, not the 11.25 m rest to rest
+    assert m.position(3.0)[0] == pytest.approx([21.6, 0.0])
+    assert m.speed(3.0)[0] == pytest.approx(12.0)
+    assert m.position(1.0)[0, 0] == pytest.approx(2.5)  # ½·5·1²
+    assert m.position(9.733333333)[0, 0] == pytest.approx(100.0 - 2.5, abs=1e-6)  # 1 s before the end
+    assert m.position(20.0)[0].tolist() == [100.0, 0.0]
+    # the next slot's trip from where it is, as it is: the same profile, the same arrival
+    p, v = m.position(3.0), m.velocity(3.0)
+    n = trip_moves(p, v, np.array([[100.0, 0.0]]), 3.0, V, A)
+    assert n.t0[0] + n.duration[0] == pytest.approx(m.duration[0])
+    assert n.position(6.0)[0] == pytest.approx([57.6, 0.0])  # 21.6 + 36
+    assert n.ramp[0] == 0.0 and n.v0[0] == pytest.approx(12.0)
+
+
+def test_a_short_trip_is_a_triangle_and_a_moving_uav_follows_its_line():
+    from netsim.vehicle.motion import trip_moves
+
+    # 10 m from rest: up to √(10·5) = 7.07 m/s and down, 2·√(10/5) = 2.83 s
+    m = trip_moves(np.zeros((1, 2)), np.zeros((1, 2)), np.array([[0.0, 10.0]]), 0.0, V, A)
+    assert m.vc[0] == pytest.approx(math.sqrt(50.0)) and m.duration[0] == pytest.approx(2 * math.sqrt(2.0))
+    # moving east at 12 m/s, a goal 50 m east and 30 m north: it flies to (50, 0), the goal's
+    # projection on its line (a move from rest does the rest)
+    east = np.array([[V, 0.0]])
+    m = trip_moves(np.zeros((1, 2)), east, np.array([[50.0, 30.0]]), 0.0, V, A)
+    assert m.end[0] == pytest.approx([50.0, 0.0])
+    assert m.duration[0] == pytest.approx((50.0 - 14.4) / 12.0 + 2.4)  # cruise, then down
+    # a goal behind it, or nearer than it can stop (14.4 m): it brakes at a_max
+    for goal in ([-20.0, 0.0], [5.0, 0.0]):
+        m = trip_moves(np.zeros((1, 2)), east, np.array([goal]), 0.0, V, A)
+        assert m.end[0] == pytest.approx([14.4, 0.0]) and m.duration[0] == pytest.approx(2.4)
+    # a stop beyond the region's edge is moved back onto it (20 m to go, 14.4 m to stop)
+    m = trip_moves(np.array([[100.0, 5.0]]), east, np.array([[300.0, 5.0]]), 0.0, V, A, (120.0, 50.0))
+    assert m.end[0] == pytest.approx([120.0, 5.0])
+    assert m.duration[0] == pytest.approx(5.6 / 12.0 + 2.4)
+
+
+def test_braking_and_the_acceleration_never_exceed_a_max():
+    from netsim.vehicle.motion import brake_moves, trip_moves
+
+    b = brake_moves(np.zeros((2, 2)), np.array([[V, 0.0], [0.0, 0.0]]), 0.0, A)
+    assert b.end.ravel().tolist() == pytest.approx([14.4, 0.0, 0.0, 0.0])
+    assert b.position(1.2)[0, 0] == pytest.approx(12.0 * 1.2 - 2.5 * 1.44)
+    assert b.speed(2.4).tolist() == [0.0, 0.0]
+    rng = np.random.default_rng(3)
+    p = rng.uniform(0, 100, (50, 2))
+    vel = rng.uniform(-8.4, 8.4, (50, 2)) * rng.integers(0, 2, (50, 1))
+    m = trip_moves(p, vel, rng.uniform(0, 300, (50, 2)), 0.0, V, A)
+    t = np.linspace(0.0, 40.0, 4001)
+    s = m.speed(t[:, None])
+    assert s.max() <= V + 1e-9
+    assert np.all(np.abs(np.diff(s, axis=0)) <= A * 1e-2 + 1e-9)  # |dV/dt| ≤ a_max
+    assert s[0] == pytest.approx(np.hypot(vel[:, 0], vel[:, 1]))  # the speed it had
+    # and the distance flown is the integral of the speed (trapezoid rule on 10 ms steps)
+    flown = np.hypot(*(m.position(40.0) - p).T)
+    assert flown == pytest.approx(np.trapezoid(s, t, axis=0), abs=1e-3)
+
+
+def test_travel_time_by_hand():
+    from netsim.vehicle.motion import travel_time, trip_moves
+
+    got = travel_time(np.array([100.0, 100.0, 10.0, 5.0]), np.array([0.0, 12.0, 0.0, 12.0]), V, A)
+    expected = [
+        10.7333333,  # 2.4 + 71.2/12 + 2.4
+        (100.0 - 14.4) / 12.0 + 2.4,  # at V_max already: cruise and down
+        2.0 * math.sqrt(2.0),  # a triangle
+        2.4 + 2.0 * math.sqrt(9.4 / 5.0),  # cannot stop in 5 m: brakes (14.4 m), comes back 9.4 m
+    ]
+    assert got == pytest.approx(expected, rel=1e-7)
+    # a UAV that cannot fly (V_max 0) never gets there, and a trip of one only stops
+    assert travel_time(np.array([5.0, 0.0]), np.zeros(2), 0.0, A).tolist() == [math.inf, 0.0]
+    m = trip_moves(np.zeros((1, 2)), np.array([[2.0, 0.0]]), np.array([[50.0, 0.0]]), 0.0, 0.0, A)
+    assert m.end[0] == pytest.approx([0.4, 0.0])  # braking from 2 m/s: 4/(2·5) m
+
+
+def test_least_distance_of_any_two_moves_against_dense_sampling():
+    from netsim.vehicle.motion import brake_moves, least_distance, slot_moves, trip_moves
+
+    rng = np.random.default_rng(11)
+    for trial in range(18):
+        # slots that start at 0 and later (177 s: a phase's end, t0 + ramp − t0, rounds below
+        # the ramp there, and a piece must not take the phase before it for its own)
+        t0 = 0.0 if trial < 6 else float(rng.integers(1, 200) * 3)
+        t = np.linspace(t0, t0 + 3.0, 6001)
+        pa, pb = rng.uniform(0, 40, (3, 2)), rng.uniform(0, 40, (4, 2))
+        va = rng.uniform(-8.4, 8.4, (3, 2)) * rng.integers(0, 2, (3, 1))
+        a = trip_moves(pa, va, rng.uniform(0, 80, (3, 2)), t0, V, A)
+        if trial % 3 == 0:
+            b = slot_moves(pb, rng.uniform(0, 40, (4, 2)), t0, 3.0, V, A)
+        elif trial % 3 == 1:
+            b = brake_moves(pb, rng.uniform(-8.4, 8.4, (4, 2)), t0, A)
+        else:
+            b = trip_moves(pb, rng.uniform(-8.4, 8.4, (4, 2)), rng.uniform(0, 80, (4, 2)), t0, V, A)
+        got = least_distance(a, b, t0, t0 + 3.0)
+        xa = np.stack([a.position(x) for x in t])
+        xb = np.stack([b.position(x) for x in t])
+        sampled = np.sqrt(((xa[:, :, None] - xb[:, None]) ** 2).sum(-1)).min(axis=0)
+        # never above the sampled least (it is a distance the pair reaches), and within the
+        # samples' spacing below it (relative speed ≤ 24 m/s, 0.5 ms apart: 6 mm)
+        assert np.all(got <= sampled + 1e-9)
+        assert np.all(got >= sampled - 6e-3)
+    # head on: 0 and 40 m apart, both from 12 m/s toward each other, braking: they stop at
+    # 14.4 and 25.6 m, 11.2 m apart, the least distance
+    b2 = brake_moves(np.array([[0.0, 0.0], [40.0, 0.0]]), np.array([[V, 0.0], [-V, 0.0]]), 0.0, A)
+    one, two = dataclasses.replace(b2), dataclasses.replace(b2)
+    got = least_distance(one, two, 0.0, 3.0)
+    assert got[0, 1] == pytest.approx(11.2)
+
+
+def test_a_slots_energy_of_a_trip_against_adaptive_quadrature():
+    from netsim.vehicle.motion import trip_moves
+
+    model = RotaryWing()
+    m = trip_moves(
+        np.zeros((2, 2)), np.array([[5.0, 0.0], [V, 0.0]]), np.array([[60.0, 0.0], [20.0, 0.0]]), 0.0, V, A
+    )
+    for lo, hi in ((0.0, 3.0), (0.5, 1.7), (3.0, 6.0), (0.0, 12.0)):
+        got = m.energy(model, lo, hi)
+        for j in range(2):
+            ref = quad(
+                lambda x, j=j: float(model.power_w(m.speed(x)[j])), lo, hi, points=_kinks(m, j), limit=200
+            )[0]
+            assert got[j] == pytest.approx(ref, rel=1e-9)
+
+
+def _kinks(m, j):
+    t0 = m.t0[j]
+    return [t0 + m.ramp[j], t0 + m.duration[j] - m.down[j], t0 + m.duration[j]]
+
+
+class _TripEast:
+    """UAV 0 on a trip to 100 m east of where it starts, until ``until`` s; then no goal."""
+
+    name = "trip"
+    all_urllc = False
+
+    def __init__(self, until: float) -> None:
+        self.until = until
+        self.start: np.ndarray | None = None
+
+    def plan(self, snap):
+        if snap.uav == 0 and self.start is None:
+            self.start = snap.position.copy()
+        if snap.uav == 0 and snap.time_s < self.until:
+            assert self.start is not None
+            return Plan(target=snap.position.copy(), stage="trip", goal=self.start + np.array([100.0, 0.0]))
+        return Plan(target=snap.position.copy(), stage="trip")
+
+
+def _east(sink):
+    states = sink.topic(UavState.topic)
+    x0 = states[0].x[0]
+    return {round(r.time_ns / 1e9, 3): (r.x[0] - x0, r.vx[0], r.y[0] - states[0].y[0]) for r in states}
+
+
+def test_the_engine_flies_a_trip_across_slots_at_speed():
+    """V_max 12, a_max 5, Δt 3 s: 100 m in 10.733 s (rest to rest a slot, 9 slots of 11.25 m)."""
+    sc = scenario("uavs.max_accel_mps2=5.0", "uavs.max_speed_mps=12.0", "region.size_m=[1000.0, 1000.0]")
+    sink, _ = run(sc, _TripEast(until=math.inf))
+    got = _east(sink)
+    # by hand: up 2.4 s to 12 m/s (14.4 m), cruise until 8.333 s, down 2.4 s
+    assert got[3.0][:2] == pytest.approx((21.6, 12.0))
+    assert got[6.0][:2] == pytest.approx((57.6, 12.0))
+    assert got[9.0][:2] == pytest.approx((14.4 + 71.2 + 8.0 - 2.5 * (2 / 3) ** 2, 12.0 - 5.0 * (2 / 3)))
+    assert got[11.5][:2] == pytest.approx((100.0, 0.0), abs=1e-9)
+    assert all(abs(y) < 1e-9 for _, _, y in got.values())
+
+
+def test_a_moving_uav_without_a_goal_brakes_to_rest_then_plans_from_rest():
+    sc = scenario("uavs.max_accel_mps2=5.0", "uavs.max_speed_mps=12.0", "region.size_m=[1000.0, 1000.0]")
+    sink, _ = run(sc, _TripEast(until=6.0))  # the goal dropped at 6 s, at 57.6 m and 12 m/s
+    got = _east(sink)
+    assert got[7.0][:2] == pytest.approx((57.6 + 12.0 - 2.5, 7.0))  # 1 s into braking at 5 m/s²
+    assert got[9.0][:2] == pytest.approx((72.0, 0.0))  # 14.4 m on, at rest from 8.4 s
+    assert got[11.5][:2] == pytest.approx((72.0, 0.0))
+
+
+def test_a_uav_at_its_reserve_on_a_trip_brakes_then_leaves_from_rest():
+    """A 2 Wh battery left at 10 %: the reserve (720 J) falls between 5.5 and 6 s. At the 6 s
+    epoch UAV 1, hovering, leaves for base; UAV 0, at 12 m/s on its trip, brakes (14.4 m) and
+    leaves at 9 s, at rest: its speed never jumps."""
+    from netsim.record.records import UavEvent
+
+    sc = scenario(
+        "uavs.max_accel_mps2=5.0",
+        "uavs.max_speed_mps=12.0",
+        "region.size_m=[1000.0, 1000.0]",
+        "uavs.battery_wh=2.0",
+        "uavs.reserve_fraction=0.9",
+        "scenario.duration_s=30.0",
+    )
+    sink, _ = run(sc, _TripEast(until=math.inf))
+    events = [(e.time_ns / 1e9, int(e.uav[0]), e.event[0]) for e in sink.topic(UavEvent.topic)]
+    assert events[:2] == [(6.0, 1, "return"), (9.0, 0, "return")]
+    got = _east(sink)
+    assert got[6.0][:2] == pytest.approx((57.6, 12.0))
+    assert got[9.0][:2] == pytest.approx((72.0, 0.0))
+    states = sink.topic(UavState.topic)
+    v = np.array([[r.vx[0], r.vy[0]] for r in states])
+    assert np.all(np.hypot(*np.diff(v, axis=0).T) <= 5.0 * TICK + 1e-9)
