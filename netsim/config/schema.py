@@ -327,8 +327,9 @@ class JointSection(_Section):
     local_search_rounds: Annotated[int, Field(ge=0, le=1000)] = 4
     # look-ahead: a UAV relocates toward a disk of the upper bound's optimum when serving its
     # users there for the horizon's remaining slots beats what it serves here over the horizon
-    # (0: the one-slot objective alone; "auto": as far as 10 slots at V_max take a UAV,
-    # ⌈10·V_max·Δt / reach⌉ slots, so 10 in the paper's motion: netsim.planning.joint.horizon_slots)
+    # (0: the one-slot objective alone; "auto": as far as 10 slots at V_max take a UAV, 10 in
+    # the paper's motion, the slots a trip of 10·V_max·Δt takes with a_max finite:
+    # netsim.planning.joint.look_ahead_slots)
     horizon_slots: SlotsOrAuto = "auto"
 
 

@@ -15,7 +15,8 @@ so at every instant:
                   current positions (planners that leave association to the engine);
 3. ``PLAN``       (epochs) the fleet planner picks every in-service UAV's target (the
                   per-UAV planners: each UAV for the users it serves); each gets the slot's
-                  rest-to-rest move toward it;
+                  rest-to-rest move toward it, or with a_max finite its trip to its plan's
+                  goal, carrying its speed, or its brake (``Simulation.trips``);
 4. ``ADOPT``      (epochs, planners that intend an association: ``joint``) the plan's
                   association is adopted if every intended link is feasible measured from
                   the targets, else the engine's own optimal assignment over those links;

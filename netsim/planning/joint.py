@@ -780,7 +780,8 @@ def look_ahead_slots(
     ``"auto"`` looks as far as AUTO_HORIZON_SLOTS slots at V_max take a UAV. With trips (a_max
     finite) that is the slots a trip of 10·V_max·Δt from rest takes, ⌈(10·Δt + V_max/a_max)/Δt⌉
     where the trip reaches V_max:
-    11 at the defaults (V_max 12 m/s, a_max 5 m/s², Δt 3 s). In the paper's motion it is 10;
+    11 at V_max 12 m/s, a_max 5 m/s², Δt 3 s (the suburb; 10 m/s, the schema's default, also
+    gives 11), within 0.1 % of a whole number of slots counting as it. In the paper's motion it is 10;
     a snapshot whose reach is below V_max·Δt there (built by hand) gets ⌈10·V_max·Δt / reach⌉,
     as many slots as its reach needs for the same ground. Unknown V_max (0) or no reach: 10;
     at most 10⁴. Moves from rest only, 11.25 of 36 m a slot, needed 32 (docs/planners.md,
@@ -810,7 +811,8 @@ def horizon_goals(
     after flying there (τ_js = the slots before it is within R − ρ_s of c_s, where it serves the
     whole set: ⌈(|p_j − c_s| − (R − ρ_s))/reach⌉ − 1, at least 0). Maximising Σ (H − τ_js) over the
     users served is a small MILP (HiGHS). The UAVs whose set lies beyond this slot's reach
-    (τ_js ≥ 1) are returned, each with c_s as its goal."""
+    (τ_js ≥ 1) are returned, each with c_s as its goal. With trips (a_max finite) τ_js is
+    :func:`trip_slots`'s instead."""
     sets, _ = candidate_sets(fs.user_pos, fs.coverage_radius_m)
     k, cap = fs.uavs, fs.antennas
     if len(sets) == 0 or k == 0:

@@ -25,8 +25,8 @@ slot: up at a_max to V_max, cruise, down at a_max, from the speed the UAV has. I
 the slot, and the UAV then enters the next slot moving; a moving UAV continues along its
 line (to the goal's projection on it) or brakes at a_max (:func:`brake_moves`): it turns
 only from rest, so every move stays straight. From rest a trip covers 21.6 m in a 3 s slot
-at the defaults (V_max 12 m/s, a_max 5 m/s²) and 36 m a slot at cruise, where moves from rest
-cover 11.25 m. :func:`least_distance` gives the least distance of two moves of any shape.
+at V_max 12 m/s and a_max 5 m/s² (the suburb's) and 36 m a slot at cruise, where moves from
+rest cover 11.25 m. :func:`least_distance` gives the least distance of two moves of any shape.
 
 A return to base (:func:`direct_moves`) is the least-time profile at a given cruise speed:
 ramp = vc/a_max, lasting dist/vc + ramp (a triangle when it is too short to reach vc).

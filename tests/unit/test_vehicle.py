@@ -562,7 +562,7 @@ def test_a_fixed_wing_ramp_through_stall_is_integrated_on_either_side():
 
 
 # -- trips: a UAV that carries its speed from one slot to the next ---------------------------------
-V, A = 12.0, 5.0  # the defaults' V_max and a_max: 2.4 s and 14.4 m to reach V_max, as to stop
+V, A = 12.0, 5.0  # the suburb's V_max and a_max: 2.4 s and 14.4 m to reach V_max, as to stop
 
 
 def test_a_trip_from_rest_is_the_least_time_profile_and_carries_its_speed():
