@@ -285,7 +285,7 @@ class Simulation:
             events += self.named(landed, "land")
         if now % self.epoch_ms == 0 and math.isfinite(self.capacity_j):
             low = (st.mode == Mode.AIR) & (st.charge_j >= (1.0 - v.reserve_fraction) * self.capacity_j)
-            low &= np.hypot(st.uav_vel[:, 0], st.uav_vel[:, 1]) <= MOVING_MPS  # a moving UAV brakes first
+            low &= ~self.moving()  # a moving UAV brakes first (:meth:`stopping`)
             if np.any(low):
                 base = np.broadcast_to(np.asarray(v.base, np.float64), st.uav_pos.shape)
                 home = direct_moves(st.uav_pos, base, t, self.return_mps, v.max_accel_mps2)
@@ -435,15 +435,19 @@ class Simulation:
             st.uav_vel = st.moves.velocity(t)
             st.fleet_plan = fleet
 
+    def moving(self) -> NDArray[np.bool_]:
+        """The UAVs whose speed is not 0 (to rounding): on a trip, or braking from one."""
+        vel = self.state.uav_vel
+        return np.asarray(np.hypot(vel[:, 0], vel[:, 1]) > MOVING_MPS)
+
     def stopping(self) -> NDArray[np.bool_]:
         """The UAVs in service that are moving at their battery's reserve: they brake to rest
-        this slot, whatever their plan, and leave for base at the next epoch."""
+        this slot, whatever their plan, and leave for base at the first epoch they are at rest."""
         st, v = self.state, self.sc.uavs
         if not math.isfinite(self.capacity_j):
             return np.zeros(len(st.mode), dtype=bool)
-        moving = np.hypot(st.uav_vel[:, 0], st.uav_vel[:, 1]) > MOVING_MPS
         low = st.charge_j >= (1.0 - v.reserve_fraction) * self.capacity_j
-        return np.asarray((st.mode == Mode.AIR) & moving & low)
+        return np.asarray((st.mode == Mode.AIR) & self.moving() & low)
 
     def trips(self, slot: Moves, fleet: FleetPlan, air: NDArray[np.bool_], t: float) -> Moves:
         """The slot's moves with bounded acceleration: a UAV whose plan has a goal flies its
@@ -452,8 +456,7 @@ class Simulation:
         stop where it is), and leaves for its base once at rest; the others move from rest as
         before. ``st.uav_target`` becomes where each is at the slot's end."""
         st, v = self.state, self.sc.uavs
-        speed = np.hypot(st.uav_vel[:, 0], st.uav_vel[:, 1])
-        moving = air & (speed > MOVING_MPS)
+        moving = air & self.moving()
         goals = np.array([p is not None and p.goal is not None for p in fleet.plans]) & air
         goals &= ~self.stopping()
         if not (np.any(goals) or np.any(moving)):

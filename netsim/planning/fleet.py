@@ -71,10 +71,13 @@ class FleetSnapshot:
     moves_energy: Callable[[Moves], FloatArray] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
-        if len(self.uav_vel) != len(self.uav_pos):
-            object.__setattr__(self, "uav_vel", np.zeros((len(self.uav_pos), 2)))
-        if len(self.uav_stopping) != len(self.uav_pos):
-            object.__setattr__(self, "uav_stopping", np.zeros(len(self.uav_pos), bool))
+        k = len(self.uav_pos)
+        if len(self.uav_vel) == 0:  # not given: every UAV at rest
+            object.__setattr__(self, "uav_vel", np.zeros((k, 2)))
+        if len(self.uav_stopping) == 0:
+            object.__setattr__(self, "uav_stopping", np.zeros(k, bool))
+        if self.uav_vel.shape != (k, 2) or self.uav_stopping.shape != (k,):
+            raise ValueError(f"uav_vel and uav_stopping need one row per UAV ({k})")
         names = (
             "user_pos",
             "user_radius",

@@ -854,6 +854,11 @@ def test_a_joint_run_with_trips_keeps_the_vehicle_and_the_separation():
     assert min(least) >= sc.uavs.min_separation_m - 1e-6
 
 
+def _trips(fs, **changes):
+    """A fleet problem with the suburb's vehicle: V_max 12 m/s, a_max 5 m/s² (trips)."""
+    return dataclasses.replace(fs, max_speed_mps=12.0, max_accel_mps2=5.0, **changes)
+
+
 def test_a_trip_must_leave_room_to_brake_before_another_uav():
     """UAV 0 at rest at (0, 100) flies a trip east (21.6 m in the slot, then 12 m/s); UAV 1 hovers
     at (45, 100), 10 m separation. Within the slot they stay 23.4 m apart, but braking after
@@ -863,11 +868,7 @@ def test_a_trip_must_leave_room_to_brake_before_another_uav():
     from netsim.vehicle.motion import brake_moves, concat, trip_moves
 
     for x1, clash in ((45.0, True), (47.0, False)):
-        fs = dataclasses.replace(
-            fleet([[150.0, 100.0]], [[0.0, 100.0], [x1, 100.0]], reach=11.25),
-            max_speed_mps=12.0,
-            max_accel_mps2=5.0,
-        )
+        fs = _trips(fleet([[150.0, 100.0]], [[0.0, 100.0], [x1, 100.0]], reach=11.25))
         p = fs.uav_pos[:1]
         ma = concat(
             brake_moves(p, np.zeros((1, 2)), 0.0, 5.0),
@@ -885,10 +886,8 @@ def test_trip_slots_by_hand():
     from rest, 104.4/12 + 2.4 s: 13.5 s, τ = 4."""
     from netsim.planning.joint import trip_slots
 
-    fs = dataclasses.replace(
+    fs = _trips(
         fleet([[100.0, 0.0]], [[0.0, 0.0]] * 4, reach=11.25, sep=0.0),
-        max_speed_mps=12.0,
-        max_accel_mps2=5.0,
         uav_vel=np.array([[0.0, 0.0], [12.0, 0.0], [-12.0, 0.0], [0.0, 12.0]]),
     )
     tau = trip_slots(fs, np.array([[100.0, 0.0]]), np.full((4, 1), 100.0), np.array([10.0]))
@@ -921,10 +920,8 @@ def test_joint_sends_a_uav_on_a_trip_and_a_moving_one_without_a_goal_brakes():
     # the one nearest the crowd's centre, 149.4, gives the most throughput (tier 3): it
     # cruises the slot (36 m) and stops there in the next
     ahead = [[20.0 + dx, 150.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
-    moving = dataclasses.replace(
+    moving = _trips(
         fleet(ahead, [[20.0, 100.0]], antennas=8, reach=11.25),
-        max_speed_mps=12.0,
-        max_accel_mps2=5.0,
         uav_vel=np.array([[0.0, 12.0]]),
     )
     plan = Joint(PlannerSection(kind="joint", joint={"horizon_slots": 1})).plan_fleet(moving)
@@ -968,10 +965,8 @@ def test_a_uav_that_must_stop_is_given_its_brake_alone():
     # moving east at 12 m/s toward a crowd 150 m off: a trip; at its battery's reserve
     # (uav_stopping, the engine's flag) its one candidate is its brake, 14.4 m on, with no goal
     crowd = [[170.0 + dx, 100.0 + dy] for dx in (-3, 0, 3) for dy in (-3, 3)]
-    base = dataclasses.replace(
+    base = _trips(
         fleet(crowd, [[20.0, 100.0]], antennas=8, reach=11.25),
-        max_speed_mps=12.0,
-        max_accel_mps2=5.0,
         uav_vel=np.array([[12.0, 0.0]]),
     )
     go = Joint(PlannerSection(kind="joint")).plan_fleet(base)
@@ -991,10 +986,8 @@ def test_a_pruned_trip_table_keeps_each_candidates_move_and_goal():
     # moving north at 12 m/s toward a user 62 m ahead, within R = 30 m only of the slot's
     # last stops: the stops before them serve no one, as the brake, from farther: dominated
     users = [[20.0, 162.0]]
-    fs = dataclasses.replace(
+    fs = _trips(
         fleet(users, [[20.0, 100.0]], antennas=8, reach=11.25),
-        max_speed_mps=12.0,
-        max_accel_mps2=5.0,
         uav_vel=np.array([[0.0, 12.0]]),
     )
     cfg = PlannerSection(kind="joint")
