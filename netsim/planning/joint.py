@@ -858,30 +858,21 @@ def horizon_goals(
     return out
 
 
-ON_LINE = 0.99  # cos of the angle within which a moving UAV's set counts as on its line
-
-
 def trip_slots(fs: FleetSnapshot, centres: FloatArray, dist: FloatArray, slack: FloatArray) -> FloatArray:
-    """τ_js with trips (a_max finite): the slots before UAV j, flying its trip to set s, ends a
-    slot within R − ρ_s of c_s, less one (at least 0). A UAV moving toward the set, on its line,
-    keeps its speed; any other moving UAV brakes to rest first and flies from where it stops
-    (:func:`netsim.vehicle.motion.travel_time`)."""
-    a = fs.max_accel_mps2
+    """τ_js with trips (a_max finite): the slots before UAV j, flying its trip
+    (:func:`netsim.vehicle.motion.trip_moves`, turning at speed where that is faster) to rest
+    at the point R − ρ_s short of c_s on the line from where it is, ends a slot there, less
+    one (at least 0): conservative, as it need not stop there."""
+    k, n = dist.shape
     e = (centres[None, :, :] - fs.uav_pos[:, None, :]) / np.maximum(dist, 1e-9)[..., None]
-    speed = np.hypot(fs.uav_vel[:, 0], fs.uav_vel[:, 1])
-    toward = np.einsum("kc,ksc->ks", fs.uav_vel, e)
-    # on its line (within ON_LINE of it, or at rest): its speed toward the set is a head start
-    on_line = (toward >= ON_LINE * speed[:, None]) | (speed[:, None] <= MOVING_MPS)
-    left = np.maximum(dist - slack[None, :], 0.0)
-    ahead = travel_time(left, np.maximum(toward, 0.0), fs.max_speed_mps, a)
-    # otherwise it brakes to rest first, then flies from where it stops
-    u = np.divide(fs.uav_vel, np.maximum(speed, 1e-300)[:, None])
-    stop = fs.uav_pos + u * (speed**2 / (2.0 * a))[:, None]
-    rest = np.hypot(centres[None, :, 0] - stop[:, None, 0], centres[None, :, 1] - stop[:, None, 1])
-    behind = (speed / a)[:, None] + travel_time(
-        np.maximum(rest - slack[None, :], 0.0), np.zeros_like(rest), fs.max_speed_mps, a
-    )
-    time = np.where(on_line, ahead, behind)
+    aim = centres[None, :, :] - e * np.minimum(slack[None, :], dist)[..., None]
+    trip = trip_moves(
+        np.repeat(fs.uav_pos, n, 0), np.repeat(fs.uav_vel, n, 0), aim.reshape(-1, 2), 0.0,
+        fs.max_speed_mps, fs.max_accel_mps2, fs.region_m,
+    )  # fmt: skip
+    time = trip.duration.reshape(k, n)
+    if fs.max_speed_mps <= 0:  # it cannot fly: it never gets there
+        time = np.where(dist > slack[None, :], np.inf, 0.0)
     return np.asarray(np.maximum(np.ceil(time / fs.epoch_s - 1e-9) - 1, 0))
 
 

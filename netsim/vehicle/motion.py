@@ -20,11 +20,12 @@ move of ``dist`` ≤ reach is vc/τ ≤ a_max. Because every such move has the s
 shape, the least distance between two UAVs over the slot is that of two constant-speed moves
 (closed form, used by the ``joint`` planner's separation).
 
-A trip (:func:`trip_moves`, a_max finite) is the least-time move to rest at a goal beyond the
-slot: up at a_max to V_max, cruise, down at a_max, from the speed the UAV has. It may outlast
-the slot, and the UAV then enters the next slot moving; a moving UAV continues along its
-line (to the goal's projection on it) or brakes at a_max (:func:`brake_moves`): it turns
-only from rest, so every move stays straight. From rest a trip covers 21.6 m in a 3 s slot
+A trip (:func:`trip_moves`, a_max finite) is a move to rest at a goal beyond the slot: from
+rest the least-time straight one, up at a_max to V_max, cruise, down at a_max. It may outlast
+the slot, and the UAV then enters the next slot moving; a moving UAV turns at speed onto the
+line to its goal (:func:`turning_trips`: a constant acceleration vector of magnitude a_max, a
+parabola, then the straight move from the speed it turned to) or brakes at a_max
+(:func:`brake_moves`). From rest a trip covers 21.6 m in a 3 s slot
 at V_max 12 m/s and a_max 5 m/s² (the suburb's) and 36 m a slot at cruise, where moves from
 rest cover 11.25 m. :func:`least_distance` gives the least distance of two moves of any shape.
 
@@ -45,7 +46,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from netsim.vehicle.power import PowerModel, ramp_energy
+from netsim.vehicle.power import NODES, WEIGHTS, PowerModel, ramp_energy
 
 FloatArray = NDArray[np.float64]
 
@@ -71,34 +72,55 @@ def slot_reach(v_max: float, a_max: float, slot_s: float) -> float:
 
 @dataclass
 class Moves:
-    """One move per UAV (arrays of length K; ``p0``, ``u`` and ``end`` are (K, 2)).
+    """One move per UAV (arrays of length K; ``p0``, ``u``, ``end`` and ``w`` are (K, 2)).
 
-    A move's speed along ``u`` goes linearly from ``v0`` to ``vc`` over its first ``ramp``
-    seconds, holds ``vc``, and goes linearly to 0 over its last ``down`` seconds; ``duration``
-    in all. A slot's move from rest has ``v0 = 0`` and ``down = ramp``."""
+    A move may start with a *turn*: ``turn`` seconds at a constant acceleration vector
+    (magnitude ≤ a_max) from the velocity ``w`` it has to ``v0·u`` (its path a parabola, its
+    speed at most the larger of the two: the velocity moves on a straight segment). Then, from
+    where the turn ends (:attr:`q`), its speed along ``u`` goes linearly from ``v0`` to ``vc``
+    over ``ramp`` seconds, holds ``vc``, and goes linearly to 0 over its last ``down`` seconds;
+    ``duration`` in all, the turn included. A move without a turn has ``turn = 0`` and
+    ``w = v0·u``; a slot's move from rest has ``v0 = 0`` and ``down = ramp``."""
 
     t0: FloatArray
     duration: FloatArray
-    ramp: FloatArray  # the first phase's length [s]: v0 → vc
+    ramp: FloatArray  # the straight part's first phase [s]: v0 → vc
     vc: FloatArray
     p0: FloatArray
     u: FloatArray
     end: FloatArray  # where it stops: its target, exactly, when it gets there (K, 2)
-    v0: FloatArray  # the speed it starts with [m/s]
+    v0: FloatArray  # the speed the straight part starts with [m/s]
     down: FloatArray  # the last phase's length [s]: vc → 0
+    turn: FloatArray  # the turn's length [s] (0: none)
+    w: FloatArray  # the velocity the move starts with (K, 2) [m/s]
 
     @property
     def dist(self) -> FloatArray:
+        """The straight part's length."""
         return np.asarray(
             (self.v0 + self.vc) * self.ramp / 2.0
-            + self.vc * (self.duration - (self.ramp + self.down))
+            + self.vc * (self.duration - (self.turn + self.ramp + self.down))
             + self.vc * self.down / 2.0
         )
 
+    @property
+    def turn_accel(self) -> FloatArray:
+        """The turn's acceleration vector (0 where there is no turn)."""
+        safe = np.where(self.turn > 0, self.turn, 1.0)[..., None]
+        return np.asarray(
+            np.where((self.turn > 0)[..., None], (self.u * self.v0[..., None] - self.w) / safe, 0.0)
+        )
+
+    @property
+    def q(self) -> FloatArray:
+        """Where the turn ends and the straight part starts (``p0`` without a turn)."""
+        return np.asarray(self.p0 + (self.w + self.u * self.v0[..., None]) * (self.turn / 2.0)[..., None])
+
     def progress(self, t: float | FloatArray) -> FloatArray:
-        """s(t): the distance flown by time ``t`` (0 before t0, dist after the end)."""
-        x = np.clip(t - self.t0, 0.0, self.duration)
-        up, down, vc, v0, d = self.ramp, self.down, self.vc, self.v0, self.duration
+        """s(t): the distance flown along the straight part by time ``t`` (0 before it, its
+        length after the end)."""
+        x = np.clip(t - self.t0 - self.turn, 0.0, self.duration - self.turn)
+        up, down, vc, v0, d = self.ramp, self.down, self.vc, self.v0, self.duration - self.turn
         safe_up = np.where(up > 0, up, 1.0)
         safe_down = np.where(down > 0, down, 1.0)
         x1 = np.minimum(x, up)
@@ -108,16 +130,24 @@ class Moves:
         last = vc * (left - left**2 / (2.0 * safe_down))
         return np.asarray(np.where(up > 0, first, 0.0) + cruise + np.where(down > 0, last, 0.0))
 
-    def position(self, t: float) -> FloatArray:
-        """Every UAV's position at ``t`` (its end, exactly, once the move is over)."""
-        s = self.progress(t)
-        over = t >= self.t0 + self.duration
-        return np.asarray(np.where(over[:, None], self.end, self.p0 + self.u * s[:, None]))
-
-    def speed(self, t: float | FloatArray) -> FloatArray:
-        """V(t) (right-continuous: a move at its start has its first speed, at its end 0)."""
+    def state(self, t: float | FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Position, velocity and acceleration vectors at ``t`` (right-continuous; broadcast
+        over the moves' axes): at its start before ``t0``, at its end, at rest, after it."""
         x = t - self.t0
-        up, down, vc, v0, d = self.ramp, self.down, self.vc, self.v0, self.duration
+        turning = (x < self.turn)[..., None]
+        xt = np.clip(x, 0.0, self.turn)[..., None]
+        at = self.turn_accel
+        on = ((x >= 0) & (x < self.duration))[..., None]
+        over = (t >= self.t0 + self.duration)[..., None]
+        line = self.q + self.u * self.progress(t)[..., None]
+        pos = np.where(over, self.end, np.where(turning, self.p0 + self.w * xt + 0.5 * at * xt**2, line))
+        vel = np.where(turning, self.w + at * xt, self.u * self._line_speed(x - self.turn)[..., None])
+        acc = np.where(turning, at, self.u * self._line_accel(x - self.turn)[..., None])
+        return np.asarray(pos), np.asarray(np.where(on, vel, 0.0)), np.asarray(np.where(on, acc, 0.0))
+
+    def _line_speed(self, x: FloatArray) -> FloatArray:
+        """The straight part's speed ``x`` s into it (0 outside it)."""
+        up, down, vc, v0, d = self.ramp, self.down, self.vc, self.v0, self.duration - self.turn
         safe_up = np.where(up > 0, up, 1.0)
         safe_down = np.where(down > 0, down, 1.0)
         v = np.where(
@@ -125,17 +155,29 @@ class Moves:
         )
         return np.asarray(np.where((x >= 0) & (x < d), v, 0.0))
 
-    def acceleration(self, t: float | FloatArray) -> FloatArray:
-        """dV/dt along ``u`` at ``t`` (right-continuous; 0 outside the move)."""
-        x = t - self.t0
-        up, down, vc, v0, d = self.ramp, self.down, self.vc, self.v0, self.duration
+    def _line_accel(self, x: FloatArray) -> FloatArray:
+        """The straight part's dV/dt along ``u`` ``x`` s into it (0 outside it)."""
+        up, down, vc, v0, d = self.ramp, self.down, self.vc, self.v0, self.duration - self.turn
         safe_up = np.where(up > 0, up, 1.0)
         safe_down = np.where(down > 0, down, 1.0)
         acc = np.where(x < up, (vc - v0) / safe_up, np.where(x < d - down, 0.0, -vc / safe_down))
         return np.asarray(np.where((x >= 0) & (x < d), acc, 0.0))
 
+    def position(self, t: float) -> FloatArray:
+        """Every UAV's position at ``t`` (its end, exactly, once the move is over)."""
+        return self.state(t)[0]
+
     def velocity(self, t: float) -> FloatArray:
-        return np.asarray(self.u * self.speed(t)[:, None])
+        return self.state(t)[1]
+
+    def speed(self, t: float | FloatArray) -> FloatArray:
+        """|v(t)| (right-continuous: a move at its start has its first speed, at its end 0)."""
+        v = self.state(t)[1]
+        return np.asarray(np.hypot(v[..., 0], v[..., 1]))
+
+    def accel(self, t: float | FloatArray) -> FloatArray:
+        """The acceleration vector at ``t`` (right-continuous; 0 outside the move)."""
+        return self.state(t)[2]
 
     def energy(self, model: PowerModel | None, a: float, b: float) -> FloatArray:
         """Each UAV's propulsion energy over [a, b] in J: the move's profile where it is on,
@@ -143,14 +185,16 @@ class Moves:
         k = len(self.t0)
         if model is None:
             return np.zeros(k)
-        up, down, vc, d, t0 = self.ramp, self.down, self.vc, self.duration, self.t0
+        up, down, vc, d = self.ramp, self.down, self.vc, self.duration
+        t0 = self.t0 + self.turn
         phases = (  # (start, end, speed at start, speed at end), absolute times
             (t0, t0 + up, self.v0, vc),
-            (t0 + up, t0 + d - down, vc, vc),
-            (t0 + d - down, t0 + d, vc, np.zeros(k)),
+            (t0 + up, self.t0 + d - down, vc, vc),
+            (self.t0 + d - down, self.t0 + d, vc, np.zeros(k)),
         )
-        total = np.zeros(k)
-        flown = np.zeros(k)
+        lo, hi = np.maximum(self.t0, a), np.minimum(t0, b)
+        total = turn_energy(model, self.w, self.turn_accel, lo - self.t0, hi - self.t0)
+        flown = np.maximum(hi - lo, 0.0)
         for s0, s1, v0, v1 in phases:
             lo, hi = np.maximum(s0, a), np.minimum(s1, b)
             span = np.maximum(hi - lo, 0.0)
@@ -161,6 +205,36 @@ class Moves:
             flown += span
         hover = float(model.power_w(0.0))
         return np.asarray(total + hover * np.maximum((b - a) - flown, 0.0))
+
+
+def turn_energy(
+    model: PowerModel, w: FloatArray, acc: FloatArray, lo: FloatArray, hi: FloatArray
+) -> FloatArray:
+    """∫ P(|w + acc·x|) dx over [lo, hi] (each UAV's; 0 where hi ≤ lo): Gauss–Legendre on the
+    pieces between the least speed's time and the times the speed crosses one of
+    ``model.kinks_mps``, where P(|v|) is smooth."""
+    k = len(w)
+    out = np.zeros(k)
+    live = np.flatnonzero(hi > lo)
+    if len(live) == 0:
+        return out
+    w, acc, lo, hi = w[live], acc[live], lo[live], hi[live]
+    aa = np.einsum("kc,kc->k", acc, acc)
+    wa = np.einsum("kc,kc->k", w, acc)
+    ww = np.einsum("kc,kc->k", w, w)
+    cuts = [lo, hi, np.clip(-wa / np.where(aa > 0, aa, 1.0), lo, hi)]
+    for v in model.kinks_mps:  # |w + acc·x|² = v²: aa·x² + 2·wa·x + ww − v² = 0
+        disc = np.maximum(wa * wa - aa * (ww - v * v), 0.0)
+        for sign in (-1.0, 1.0):
+            root = np.where(aa > 0, (-wa + sign * np.sqrt(disc)) / np.where(aa > 0, aa, 1.0), lo)
+            cuts.append(np.clip(root, lo, hi))
+    edges = np.sort(np.stack(cuts, axis=-1), axis=-1)
+    s, e = edges[:, :-1], edges[:, 1:]
+    x = s[..., None] + (e - s)[..., None] * NODES  # (k, pieces, nodes)
+    vel = w[:, None, None, :] + acc[:, None, None, :] * x[..., None]
+    power = model.power_w(np.hypot(vel[..., 0], vel[..., 1]))
+    out[live] = np.sum((power @ WEIGHTS) * (e - s), axis=-1)
+    return out
 
 
 def slot_moves(
@@ -180,7 +254,10 @@ def slot_moves(
     end = np.where((flown < dist)[:, None], p + u * flown[:, None], target)
     z = np.zeros(k)
     taus = np.full(k, tau)
-    return Moves(np.full(k, float(t0)), np.full(k, float(slot_s)), taus, vc, p.copy(), u, end, z, taus.copy())
+    return Moves(
+        np.full(k, float(t0)), np.full(k, float(slot_s)), taus, vc, p.copy(), u, end, z, taus.copy(),
+        z.copy(), np.zeros((k, 2)),
+    )  # fmt: skip
 
 
 def direct_moves(p: FloatArray, target: FloatArray, t0: float, cruise_mps: float, a_max: float) -> Moves:
@@ -202,8 +279,9 @@ def direct_moves(p: FloatArray, target: FloatArray, t0: float, cruise_mps: float
     duration = np.where(vc > 0, dist / np.where(vc > 0, vc, 1.0) + tau, np.where(dist > 0, np.inf, 0.0))
     end = np.asarray(target, np.float64).copy()
     return Moves(
-        np.full(k, float(t0)), duration, tau, vc, p.copy(), u, end, np.zeros(k), np.array(tau, copy=True)
-    )
+        np.full(k, float(t0)), duration, tau, vc, p.copy(), u, end, np.zeros(k), np.array(tau, copy=True),
+        np.zeros(k), np.zeros((k, 2)),
+    )  # fmt: skip
 
 
 MOVING_MPS = 1e-6  # slower than this a UAV is at rest (a move's end, to rounding)
@@ -250,37 +328,152 @@ def trip_moves(
     a_max: float,
     region: tuple[float, float] | None = None,
 ) -> Moves:
-    """Each UAV's least-time move from its state (position ``p``, velocity ``vel``) to rest at
-    its ``goal``, straight, under both bounds (a_max finite): from rest, toward the goal; moving,
-    along its velocity to the goal's projection on that line (the rest of the way is a move
-    from rest, once there), or, where it cannot stop before that point, braking at a_max
-    (:func:`brake_moves`). With ``region``, a stop beyond its edge is moved back onto it (where
-    it can still stop there: a UAV on a trip always can, its trip ending inside). The
-    move may outlast the slot: the next slot's move starts from where it is then, as it is."""
+    """Each UAV's move from its state (position ``p``, velocity ``vel``) to rest at its
+    ``goal``, under both bounds (a_max finite). From rest it is the least-time straight move
+    (up at a_max to V_max, cruise, down at a_max; with ``region``, a stop beyond its edge is
+    moved back onto it). A moving UAV first turns (:func:`turning_trips`): the fastest of
+    turning onto the line to its goal at its own speed, at V_max or at 3/4, 1/2 or 1/4 of it,
+    or braking to rest and setting off from there. The move may outlast the slot: the next slot's move
+    starts from where it is then, as it is."""
     p = np.asarray(p, np.float64)
     vel = np.asarray(vel, np.float64)
     if v_max <= 0:  # it cannot fly: it stops
         return brake_moves(p, vel, t0, a_max)
-    delta = np.asarray(goal, np.float64) - p
-    v0 = np.hypot(vel[:, 0], vel[:, 1])
-    moving = v0 > MOVING_MPS
+    goal = np.asarray(goal, np.float64)
+    k = len(p)
+    delta = goal - p
     far = np.hypot(delta[:, 0], delta[:, 1])
-    toward = np.divide(delta, far[:, None], out=np.zeros_like(delta), where=far[:, None] > 0)
-    u = np.where(moving[:, None], vel / np.where(moving, v0, 1.0)[:, None], toward)
-    v0 = np.where(moving, v0, 0.0)
-    d = np.where(moving, np.einsum("kc,kc->k", delta, u), far)
+    u = np.divide(delta, far[:, None], out=np.zeros_like(delta), where=far[:, None] > 0)
+    d = far if region is None else np.minimum(far, edge_distance(p, u, region))
+    z = np.zeros(k)
+    up, cruise, down, top = _to_rest(d, z, v_max, a_max)
+    rest = Moves(
+        np.full(k, float(t0)), up + cruise + down, up, top, p.copy(), u, p + u * d[:, None], z, down,
+        z.copy(), np.zeros((k, 2)),
+    )  # fmt: skip
+    moving = np.hypot(vel[:, 0], vel[:, 1]) > MOVING_MPS
+    if not np.any(moving):
+        return rest
+    return merge(rest, turning_trips(p, vel, goal, t0, v_max, a_max, region), moving)
+
+
+# the fractions of V_max a moving UAV may turn at, besides its own speed and 0
+TURN_SPEEDS = (1.0, 0.75, 0.5, 0.25)
+TURN_STEPS = 40  # fixed-point steps for the line a turn ends on
+TURN_TOL = 1e-10  # the largest last step of a turn's direction that counts as converged
+
+
+def turning_trips(
+    p: FloatArray,
+    vel: FloatArray,
+    goal: FloatArray,
+    t0: float,
+    v_max: float,
+    a_max: float,
+    region: tuple[float, float] | None = None,
+) -> Moves:
+    """Each moving UAV's trip to rest at ``goal`` (inside ``region``, or moved onto it): a turn
+    at a_max (a constant acceleration vector) from its velocity w to s·u, with u the line from
+    where the turn ends, q = p + (w + s·u)·T/2, to the goal, then the least-time straight move
+    along u from speed s to rest there. Of s ∈ {|w|} ∪ ``TURN_SPEEDS``·V_max ∪ {0} the fastest
+    arrival is taken, ties to the first (its own speed: straight on where the goal is on its
+    line; V_max: the rest of a turn planned in an earlier slot, which is so flown as planned).
+    A turn at s > 0 is taken only where it can stop at the goal (|g − q| ≥ s²/(2·a_max)), its
+    line converged (a fixed point, ``TURN_STEPS``) and, with ``region``, its arc stays
+    max(|w|, s)²/(2·a_max) inside the edge (its speed on the arc is at most max(|w|, s)), so
+    that braking straight from anywhere on it stops inside; no turn at all (straight on) needs
+    no margin: its line ends inside. s = 0 is braking to rest straight on (inside, as every
+    trip's line ends inside), then setting off from rest: always possible."""
+    p = np.asarray(p, np.float64)
+    vel = np.asarray(vel, np.float64)
+    goal = np.asarray(goal, np.float64)
     if region is not None:
-        d = np.minimum(d, edge_distance(p, u, region))
-    stop = v0**2 / (2.0 * a_max)
-    brake = moving & (d < stop)
-    d = np.where(brake, stop, np.maximum(d, 0.0))
-    up, cruise, down, top = _to_rest(np.where(brake, 0.0, d), np.where(brake, 0.0, v0), v_max, a_max)
-    up = np.where(brake, v0 / a_max, up)
-    down = np.where(brake, 0.0, down)
-    top = np.where(brake, 0.0, top)
-    duration = up + np.where(brake, 0.0, cruise) + down
-    end = p + u * d[:, None]
-    return Moves(np.full(len(p), float(t0)), duration, up, top, p.copy(), u, end, v0, down)
+        goal = np.clip(goal, 0.0, np.asarray(region, np.float64))
+    k = len(p)
+    v0 = np.hypot(vel[:, 0], vel[:, 1])
+    heading = np.divide(vel, v0[:, None], out=np.zeros_like(vel), where=v0[:, None] > 0)
+    best = np.full(k, np.inf)
+    out: Moves | None = None
+    for f in (None, *TURN_SPEEDS, 0.0):
+        s = v0 if f is None else np.full(k, f * v_max)
+        if f == 0.0:
+            turn = v0 / a_max
+            q = p + vel * (turn / 2.0)[:, None]
+            delta = goal - q
+            d = np.hypot(delta[:, 0], delta[:, 1])
+            u = np.where((d > 0)[:, None], delta / np.where(d > 0, d, 1.0)[:, None], heading)
+            ok = np.ones(k, dtype=bool)
+        else:
+            u, turn, q, d, ok = _turn_onto(p, vel, v0, heading, goal, s, a_max)
+            ok &= d >= s * s / (2.0 * a_max)
+            if region is not None:
+                accel = (u * s[:, None] - vel) / np.where(turn > 0, turn, 1.0)[:, None]
+                margin = np.maximum(v0, s) ** 2 / (2.0 * a_max)
+                ok &= (turn == 0) | _arc_inside(p, vel, accel, turn, margin, region)
+        d = np.maximum(d, s * s / (2.0 * a_max))
+        up, cruise, down, top = _to_rest(d, s, v_max, a_max)
+        time = turn + up + cruise + down
+        take_it = ok & (time < best)
+        cand = Moves(
+            np.full(k, float(t0)), time, up, top, p.copy(), u, q + u * d[:, None], s, down, turn, vel.copy()
+        )
+        out = cand if out is None else merge(out, cand, take_it)
+        best = np.where(take_it, time, best)
+    assert out is not None
+    return out
+
+
+def _turn_onto(
+    p: FloatArray,
+    vel: FloatArray,
+    v0: FloatArray,
+    heading: FloatArray,
+    goal: FloatArray,
+    s: FloatArray,
+    a_max: float,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
+    """The turn from ``vel`` onto the line to ``goal`` at speed ``s`` > 0: (u, its length T,
+    where it ends q, the distance d along u from q to the goal, converged). u is the fixed
+    point of u = (g − q(u))/|g − q(u)|, from the direction of the goal; a turn of no angle
+    (|s·u − w| ≤ 10⁻⁹·|w|) is none: T = 0 and u its heading."""
+    e = goal - p
+    n = np.hypot(e[:, 0], e[:, 1])
+    u = np.where((n > 0)[:, None], e / np.where(n > 0, n, 1.0)[:, None], heading)
+    step = np.full(len(p), np.inf)
+    for _ in range(TURN_STEPS):
+        turn = np.hypot(*(u * s[:, None] - vel).T) / a_max
+        q = p + (vel + u * s[:, None]) * (turn / 2.0)[:, None]
+        delta = goal - q
+        d = np.hypot(delta[:, 0], delta[:, 1])
+        new = np.where((d > 0)[:, None], delta / np.where(d > 0, d, 1.0)[:, None], u)
+        step = np.hypot(*(new - u).T)
+        u = new
+    dv = np.hypot(*(u * s[:, None] - vel).T)
+    none = dv <= 1e-9 * v0
+    u = np.where(none[:, None], heading, u)
+    turn = np.where(none, 0.0, dv / a_max)
+    q = p + (vel + u * s[:, None]) * (turn / 2.0)[:, None]
+    d = np.einsum("kc,kc->k", goal - q, u)
+    return u, turn, q, d, np.asarray(step <= TURN_TOL)
+
+
+def _arc_inside(
+    p: FloatArray,
+    w: FloatArray,
+    acc: FloatArray,
+    turn: FloatArray,
+    margin: FloatArray,
+    region: tuple[float, float],
+) -> NDArray[np.bool_]:
+    """Whether each arc p + w·x + acc·x²/2, x ∈ [0, turn], stays ``margin`` inside the region."""
+    ok = np.ones(len(p), dtype=bool)
+    for c in range(2):
+        pc, wc, ac = p[:, c], w[:, c], acc[:, c]
+        x = np.clip(-wc / np.where(ac != 0, ac, np.inf), 0.0, turn)  # where this coordinate turns back
+        ends = [pc, pc + wc * turn + 0.5 * ac * turn**2, pc + wc * x + 0.5 * ac * x**2]
+        lo, hi = np.minimum.reduce(ends), np.maximum.reduce(ends)
+        ok &= (lo >= margin) & (hi <= float(region[c]) - margin)
+    return ok
 
 
 def brake_moves(p: FloatArray, vel: FloatArray, t0: float, a_max: float) -> Moves:
@@ -294,7 +487,19 @@ def brake_moves(p: FloatArray, vel: FloatArray, t0: float, a_max: float) -> Move
     up = v0 / a_max
     z = np.zeros(len(p))
     end = p + u * (v0**2 / (2.0 * a_max))[:, None]
-    return Moves(np.full(len(p), float(t0)), up.copy(), up, z.copy(), p.copy(), u, end, v0, z.copy())
+    return Moves(
+        np.full(len(p), float(t0)),
+        up.copy(),
+        up,
+        z.copy(),
+        p.copy(),
+        u,
+        end,
+        v0,
+        z.copy(),
+        z.copy(),
+        u * v0[:, None],
+    )
 
 
 def edge_distance(p: FloatArray, u: FloatArray, region: tuple[float, float]) -> FloatArray:
@@ -314,15 +519,8 @@ def _pieces(m: Moves, index: tuple[Any, ...]) -> Moves:
     vec = (*index, slice(None))
     return Moves(
         m.t0[index], m.duration[index], m.ramp[index], m.vc[index], m.p0[vec], m.u[vec], m.end[vec],
-        m.v0[index], m.down[index],
+        m.v0[index], m.down[index], m.turn[index], m.w[vec],
     )  # fmt: skip
-
-
-def _state(m: Moves, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Position, velocity and acceleration vectors at ``t`` (right-continuous), broadcast."""
-    over = (t >= m.t0 + m.duration)[..., None]
-    pos = np.where(over, m.end, m.p0 + m.u * m.progress(t)[..., None])
-    return pos, m.u * m.speed(t)[..., None], m.u * m.acceleration(t)[..., None]
 
 
 GRID = 9  # points per piece the least distance starts its search from
@@ -331,38 +529,37 @@ NEWTON = 4  # Newton steps on d|r|²/dt from each
 
 def least_distance(a: Moves, b: Moves, t_from: float, t_to: float) -> FloatArray:
     """The least distance over [t_from, t_to] between each move of ``a`` and each of ``b``:
-    (len(a), len(b)). Both positions are piecewise quadratic in t (a move's three phases, then
-    rest at its end); on each piece the squared distance is a quartic, minimised from GRID
+    (len(a), len(b)). Both positions are piecewise quadratic in t (a move's turn and three
+    phases, then rest at its end); on each piece the squared distance is a quartic, minimised from GRID
     points and their Newton steps on its derivative (a cubic), the piece's ends included."""
     ka, kb = len(a.t0), len(b.t0)
     A, B = _pieces(a, (slice(None), None)), _pieces(b, (None, slice(None)))
 
     def marks(m: Moves) -> FloatArray:
+        line = m.t0 + m.turn
         return np.stack(
-            np.broadcast_arrays(m.t0, m.t0 + m.ramp, m.t0 + m.duration - m.down, m.t0 + m.duration), -1
+            np.broadcast_arrays(m.t0, line, line + m.ramp, m.t0 + m.duration - m.down, m.t0 + m.duration), -1
         )
 
     cuts = np.concatenate(
         [
-            np.broadcast_to(marks(A), (ka, kb, 4)),
-            np.broadcast_to(marks(B), (ka, kb, 4)),
+            np.broadcast_to(marks(A), (ka, kb, 5)),
+            np.broadcast_to(marks(B), (ka, kb, 5)),
             np.full((ka, kb, 2), [t_from, t_to]),
         ],
         axis=-1,
     )
     cuts = np.sort(np.clip(cuts, t_from, t_to), axis=-1)
-    s, e = cuts[..., :-1], cuts[..., 1:]  # (ka, kb, 9) pieces
+    s, e = cuts[..., :-1], cuts[..., 1:]  # (ka, kb, 11) pieces
     A3, B3 = _pieces(A, (Ellipsis, None)), _pieces(B, (Ellipsis, None))
     # position and velocity are continuous: taken at the piece's start; the acceleration is
     # not, and a phase's end rounds either way, so it is taken at the piece's middle
     mid = (s + e) / 2.0
-    pa, va, _ = _state(A3, s)
-    pb, vb, _ = _state(B3, s)
-    aa = A3.u * A3.acceleration(mid)[..., None]
-    ab = B3.u * B3.acceleration(mid)[..., None]
-    dp, dv, da = pa - pb, va - vb, aa - ab
+    pa, va, _ = A3.state(s)
+    pb, vb, _ = B3.state(s)
+    dp, dv, da = pa - pb, va - vb, A3.accel(mid) - B3.accel(mid)
     span = (e - s)[..., None]
-    tau = span * np.linspace(0.0, 1.0, GRID)  # (ka, kb, 9, GRID)
+    tau = span * np.linspace(0.0, 1.0, GRID)  # (ka, kb, 11, GRID)
     dp, dv, da = dp[..., None, :], dv[..., None, :], da[..., None, :]
     c3 = 0.5 * np.einsum("...k,...k->...", da, da)
     c2 = 1.5 * np.einsum("...k,...k->...", dv, da)
@@ -385,7 +582,7 @@ def take(m: Moves, idx: NDArray[np.int64]) -> Moves:
 
 def concat(*ms: Moves) -> Moves:
     """The moves of ``ms`` one after another, as one :class:`Moves`."""
-    names = ("t0", "duration", "ramp", "vc", "p0", "u", "end", "v0", "down")
+    names = ("t0", "duration", "ramp", "vc", "p0", "u", "end", "v0", "down", "turn", "w")
     return Moves(*(np.concatenate([getattr(m, n) for m in ms]) for n in names))
 
 
@@ -404,6 +601,8 @@ def hold(p: FloatArray, t0: float) -> Moves:
         p.copy(),
         z.copy(),
         z.copy(),
+        z.copy(),
+        np.zeros((k, 2)),
     )
 
 
@@ -420,6 +619,8 @@ def merge(a: Moves, b: Moves, take_b: NDArray[np.bool_]) -> Moves:
         np.where(m[:, None], b.end, a.end),
         np.where(m, b.v0, a.v0),
         np.where(m, b.down, a.down),
+        np.where(m, b.turn, a.turn),
+        np.where(m[:, None], b.w, a.w),
     )
 
 

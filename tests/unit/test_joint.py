@@ -882,18 +882,24 @@ def test_a_trip_must_leave_room_to_brake_before_another_uav():
 def test_trip_slots_by_hand():
     """τ with trips: a set whose users' circle has slack R − ρ = 10 m, its centre 100 m east:
     90 m to go. From rest 90/12 + 2.4 = 9.9 s: 4 slots, τ = 3; moving toward it at 12 m/s
-    (90 − 14.4)/12 + 2.4 = 8.7 s: τ = 2; moving away at 12 m/s 2.4 s to stop, then 104.4 m
-    from rest, 104.4/12 + 2.4 s: 13.5 s, τ = 4."""
+    (90 − 14.4)/12 + 2.4 = 8.7 s: τ = 2; moving away at 12 m/s it turns back through rest (4.8 s,
+    back where it was at 12 m/s), then (90 − 14.4)/12 + 2.4 s: 13.5 s, τ = 4."""
     from netsim.planning.joint import trip_slots
 
     fs = _trips(
-        fleet([[100.0, 0.0]], [[0.0, 0.0]] * 4, reach=11.25, sep=0.0),
-        uav_vel=np.array([[0.0, 0.0], [12.0, 0.0], [-12.0, 0.0], [0.0, 12.0]]),
+        fleet([[200.0, 100.0]], [[100.0, 100.0]] * 5, reach=11.25, sep=0.0, region=(400.0, 400.0)),
+        uav_vel=np.array([[0.0, 0.0], [12.0, 0.0], [-12.0, 0.0], [0.0, 12.0], [0.0, 12.0]]),
+        uav_pos=np.array([[100.0, 100.0]] * 4 + [[100.0, 5.0]]),
     )
-    tau = trip_slots(fs, np.array([[100.0, 0.0]]), np.full((4, 1), 100.0), np.array([10.0]))
-    # moving north at 12 m/s: it brakes to (0, 14.4), then flies |(100, −14.4)| − 10 = 91.03 m
-    # from rest, 91.03/12 + 2.4 s: 2.4 + 9.99 = 12.39 s, τ = 4 (not a head start)
-    assert tau[:, 0].tolist() == [3.0, 2.0, 4.0, 4.0]
+    dist = np.array([[100.0]] * 4 + [[float(np.hypot(100.0, 95.0))]])
+    tau = trip_slots(fs, np.array([[200.0, 100.0]]), dist, np.array([10.0]))
+    # moving north at 12 m/s: a turn at speed onto the line to the set (3.79 s), then 10.83 s in
+    # all (trip_moves' own test checks such turns by hand): τ = 3; braking first to (100,
+    # 114.4), then |(100, −14.4)| − 10 = 91.03 m from rest, would take 12.39 s, τ = 4. 5 m from
+    # the region's edge (nearer than 14.4 m, its brake) it may not turn at speed: it brakes to
+    # (100, 19.4), then from rest the 118.5 m to the point 10 m short of the centre on the line
+    # from where it was: 2.4 + 2.4 + (118.5 − 28.8)/12 + 2.4 = 14.7 s, τ = 4
+    assert tau[:, 0].tolist() == [3.0, 2.0, 4.0, 3.0, 4.0]
 
 
 def test_joint_sends_a_uav_on_a_trip_and_a_moving_one_without_a_goal_brakes():

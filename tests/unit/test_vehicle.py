@@ -15,7 +15,7 @@ from netsim.config import apply_overrides, validate_mapping
 from netsim.engine import Simulation, build_world
 from netsim.planning.base import Plan
 from netsim.record import MemorySink, MetricsRecord, UavState
-from netsim.vehicle import RotaryWing, direct_moves, linear_profile_energy
+from netsim.vehicle import FixedWing, RotaryWing, direct_moves, linear_profile_energy
 
 
 def direct_power(v: float) -> float:
@@ -585,26 +585,64 @@ def test_a_trip_from_rest_is_the_least_time_profile_and_carries_its_speed():
     assert n.ramp[0] == 0.0 and n.v0[0] == pytest.approx(12.0)
 
 
-def test_a_short_trip_is_a_triangle_and_a_moving_uav_follows_its_line():
+def test_a_short_trip_is_a_triangle_and_a_moving_uav_turns_onto_the_line_to_its_goal():
     from netsim.vehicle.motion import trip_moves
 
     # 10 m from rest: up to √(10·5) = 7.07 m/s and down, 2·√(10/5) = 2.83 s
     m = trip_moves(np.zeros((1, 2)), np.zeros((1, 2)), np.array([[0.0, 10.0]]), 0.0, V, A)
     assert m.vc[0] == pytest.approx(math.sqrt(50.0)) and m.duration[0] == pytest.approx(2 * math.sqrt(2.0))
-    # moving east at 12 m/s, a goal 50 m east and 30 m north: it flies to (50, 0), the goal's
-    # projection on its line (a move from rest does the rest)
     east = np.array([[V, 0.0]])
+    # a quarter turn at speed: from 12 m/s east to 12 m/s north at 5 m/s² takes |Δv|/a =
+    # 12·√2/5 = 3.394 s and ends at q = (w + v)/2·T = (6, 6)·3.394 = (20.36, 20.36); a goal 50 m
+    # north of q is on the line the turn ends on: 36 m of cruise after it, then 2.4 s down
+    turn = 12.0 * math.sqrt(2.0) / 5.0
+    q = 6.0 * turn
+    m = trip_moves(np.zeros((1, 2)), east, np.array([[q, q + 50.0]]), 0.0, V, A)
+    assert m.turn[0] == pytest.approx(turn)
+    assert m.position(turn)[0] == pytest.approx([q, q]) and m.velocity(turn)[0] == pytest.approx([0.0, V])
+    # halfway through the turn the velocity is (6, 6), the speed 8.49: x = 12·1.697 − 5.09
+    half = turn / 2.0
+    assert m.velocity(half)[0] == pytest.approx([6.0, 6.0])
+    assert m.position(half)[0] == pytest.approx([V * half - 6.0 / turn * half**2, 6.0 / turn * half**2])
+    assert m.duration[0] == pytest.approx(turn + (50.0 - 14.4) / V + 2.4)
+    assert m.end[0] == pytest.approx([q, q + 50.0])
+    # a goal 50 m east and 30 m north: it turns at speed and gets there in 6.18 s, where
+    # braking first (2.4 s to (14.4, 0), then 46.55 m from rest) takes 8.68 s, and flying to
+    # the goal's projection on its line, then 30 m from rest, 10.27 s
     m = trip_moves(np.zeros((1, 2)), east, np.array([[50.0, 30.0]]), 0.0, V, A)
-    assert m.end[0] == pytest.approx([50.0, 0.0])
-    assert m.duration[0] == pytest.approx((50.0 - 14.4) / 12.0 + 2.4)  # cruise, then down
-    # a goal behind it, or nearer than it can stop (14.4 m): it brakes at a_max
-    for goal in ([-20.0, 0.0], [5.0, 0.0]):
-        m = trip_moves(np.zeros((1, 2)), east, np.array([goal]), 0.0, V, A)
-        assert m.end[0] == pytest.approx([14.4, 0.0]) and m.duration[0] == pytest.approx(2.4)
-    # a stop beyond the region's edge is moved back onto it (20 m to go, 14.4 m to stop)
+    assert m.end[0] == pytest.approx([50.0, 30.0]) and m.v0[0] == V
+    assert 0.0 < m.turn[0] < 2.4 and m.duration[0] < 2.4 * 3 + (math.hypot(35.6, 30.0) - 28.8) / V - 2.0
+    # a goal 20 m to its side: a turn at 12 m/s would swing it too wide; it turns at half its
+    # speed (6 m/s) and gets there in 6.35 s, where braking first (to (14.4, 0), then a
+    # triangle over |(−14.4, 20)| = 24.64 m, 2·√(24.64/5)) takes 2.4 + 4.44 = 6.84 s
+    m = trip_moves(np.zeros((1, 2)), east, np.array([[0.0, 20.0]]), 0.0, V, A)
+    assert m.v0[0] == 6.0 and m.end[0] == pytest.approx([0.0, 20.0])
+    assert m.duration[0] < 2.4 + 2.0 * math.sqrt(math.hypot(14.4, 20.0) / 5.0) - 0.4
+    # a goal behind it: it decelerates through 0 at (14.4, 0) and comes back at speed, past
+    # its start at 4.8 s, to rest at (−20, 0): 4.8 + (20 − 14.4)/12 + 2.4 = 7.667 s
+    m = trip_moves(np.zeros((1, 2)), east, np.array([[-20.0, 0.0]]), 0.0, V, A)
+    assert m.position(2.4)[0] == pytest.approx([14.4, 0.0])
+    assert m.speed(2.4)[0] == pytest.approx(0.0, abs=1e-12)
+    assert m.position(4.8)[0] == pytest.approx([0.0, 0.0], abs=1e-12) and m.speed(4.8)[0] == pytest.approx(V)
+    assert m.duration[0] == pytest.approx(4.8 + 5.6 / V + 2.4) and m.end[0] == pytest.approx([-20.0, 0.0])
+    # nearer than it can stop (14.4 m): through (14.4, 0), then a triangle back over 9.4 m
+    m = trip_moves(np.zeros((1, 2)), east, np.array([[5.0, 0.0]]), 0.0, V, A)
+    assert m.position(2.4)[0] == pytest.approx([14.4, 0.0])
+    assert m.duration[0] == pytest.approx(2.4 + 2.0 * math.sqrt(9.4 / 5.0))
+    assert m.end[0] == pytest.approx([5.0, 0.0])
+    # a goal beyond the region's edge is moved onto it (20 m to go, 14.4 m to stop)
     m = trip_moves(np.array([[100.0, 5.0]]), east, np.array([[300.0, 5.0]]), 0.0, V, A, (120.0, 50.0))
     assert m.end[0] == pytest.approx([120.0, 5.0])
     assert m.duration[0] == pytest.approx(5.6 / 12.0 + 2.4)
+    # 5 m from the edge, nearer than it takes to stop from 12 m/s (14.4 m): no turn at speed
+    # (braking from the arc could leave the region); it brakes to (114.4, 5), then sets off
+    m = trip_moves(np.array([[100.0, 5.0]]), east, np.array([[150.0, 100.0]]), 0.0, V, A, (1000.0, 1000.0))
+    assert m.v0[0] == 0.0 and m.turn[0] == pytest.approx(2.4)
+    assert m.position(2.4)[0] == pytest.approx([114.4, 5.0])
+    assert m.duration[0] == pytest.approx(3 * 2.4 + (math.hypot(35.6, 95.0) - 28.8) / V)
+    # …and without a region the same UAV turns at speed
+    m = trip_moves(np.array([[100.0, 5.0]]), east, np.array([[150.0, 100.0]]), 0.0, V, A)
+    assert m.v0[0] == V
 
 
 def test_braking_and_the_acceleration_never_exceed_a_max():
@@ -615,17 +653,37 @@ def test_braking_and_the_acceleration_never_exceed_a_max():
     assert b.position(1.2)[0, 0] == pytest.approx(12.0 * 1.2 - 2.5 * 1.44)
     assert b.speed(2.4).tolist() == [0.0, 0.0]
     rng = np.random.default_rng(3)
-    p = rng.uniform(0, 100, (50, 2))
-    vel = rng.uniform(-8.4, 8.4, (50, 2)) * rng.integers(0, 2, (50, 1))
-    m = trip_moves(p, vel, rng.uniform(0, 300, (50, 2)), 0.0, V, A)
-    t = np.linspace(0.0, 40.0, 4001)
-    s = m.speed(t[:, None])
+    n = 400
+    p = rng.uniform(20, 280, (n, 2))
+    vel = rng.uniform(-8.4, 8.4, (n, 2)) * rng.integers(0, 2, (n, 1))
+    # half of them flying toward the low edge, 1–1.5 times their braking distance from it:
+    # turning away takes room
+    vel[::2, 1] = -np.abs(vel[::2, 1])
+    p[::2, 1] = np.hypot(*vel[::2].T) ** 2 / (2.0 * A) * rng.uniform(1.0, 1.5, n // 2)
+    goal = rng.uniform(0, 300, (n, 2))
+    m = trip_moves(p, vel, goal, 0.0, V, A, (300.0, 300.0))
+    assert np.sum(m.turn > 0) >= 10  # turns at speed among them
+    dt = 1e-2
+    t = np.arange(0.0, 40.0 + dt / 2, dt)
+    xs = np.stack([m.position(x) for x in t])  # (T, 50, 2)
+    vs = np.stack([m.velocity(x) for x in t])
+    s = np.hypot(vs[..., 0], vs[..., 1])
     assert s.max() <= V + 1e-9
-    assert np.all(np.abs(np.diff(s, axis=0)) <= A * 1e-2 + 1e-9)  # |dV/dt| ≤ a_max
+    assert np.all(np.hypot(*np.moveaxis(np.diff(vs, axis=0), -1, 0)) <= A * dt + 1e-9)  # |Δv| ≤ a_max·dt
     assert s[0] == pytest.approx(np.hypot(vel[:, 0], vel[:, 1]))  # the speed it had
-    # and the distance flown is the integral of the speed (trapezoid rule on 10 ms steps)
-    flown = np.hypot(*(m.position(40.0) - p).T)
-    assert flown == pytest.approx(np.trapezoid(s, t, axis=0), abs=1e-3)
+    assert xs[-1] == pytest.approx(goal, abs=1e-6) and np.all(s[-1] == 0.0)  # at rest at its goal
+    assert np.all((xs >= 0.0) & (xs <= 300.0))  # inside the region all the way
+    # and from every instant braking straight on stops inside it (what the engine does to a
+    # moving UAV that loses its goal, or reaches its reserve)
+    stops = xs + vs * (s / (2.0 * A))[..., None]
+    assert np.all((stops >= -1e-9) & (stops <= 300.0 + 1e-9))
+    # the velocity is the derivative of the position (central differences), and the path's
+    # length is the integral of the speed (trapezoid rule on 10 ms steps)
+    mid = (xs[2:] - xs[:-2]) / (2 * dt)
+    assert np.median(np.hypot(*np.moveaxis(mid - vs[1:-1], -1, 0))) < 1e-9
+    assert np.quantile(np.hypot(*np.moveaxis(mid - vs[1:-1], -1, 0)), 0.99) < A * dt
+    path = np.hypot(*np.moveaxis(np.diff(xs, axis=0), -1, 0)).sum(axis=0)
+    assert path == pytest.approx(np.trapezoid(s, t, axis=0), abs=2e-3)
 
 
 def test_travel_time_by_hand():
@@ -695,9 +753,47 @@ def test_a_slots_energy_of_a_trip_against_adaptive_quadrature():
             assert got[j] == pytest.approx(ref, rel=1e-9)
 
 
-def _kinks(m, j):
-    t0 = m.t0[j]
-    return [t0 + m.ramp[j], t0 + m.duration[j] - m.down[j], t0 + m.duration[j]]
+@pytest.mark.parametrize(
+    ("model", "scale"), [(RotaryWing(), 1.0), (FixedWing(), 2.5)], ids=["rotary", "fixed-wing"]
+)
+def test_a_turns_energy_against_quadrature_of_the_speed_from_the_positions(model, scale):
+    """Turns at speed (a quarter turn, a half turn, a slow one; for the fixed wing 2.5 times
+    as fast, so that each turn's speed dips through its 23 m/s stall): the energy of windows
+    across the turn against adaptive quadrature of P(|dx/dt|), the speed taken from the
+    positions by central differences."""
+    from netsim.vehicle.motion import trip_moves
+
+    vel = np.array([[V, 0.0], [V, 0.0], [8.0, 6.0]]) * scale
+    goal = np.array([[20.36467529817257, 70.36467529817257], [-40.0, 12.0], [-10.0, 60.0]]) * scale**2
+    m = trip_moves(np.zeros((3, 2)), vel, goal, 0.0, V * scale, A)
+    assert np.all(m.turn > 0)
+    slowest = [float(np.min(m.speed(np.linspace(0.0, m.turn[j], 200)[:, None])[:, j])) for j in range(3)]
+    assert scale == 1.0 or max(slowest) < 23.0 < V * scale  # every fixed-wing turn crosses its stall
+
+    def speed(x, j):
+        h = 1e-6
+        return float(np.hypot(*(m.position(x + h)[j] - m.position(x - h)[j]))) / (2 * h)
+
+    for lo, hi in ((0.0, 3.0), (0.5, 1.7), (2.0, 6.0), (0.0, 12.0)):
+        got = m.energy(model, lo, hi)
+        for j in range(3):
+            power = lambda x, j=j: float(model.power_w(speed(x, j)))  # noqa: E731
+            ref = quad(power, lo, hi, points=_kinks(m, j, model), limit=400)[0]
+            assert got[j] == pytest.approx(ref, rel=1e-6)
+
+
+def _kinks(m, j, model=None):
+    t0 = m.t0[j] + m.turn[j]
+    turn = [m.t0[j], t0]
+    if m.turn[j] > 0:  # the least speed of the turn, and where it crosses a stall
+        w, a = m.w[j], m.turn_accel[j]
+        turn.append(m.t0[j] - float(w @ a) / float(a @ a))
+        for v in getattr(model, "kinks_mps", ()):
+            c = float(w @ w) - v * v
+            disc = float(w @ a) ** 2 - float(a @ a) * c
+            if disc > 0:
+                turn += [m.t0[j] + (-float(w @ a) + sg * math.sqrt(disc)) / float(a @ a) for sg in (-1, 1)]
+    return [*turn, t0 + m.ramp[j], m.t0[j] + m.duration[j] - m.down[j], m.t0[j] + m.duration[j]]
 
 
 class _TripEast:
@@ -736,6 +832,38 @@ def test_the_engine_flies_a_trip_across_slots_at_speed():
     assert got[9.0][:2] == pytest.approx((14.4 + 71.2 + 8.0 - 2.5 * (2 / 3) ** 2, 12.0 - 5.0 * (2 / 3)))
     assert got[11.5][:2] == pytest.approx((100.0, 0.0), abs=1e-9)
     assert all(abs(y) < 1e-9 for _, _, y in got.values())
+
+
+class _TripTurn(_TripEast):
+    """UAV 0 on a trip east until 6 s (at 57.6 m, 12 m/s), then to a goal it reaches by a
+    quarter turn at speed: 20.36 m east and 20.36 + 50 m north of where it is then."""
+
+    def plan(self, snap):
+        plan = super().plan(snap)
+        if snap.uav == 0 and snap.time_s >= 6.0:
+            assert self.start is not None
+            q = 6.0 * 12.0 * math.sqrt(2.0) / 5.0
+            return dataclasses.replace(plan, goal=self.start + np.array([57.6 + q, q + 50.0]))
+        return plan
+
+
+def test_the_engine_flies_a_turn_at_speed():
+    """From 12 m/s east at 6 s to 12 m/s north at 6 + 3.394 s, at a constant acceleration of
+    5 m/s² along (−1, 1)/√2, never slower than 8.49 m/s (halfway), by hand."""
+    sc = scenario("uavs.max_accel_mps2=5.0", "uavs.max_speed_mps=12.0", "region.size_m=[1000.0, 1000.0]")
+    sink, _ = run(sc, _TripTurn(until=math.inf))
+    states = sink.topic(UavState.topic)
+    x0, y0 = states[0].x[0], states[0].y[0]
+    got = {round(r.time_ns / 1e9, 3): (r.x[0] - x0, r.y[0] - y0, r.vx[0], r.vy[0]) for r in states}
+    turn = 12.0 * math.sqrt(2.0) / 5.0
+    a = 5.0 / math.sqrt(2.0)
+    assert got[6.0] == pytest.approx((57.6, 0.0, 12.0, 0.0))
+    assert got[7.0] == pytest.approx((57.6 + 12.0 - a / 2, a / 2, 12.0 - a, a))  # 1 s into the turn
+    q = 6.0 * turn
+    after = 9.5 - 6.0 - turn  # 0.106 s north at 12 m/s after the turn
+    assert got[9.5] == pytest.approx((57.6 + q, q + 12.0 * after, 0.0, 12.0))
+    speeds = [math.hypot(v[2], v[3]) for t, v in got.items() if 6.0 <= t <= 9.5]
+    assert min(speeds) >= 6.0 * math.sqrt(2.0) - 1e-9
 
 
 def test_a_moving_uav_without_a_goal_brakes_to_rest_then_plans_from_rest():
