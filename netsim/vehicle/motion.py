@@ -1,10 +1,11 @@
-"""How a UAV moves: straight, with bounded speed and acceleration.
+"""How a UAV moves: with bounded speed and acceleration, straight or turning at speed.
 
-A move starts at ``p0`` at time ``t0`` at speed ``v0``, flies straight along the unit vector
-``u`` and ends at rest ``dist`` metres on after ``duration`` seconds. Its speed is a
-trapezoid: linearly from ``v0`` to the cruise speed ``vc`` over ``ramp`` seconds, cruise,
-down to 0 over ``down`` seconds (``ramp = down = 0``: the cruise starts and ends at once, the
-constant-speed motion of an unbounded acceleration).
+A move starts at ``p0`` at time ``t0``, may first turn (``turn`` seconds at a constant
+acceleration vector, from the velocity ``w`` to ``v0·u``: only a moving UAV on a trip turns),
+then flies straight along the unit vector ``u`` and ends at rest after ``duration`` seconds in
+all. Its straight part's speed is a trapezoid: linearly from ``v0`` to the cruise speed ``vc``
+over ``ramp`` seconds, cruise, down to 0 over ``down`` seconds (``ramp = down = 0``: the
+cruise starts and ends at once, the constant-speed motion of an unbounded acceleration).
 
 A planning slot's move from rest (:func:`slot_moves`) lasts the whole slot Δt, like the
 constant-speed model it generalises (arrive at the slot's end): every such move of a slot
@@ -34,7 +35,8 @@ ramp = vc/a_max, lasting dist/vc + ramp (a triangle when it is too short to reac
 
 The energy of any window of a move is integrated exactly for its speed profile:
 P(vc)·t for the cruise, P(0)·t for the hover after it and 24-node Gauss–Legendre over each
-ramp (:func:`netsim.vehicle.power.ramp_energy`).
+ramp (:func:`netsim.vehicle.power.ramp_energy`) and over the smooth pieces of a turn
+(:func:`turn_energy`).
 """
 
 from __future__ import annotations
@@ -93,15 +95,6 @@ class Moves:
     down: FloatArray  # the last phase's length [s]: vc → 0
     turn: FloatArray  # the turn's length [s] (0: none)
     w: FloatArray  # the velocity the move starts with (K, 2) [m/s]
-
-    @property
-    def dist(self) -> FloatArray:
-        """The straight part's length."""
-        return np.asarray(
-            (self.v0 + self.vc) * self.ramp / 2.0
-            + self.vc * (self.duration - (self.turn + self.ramp + self.down))
-            + self.vc * self.down / 2.0
-        )
 
     @property
     def turn_accel(self) -> FloatArray:
@@ -359,8 +352,8 @@ def trip_moves(
 
 # the fractions of V_max a moving UAV may turn at, besides its own speed and 0
 TURN_SPEEDS = (1.0, 0.75, 0.5, 0.25)
-TURN_STEPS = 40  # fixed-point steps for the line a turn ends on
-TURN_TOL = 1e-10  # the largest last step of a turn's direction that counts as converged
+TURN_STEPS = 16  # secant steps for the line a turn ends on
+TURN_TOL = 1e-11  # the largest miss of a turn's line [rad] that counts as converged
 
 
 def turning_trips(
@@ -375,15 +368,16 @@ def turning_trips(
     """Each moving UAV's trip to rest at ``goal`` (inside ``region``, or moved onto it): a turn
     at a_max (a constant acceleration vector) from its velocity w to s·u, with u the line from
     where the turn ends, q = p + (w + s·u)·T/2, to the goal, then the least-time straight move
-    along u from speed s to rest there. Of s ∈ {|w|} ∪ ``TURN_SPEEDS``·V_max ∪ {0} the fastest
-    arrival is taken, ties to the first (its own speed: straight on where the goal is on its
-    line; V_max: the rest of a turn planned in an earlier slot, which is so flown as planned).
-    A turn at s > 0 is taken only where it can stop at the goal (|g − q| ≥ s²/(2·a_max)), its
-    line converged (a fixed point, ``TURN_STEPS``) and, with ``region``, its arc stays
-    max(|w|, s)²/(2·a_max) inside the edge (its speed on the arc is at most max(|w|, s)), so
-    that braking straight from anywhere on it stops inside; no turn at all (straight on) needs
-    no margin: its line ends inside. s = 0 is braking to rest straight on (inside, as every
-    trip's line ends inside), then setting off from rest: always possible."""
+    along u from speed s to rest there. Of s ∈ {|w|} ∪ ``TURN_SPEEDS``·V_max ∪ {0}, and of
+    flying on along its line to the goal's projection on it (then from rest; braking where the
+    projection is nearer than it can stop), the earliest arrival at the goal is taken, ties to
+    the first (its own speed: straight on where the goal is on its line; V_max or a fraction
+    of it: the rest of such a turn planned in an earlier slot is the same turn, so it is flown
+    as planned). A turn at s > 0 is taken only where it can stop at the goal (|g − q| ≥
+    s²/(2·a_max)), its line converged (:func:`_turn_onto`) and, with ``region``, braking
+    straight on from anywhere on its arc stops inside (:func:`_brakes_inside`). s = 0 is
+    braking to rest straight on, then setting off from rest, and the projection is straight on:
+    both stay inside, as every trip's line ends inside."""
     p = np.asarray(p, np.float64)
     vel = np.asarray(vel, np.float64)
     goal = np.asarray(goal, np.float64)
@@ -392,11 +386,21 @@ def turning_trips(
     k = len(p)
     v0 = np.hypot(vel[:, 0], vel[:, 1])
     heading = np.divide(vel, v0[:, None], out=np.zeros_like(vel), where=v0[:, None] > 0)
+    stop = v0 * v0 / (2.0 * a_max)
     best = np.full(k, np.inf)
     out: Moves | None = None
-    for f in (None, *TURN_SPEEDS, 0.0):
-        s = v0 if f is None else np.full(k, f * v_max)
-        if f == 0.0:
+    speeds = [("turn", v0)] + [("turn", np.full(k, f * v_max)) for f in TURN_SPEEDS]
+    for kind, s in [*speeds, ("brake", np.zeros(k)), ("line", v0)]:
+        rest = np.zeros(k)  # the time from rest after it, for the line's projection
+        if kind == "line":
+            u, turn, q = heading, np.zeros(k), p
+            d = np.einsum("kc,kc->k", goal - p, heading)
+            if region is not None:
+                d = np.minimum(d, edge_distance(p, heading, region))
+            d = np.maximum(d, stop)
+            rest = travel_time(np.hypot(*(goal - (p + heading * d[:, None])).T), np.zeros(k), v_max, a_max)
+            ok = np.ones(k, dtype=bool)
+        elif kind == "brake":
             turn = v0 / a_max
             q = p + vel * (turn / 2.0)[:, None]
             delta = goal - q
@@ -405,20 +409,21 @@ def turning_trips(
             ok = np.ones(k, dtype=bool)
         else:
             u, turn, q, d, ok = _turn_onto(p, vel, v0, heading, goal, s, a_max)
-            ok &= d >= s * s / (2.0 * a_max)
+            need = s * s / (2.0 * a_max)
+            ok &= d >= need - 1e-9 * np.maximum(need, 1.0)  # rounding: a trip's own ramp down
             if region is not None:
                 accel = (u * s[:, None] - vel) / np.where(turn > 0, turn, 1.0)[:, None]
-                margin = np.maximum(v0, s) ** 2 / (2.0 * a_max)
-                ok &= (turn == 0) | _arc_inside(p, vel, accel, turn, margin, region)
+                inside = _brakes_inside(p, vel, accel, turn, np.maximum(v0, s), a_max, region)
+                ok &= (turn == 0) | inside
         d = np.maximum(d, s * s / (2.0 * a_max))
         up, cruise, down, top = _to_rest(d, s, v_max, a_max)
         time = turn + up + cruise + down
-        take_it = ok & (time < best)
+        take_it = ok & (time + rest < best - 1e-9)  # ties (to rounding) to the first
         cand = Moves(
             np.full(k, float(t0)), time, up, top, p.copy(), u, q + u * d[:, None], s, down, turn, vel.copy()
         )
         out = cand if out is None else merge(out, cand, take_it)
-        best = np.where(take_it, time, best)
+        best = np.where(take_it, time + rest, best)
     assert out is not None
     return out
 
@@ -433,46 +438,72 @@ def _turn_onto(
     a_max: float,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
     """The turn from ``vel`` onto the line to ``goal`` at speed ``s`` > 0: (u, its length T,
-    where it ends q, the distance d along u from q to the goal, converged). u is the fixed
-    point of u = (g − q(u))/|g − q(u)|, from the direction of the goal; a turn of no angle
+    where it ends q, the distance d along u from q to the goal, converged). u = (cos θ, sin θ)
+    with θ a root of F(θ) = ∠(g − q(θ)) − θ (wrapped to ±π): secant steps from the goal's
+    direction and the fixed-point step after it, a fixed-point step where the secant's is
+    undefined; converged where |F| ≤ ``TURN_TOL`` after ``TURN_STEPS``. A turn of no angle
     (|s·u − w| ≤ 10⁻⁹·|w|) is none: T = 0 and u its heading."""
-    e = goal - p
-    n = np.hypot(e[:, 0], e[:, 1])
-    u = np.where((n > 0)[:, None], e / np.where(n > 0, n, 1.0)[:, None], heading)
-    step = np.full(len(p), np.inf)
-    for _ in range(TURN_STEPS):
+
+    def unit(theta: FloatArray) -> FloatArray:
+        return np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+
+    def miss(theta: FloatArray) -> FloatArray:
+        u = unit(theta)
         turn = np.hypot(*(u * s[:, None] - vel).T) / a_max
-        q = p + (vel + u * s[:, None]) * (turn / 2.0)[:, None]
-        delta = goal - q
-        d = np.hypot(delta[:, 0], delta[:, 1])
-        new = np.where((d > 0)[:, None], delta / np.where(d > 0, d, 1.0)[:, None], u)
-        step = np.hypot(*(new - u).T)
-        u = new
+        delta = goal - (p + (vel + u * s[:, None]) * (turn / 2.0)[:, None])
+        phi = np.where(np.hypot(*delta.T) > 0, np.arctan2(delta[:, 1], delta[:, 0]), theta)
+        return np.asarray(np.angle(np.exp(1j * (phi - theta))))
+
+    e = goal - p
+    direction = np.where((np.hypot(*e.T) > 0)[:, None], e, heading)
+    x0 = np.arctan2(direction[:, 1], direction[:, 0])
+    f0 = miss(x0)
+    x1 = x0 + f0
+    f1 = miss(x1)
+    for _ in range(TURN_STEPS):
+        den = f1 - f0
+        secant = np.abs(den) > 1e-300
+        x2 = np.where(secant, x1 - f1 * (x1 - x0) / np.where(secant, den, 1.0), x1 + f1)
+        x0, f0 = x1, f1
+        x1 = np.where(np.abs(f1) > 0, x2, x1)  # a root found stays
+        f1 = miss(x1)
+    u = unit(x1)
     dv = np.hypot(*(u * s[:, None] - vel).T)
     none = dv <= 1e-9 * v0
     u = np.where(none[:, None], heading, u)
     turn = np.where(none, 0.0, dv / a_max)
     q = p + (vel + u * s[:, None]) * (turn / 2.0)[:, None]
     d = np.einsum("kc,kc->k", goal - q, u)
-    return u, turn, q, d, np.asarray(step <= TURN_TOL)
+    return u, turn, q, d, np.asarray(np.abs(f1) <= TURN_TOL)
 
 
-def _arc_inside(
+def _brakes_inside(
     p: FloatArray,
     w: FloatArray,
     acc: FloatArray,
     turn: FloatArray,
-    margin: FloatArray,
+    top: FloatArray,
+    a_max: float,
     region: tuple[float, float],
 ) -> NDArray[np.bool_]:
-    """Whether each arc p + w·x + acc·x²/2, x ∈ [0, turn], stays ``margin`` inside the region."""
+    """Whether braking straight on at ``a_max`` from anywhere on each arc x(t) = p + w·t +
+    acc·t²/2, t ∈ [0, turn], at speeds ≤ ``top``, stops inside the region. The stop, x + v·|v|/(2a),
+    is per coordinate at least x_c + min(v_c, 0)·top/(2a) and at most x_c + max(v_c, 0)·top/(2a):
+    piecewise quadratics in t, broken where v_c = 0, whose extremes lie at the ends, the break
+    and t = −w_c/acc_c − top/(2a), all checked."""
     ok = np.ones(len(p), dtype=bool)
+    lag = top / (2.0 * a_max)
     for c in range(2):
         pc, wc, ac = p[:, c], w[:, c], acc[:, c]
-        x = np.clip(-wc / np.where(ac != 0, ac, np.inf), 0.0, turn)  # where this coordinate turns back
-        ends = [pc, pc + wc * turn + 0.5 * ac * turn**2, pc + wc * x + 0.5 * ac * x**2]
-        lo, hi = np.minimum.reduce(ends), np.maximum.reduce(ends)
-        ok &= (lo >= margin) & (hi <= float(region[c]) - margin)
+        still = -wc / np.where(ac != 0, ac, np.inf)  # where v_c = 0 (never, without acceleration)
+        points = [np.zeros_like(turn), turn, still, still - lag, still + lag]
+        lo, hi = np.full(len(p), np.inf), np.full(len(p), -np.inf)
+        for x in points:
+            x = np.clip(np.where(np.isfinite(x), x, 0.0), 0.0, turn)
+            pos, v = pc + wc * x + 0.5 * ac * x * x, wc + ac * x
+            lo = np.minimum(lo, pos + np.minimum(v, 0.0) * lag)
+            hi = np.maximum(hi, pos + np.maximum(v, 0.0) * lag)
+        ok &= (lo >= 0.0) & (hi <= float(region[c]))
     return ok
 
 

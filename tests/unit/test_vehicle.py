@@ -612,12 +612,24 @@ def test_a_short_trip_is_a_triangle_and_a_moving_uav_turns_onto_the_line_to_its_
     m = trip_moves(np.zeros((1, 2)), east, np.array([[50.0, 30.0]]), 0.0, V, A)
     assert m.end[0] == pytest.approx([50.0, 30.0]) and m.v0[0] == V
     assert 0.0 < m.turn[0] < 2.4 and m.duration[0] < 2.4 * 3 + (math.hypot(35.6, 30.0) - 28.8) / V - 2.0
-    # a goal 20 m to its side: a turn at 12 m/s would swing it too wide; it turns at half its
-    # speed (6 m/s) and gets there in 6.35 s, where braking first (to (14.4, 0), then a
-    # triangle over |(−14.4, 20)| = 24.64 m, 2·√(24.64/5)) takes 2.4 + 4.44 = 6.84 s
+    # a goal 20 m to its side: a turn at 12 m/s would swing it too wide; it turns slower (at
+    # ¾ of V_max) and gets there in 6.28 s, where braking first (to (14.4, 0), then a triangle
+    # over |(−14.4, 20)| = 24.64 m, 2·√(24.64/5)) takes 2.4 + 4.44 = 6.84 s
     m = trip_moves(np.zeros((1, 2)), east, np.array([[0.0, 20.0]]), 0.0, V, A)
-    assert m.v0[0] == 6.0 and m.end[0] == pytest.approx([0.0, 20.0])
-    assert m.duration[0] < 2.4 + 2.0 * math.sqrt(math.hypot(14.4, 20.0) / 5.0) - 0.4
+    assert m.v0[0] < V and m.end[0] == pytest.approx([0.0, 20.0])
+    assert m.duration[0] < 2.4 + 2.0 * math.sqrt(math.hypot(14.4, 20.0) / 5.0) - 0.5
+    # a goal 14.9 m ahead and a little to the side, nearer than it can stop at 12 m/s: a turn
+    # down to 6 m/s onto the line to it arrives in 2.48 s (the turn's line found where plain
+    # fixed-point steps on it converge too slowly, and braking first would win, in 3.64 s)
+    m = trip_moves(
+        np.array([[401.008, 245.858]]),
+        np.array([[11.0961, 4.5692]]),
+        np.array([[415.475, 249.788]]),
+        0.0,
+        V,
+        A,
+    )
+    assert m.v0[0] == 6.0 and m.duration[0] == pytest.approx(2.481, abs=1e-3)
     # a goal behind it: it decelerates through 0 at (14.4, 0) and comes back at speed, past
     # its start at 4.8 s, to rest at (−20, 0): 4.8 + (20 − 14.4)/12 + 2.4 = 7.667 s
     m = trip_moves(np.zeros((1, 2)), east, np.array([[-20.0, 0.0]]), 0.0, V, A)
@@ -634,15 +646,20 @@ def test_a_short_trip_is_a_triangle_and_a_moving_uav_turns_onto_the_line_to_its_
     m = trip_moves(np.array([[100.0, 5.0]]), east, np.array([[300.0, 5.0]]), 0.0, V, A, (120.0, 50.0))
     assert m.end[0] == pytest.approx([120.0, 5.0])
     assert m.duration[0] == pytest.approx(5.6 / 12.0 + 2.4)
-    # 5 m from the edge, nearer than it takes to stop from 12 m/s (14.4 m): no turn at speed
-    # (braking from the arc could leave the region); it brakes to (114.4, 5), then sets off
-    m = trip_moves(np.array([[100.0, 5.0]]), east, np.array([[150.0, 100.0]]), 0.0, V, A, (1000.0, 1000.0))
+    # flying south at 12 m/s, 15.4 m from the low edge (its brake takes 14.4 m), a goal north-east
+    # of it: a turn at any speed needs less than a_max to stop southward, and would take it
+    # past the edge; it brakes straight to (100, 1), then flies the 49.41 m to the goal from rest
+    south = np.array([[0.0, -V]])
+    goal = np.array([[140.0, 30.0]])
+    m = trip_moves(np.array([[100.0, 15.4]]), south, goal, 0.0, V, A, (1000.0, 1000.0))
     assert m.v0[0] == 0.0 and m.turn[0] == pytest.approx(2.4)
-    assert m.position(2.4)[0] == pytest.approx([114.4, 5.0])
-    assert m.duration[0] == pytest.approx(3 * 2.4 + (math.hypot(35.6, 95.0) - 28.8) / V)
-    # …and without a region the same UAV turns at speed
-    m = trip_moves(np.array([[100.0, 5.0]]), east, np.array([[150.0, 100.0]]), 0.0, V, A)
-    assert m.v0[0] == V
+    assert m.position(2.4)[0] == pytest.approx([100.0, 1.0])
+    assert m.duration[0] == pytest.approx(3 * 2.4 + (math.hypot(40.0, 29.0) - 28.8) / V)
+    # …without a region it turns at speed; and so it does 5 m from the edge flying along it,
+    # for a goal away from the edge (every brake from the turn stops inside)
+    assert trip_moves(np.array([[100.0, 15.4]]), south, goal, 0.0, V, A).v0[0] > 0.0
+    m = trip_moves(np.array([[100.0, 5.0]]), east, np.array([[150.0, 100.0]]), 0.0, V, A, (1000.0, 1000.0))
+    assert m.v0[0] == V and m.end[0] == pytest.approx([150.0, 100.0])
 
 
 def test_braking_and_the_acceleration_never_exceed_a_max():
@@ -663,20 +680,29 @@ def test_braking_and_the_acceleration_never_exceed_a_max():
     goal = rng.uniform(0, 300, (n, 2))
     m = trip_moves(p, vel, goal, 0.0, V, A, (300.0, 300.0))
     assert np.sum(m.turn > 0) >= 10  # turns at speed among them
+    xs, _ = _check_trips(m, vel, 300.0)
+    assert xs[-1] == pytest.approx(goal, abs=1e-6)  # at its goal
+
+
+def _check_trips(m, vel, size):
+    """The bounds and the consistency of trips in a square region (sampled every 10 ms over 40 s):
+    V ≤ V_max, |Δv| ≤ a_max·Δt, the speed they had at the start, at rest at their end, inside,
+    braking from every instant stopping inside, the velocity the positions' derivative and
+    the path the integral of the speed. Returns the positions and speeds."""
     dt = 1e-2
     t = np.arange(0.0, 40.0 + dt / 2, dt)
-    xs = np.stack([m.position(x) for x in t])  # (T, 50, 2)
+    xs = np.stack([m.position(x) for x in t])  # (T, K, 2)
     vs = np.stack([m.velocity(x) for x in t])
     s = np.hypot(vs[..., 0], vs[..., 1])
     assert s.max() <= V + 1e-9
     assert np.all(np.hypot(*np.moveaxis(np.diff(vs, axis=0), -1, 0)) <= A * dt + 1e-9)  # |Δv| ≤ a_max·dt
     assert s[0] == pytest.approx(np.hypot(vel[:, 0], vel[:, 1]))  # the speed it had
-    assert xs[-1] == pytest.approx(goal, abs=1e-6) and np.all(s[-1] == 0.0)  # at rest at its goal
-    assert np.all((xs >= 0.0) & (xs <= 300.0))  # inside the region all the way
+    assert xs[-1] == pytest.approx(m.end, abs=1e-9) and np.all(s[-1] == 0.0)  # at rest at its end
+    assert np.all((xs >= -1e-9) & (xs <= size + 1e-9))  # inside the region all the way (to rounding)
     # and from every instant braking straight on stops inside it (what the engine does to a
     # moving UAV that loses its goal, or reaches its reserve)
     stops = xs + vs * (s / (2.0 * A))[..., None]
-    assert np.all((stops >= -1e-9) & (stops <= 300.0 + 1e-9))
+    assert np.all((stops >= -1e-9) & (stops <= size + 1e-9))
     # the velocity is the derivative of the position (central differences), and the path's
     # length is the integral of the speed (trapezoid rule on 10 ms steps)
     mid = (xs[2:] - xs[:-2]) / (2 * dt)
@@ -684,6 +710,40 @@ def test_braking_and_the_acceleration_never_exceed_a_max():
     assert np.quantile(np.hypot(*np.moveaxis(mid - vs[1:-1], -1, 0)), 0.99) < A * dt
     path = np.hypot(*np.moveaxis(np.diff(xs, axis=0), -1, 0)).sum(axis=0)
     assert path == pytest.approx(np.trapezoid(s, t, axis=0), abs=2e-3)
+    return xs, s
+
+
+def test_a_uav_that_may_not_turn_flies_on_to_its_goals_projection_where_that_is_sooner():
+    """UAVs flying toward the low edge, 1–1.3 times the braking distance of their southward speed
+    from it, with goals ahead of them near the edge: where no turn brakes inside and flying on
+    to the goal's projection on its line (clipped to the edge, at least its brake), then from
+    rest, is sooner than braking first, the trip is straight on and stops there."""
+    from netsim.vehicle.motion import travel_time, trip_moves
+
+    rng = np.random.default_rng(1)
+    n = 400
+    vel = rng.uniform(-12, 12, (n, 2))
+    vel *= np.minimum(1.0, V / np.hypot(*vel.T))[:, None]
+    vel[:, 1] = -np.abs(vel[:, 1])
+    speed = np.hypot(*vel.T)
+    p = np.c_[rng.uniform(50, 250, n), -vel[:, 1] * speed / (2 * A) * rng.uniform(1.0, 1.3, n)]
+    goal = np.clip(p + vel * rng.uniform(2, 20, (n, 1)) + rng.normal(0, 10, (n, 2)), 0.0, 300.0)
+    m = trip_moves(p, vel, goal, 0.0, V, A, (300.0, 300.0))
+    _check_trips(m, vel, 300.0)
+    on = np.hypot(*(m.end - goal).T) > 1e-6
+    assert on.sum() >= 3
+    heading = vel[on] / speed[on, None]
+    ahead = np.einsum("kc,kc->k", goal[on] - p[on], heading)
+    edge = -p[on, 1] / heading[:, 1]  # they fly south: the low edge comes first or at all
+    side = np.where(heading[:, 0] > 0, (300.0 - p[on, 0]) / heading[:, 0], -p[on, 0] / heading[:, 0])
+    d = np.maximum(np.minimum(ahead, np.minimum(edge, side)), speed[on] ** 2 / (2 * A))
+    assert m.end[on] == pytest.approx(p[on] + heading * d[:, None], abs=1e-9)
+    assert np.all(m.turn[on] == 0.0)
+    # …sooner than braking first: the brake, then from rest to the goal
+    stop = p[on] + vel[on] * (speed[on] / (2 * A))[:, None]
+    first = speed[on] / A + travel_time(np.hypot(*(goal[on] - stop).T), np.zeros(on.sum()), V, A)
+    then = travel_time(np.hypot(*(goal[on] - m.end[on]).T), np.zeros(on.sum()), V, A)
+    assert np.all(m.duration[on] + then < first)
 
 
 def test_travel_time_by_hand():
