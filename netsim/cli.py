@@ -15,6 +15,7 @@ import sys  # noqa: E402
 from collections.abc import Iterator  # noqa: E402
 from contextlib import contextmanager  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import NoReturn  # noqa: E402
 
 import click  # noqa: E402
 
@@ -82,20 +83,32 @@ def main(argv: list[str] | None = None) -> None:
         click.echo("netsim: aborted", err=True)
         sys.exit(1)
     except signals.Interrupted as stop:
-        signals.acknowledge()
-        click.echo("netsim: interrupted", err=True)
-        sys.exit(stop.code)
+        _interrupted(stop)
     except MemoryError:  # a limit below the estimate (ulimit, a container) or a full machine
         click.echo(
             "netsim: out of memory: an allocation was refused (`netsim validate` estimates the peak)",
             err=True,
         )
         sys.exit(EXIT_OUT_OF_MEMORY)
+    except Exception as exc:
+        # Python may wrap the signal's Interrupted in an error of its own: one that lands in a
+        # class body during a command's lazy imports comes back as a RuntimeError ("Error calling
+        # __set_name__"); seen as a traceback and exit 1 after a SIGTERM at start-up
+        wrapped = signals.interruption(exc)
+        if wrapped is None:
+            raise
+        _interrupted(wrapped)
     finally:  # the work is done and its files are whole: later signals do not change the exit code
         signals.ignore()
         library.removeHandler(warnings)
         library.propagate = propagate
     sys.exit(code if isinstance(code, int) else 0)
+
+
+def _interrupted(stop: signals.Interrupted) -> NoReturn:
+    signals.acknowledge()
+    click.echo("netsim: interrupted", err=True)
+    sys.exit(stop.code)
 
 
 MAX_MEMORY = click.option(

@@ -66,6 +66,7 @@ from netsim.analysis.compare import (
 )
 from netsim.analysis.summary import ROWS
 from netsim.errors import OutputError
+from netsim.signals import critical
 
 LEGEND = (
     "paired by seed, d = value - baseline; baseline: its mean; t CI: 95 % Student-t interval of "
@@ -235,13 +236,15 @@ def _write_plot(
     else:
         fig = _points(plt, mine, by, baseline, label, unit)
     try:
-        fd, tmp = tempfile.mkstemp(dir=plot.parent, prefix=f".{plot.name}.", suffix=".tmp")
-        os.close(fd)
+        tmp = None
         try:
+            with critical():  # a signal meanwhile waits until `tmp` is assigned: it is removed
+                fd, tmp = tempfile.mkstemp(dir=plot.parent, prefix=f".{plot.name}.", suffix=".tmp")
+                os.close(fd)
             fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
             os.replace(tmp, plot)
         finally:
-            if os.path.exists(tmp):
+            if tmp is not None and os.path.exists(tmp):
                 os.unlink(tmp)
     except OSError as exc:
         raise OutputError(f"{plot}: cannot write the plot: {exc.strerror or exc}") from None

@@ -18,7 +18,7 @@ from netsim.engine import RunResult, Simulation, World, build_world
 from netsim.errors import ConfigError, OutputError
 from netsim.outputs import free_name
 from netsim.record.sink import NullSink, Sink
-from netsim.signals import Interrupted, acknowledge, interruptible, interruption, shielded
+from netsim.signals import Interrupted, acknowledge, critical, interruptible, interruption, shielded
 
 
 def default_log_path(loaded: LoadedScenario) -> Path:
@@ -96,6 +96,17 @@ def look_ahead(sc: Scenario) -> str:
     return f" (look-ahead {h} slots{', auto' if setting == 'auto' else ''})"
 
 
+def _open_log(path: Path, loaded: LoadedScenario, force: bool, err: Console) -> Sink:
+    """The run's log, its partial file created (and a note for each partial log a killed run
+    left under that name)."""
+    from netsim.record.mcap_sink import McapSink
+
+    mcap = McapSink.open(path, loaded, force=force)
+    for stale in mcap.atomic.stale if mcap.atomic else ():
+        err.print(f"netsim: note: {stale} is the partial log of a run that was killed (kept)", soft_wrap=True)
+    return mcap
+
+
 def run_command(
     scenario: Path,
     seed: int | None,
@@ -132,18 +143,7 @@ def run_command(
     sink: Sink = NullSink()
     console = Console()
     err = Console(stderr=True)
-    if log_path is not None:
-        from netsim.record.mcap_sink import McapSink
-
-        mcap = McapSink.open(log_path, loaded, force=force)
-        for stale in mcap.atomic.stale if mcap.atomic else ():
-            err.print(
-                f"netsim: note: {stale} is the partial log of a run that was killed (kept)", soft_wrap=True
-            )
-        sink = mcap
     show_bar = not quiet and sys.stderr.isatty()
-    if show_bar and not kernels.cached():  # a terminal only: scripted runs keep a clean stderr
-        err.print("netsim: compiling the LoS kernels (first run after an install, ~30 s; cached after)")
 
     def stopped(stop: Interrupted) -> NoReturn:
         acknowledge()
@@ -156,6 +156,15 @@ def run_command(
     try:
         with interruptible():
             try:
+                if log_path is not None:
+                    # a signal meanwhile waits until the sink is assigned, so that stopped() closes
+                    # it whole (a SIGTERM just after its partial file appeared once left that behind)
+                    with critical():
+                        sink = _open_log(log_path, loaded, force, err)
+                if show_bar and not kernels.cached():  # a terminal only: scripted runs keep a clean stderr
+                    err.print(
+                        "netsim: compiling the LoS kernels (first run after an install, ~30 s; cached after)"
+                    )
                 try:
                     result = _simulate(world, sink, sc, show_bar, err, reproducible)
                 except SystemError as exc:  # a signal inside a compiled kernel comes back as this

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import IO
 
 from netsim.errors import OutputError
+from netsim.signals import critical
 
 MAX_PARTIALS = 100  # NAME.partial, NAME.1.partial, ... NAME.99.partial
 
@@ -161,12 +162,14 @@ def write_atomic(
 ) -> Path:
     """``data`` as the file ``path``, through :class:`AtomicFile`: whole or not at all, never
     over an input, nor over an existing file unless ``force``."""
-    out = AtomicFile(path, inputs, force=force, what=what)
+    out: AtomicFile | None = None
     try:
+        with critical():  # a signal meanwhile waits until `out` is assigned: its partial is removed
+            out = AtomicFile(path, inputs, force=force, what=what)
         out.stream.write(data)
         return out.commit()
     except BaseException:
-        if not out.committed:
+        if out is not None and not out.committed:
             out.abandon()
             out.partial.unlink(missing_ok=True)
         raise

@@ -22,7 +22,7 @@ from typing import Any
 from netsim.errors import NetsimError, printable
 from netsim.log.reader import open_log
 from netsim.outputs import AtomicFile, free_name
-from netsim.signals import Interrupted, acknowledge, interruptible
+from netsim.signals import Interrupted, acknowledge, critical, interruptible
 from replay.convert import save_rrd
 
 
@@ -91,23 +91,29 @@ def replay_command(
     else:  # beside the log, never over it nor over an earlier recording
         beside = log.with_suffix(".rrd")
         target = free_name(beside if beside.resolve() != log.resolve() else log.with_name(log.name + ".rrd"))
-    out = AtomicFile(target, [log], force=force, what="recording")
+    out: AtomicFile | None = None
     try:
         with interruptible():
+            with critical():  # a signal meanwhile waits until `out` is assigned, so the partial is named
+                out = AtomicFile(target, [log], force=force, what="recording")
             save_rrd(run, out.partial)
             out.commit()
     except Interrupted as stop:
         acknowledge()
-        if out.committed:  # swallowed while writing, raised once the recording was whole
+        if out is None:  # before the partial file was created: nothing written
+            print("netsim: interrupted", file=sys.stderr)
+        elif out.committed:  # swallowed while writing, raised once the recording was whole
             print(f"netsim: interrupted; the recording is whole: {target}", file=sys.stderr)
         else:
             print(f"netsim: interrupted; the recording so far is in {out.abandon()}", file=sys.stderr)
         return stop.code
     except OSError as exc:
-        out.abandon()
+        if out is not None:
+            out.abandon()
         raise ReplayError(f"{target}: cannot write the recording: {exc.strerror or exc}") from None
     except NetsimError:  # a malformed message, found as the log is streamed: no recording
-        out.abandon().unlink(missing_ok=True)
+        if out is not None:
+            out.abandon().unlink(missing_ok=True)
         if scratch is not None:
             shutil.rmtree(scratch, ignore_errors=True)
         raise

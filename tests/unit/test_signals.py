@@ -416,3 +416,90 @@ def test_a_run_that_swallowed_its_signal_says_where_its_whole_log_is(tmp_path):
     assert out.stderr.strip().endswith(f"netsim: interrupted; log finished up to the interruption: {log}")
     assert out.stdout == ""
     assert len(open_log(log).messages["/ue/state"]) == 6  # 3 s of 0.5 s ticks: all of them
+
+
+_OPENED = """
+import os, signal, sys, time
+import netsim.cli
+from netsim.record.mcap_sink import McapSink
+import replay.app as app
+
+real_open, real_file = McapSink.open, app.AtomicFile
+
+def signalled():  # a SIGTERM the moment the partial file exists, before anyone holds it
+    os.kill(os.getpid(), signal.SIGTERM)
+    time.sleep(0.2)
+
+def opened(path, loaded, force=False):
+    sink = real_open(path, loaded, force)
+    signalled()
+    return sink
+
+def made(*args, **kwargs):
+    out = real_file(*args, **kwargs)
+    signalled()
+    return out
+
+McapSink.open = opened
+app.AtomicFile = made
+netsim.cli.main(sys.argv[1:])
+"""
+
+
+def test_a_signal_just_after_the_partial_file_appears_leaves_no_stray_partial(tmp_path):
+    """The log's partial file was created before the run's signal scope: a SIGTERM in between
+    exited 143 and left ``r.mcap.partial`` behind, unnamed (seen once in CI). Now the log is
+    closed whole; a recording is named as the recording so far."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from netsim.log.reader import open_log
+
+    urban = Path(__file__).resolve().parents[2] / "scenarios" / "urban.toml"
+    log, rrd = tmp_path / "r.mcap", tmp_path / "r.rrd"
+
+    def netsim(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [sys.executable, "-c", _OPENED, *args], capture_output=True, text=True, timeout=300
+        )
+
+    out = netsim("run", str(urban), "--duration", "3", "--out", str(log), "-q")
+    assert out.returncode == 143, out.stderr
+    assert out.stderr.strip() == f"netsim: interrupted; log finished up to the interruption: {log}"
+    assert not list(tmp_path.glob("*.partial")) and not open_log(log).truncated
+    out = netsim("replay", str(log), "--save", str(rrd))
+    assert out.returncode == 143, out.stderr
+    said = out.stderr.strip()
+    assert said.startswith("netsim: interrupted; the recording so far is in "), said
+    assert Path(said.rsplit(" ", 1)[1]).exists() and not rrd.exists()
+
+
+_WRAPPED = """
+import os, signal, time
+import netsim.cli
+import netsim.cli_run
+
+class Field:  # a signal inside __set_name__ comes back as a RuntimeError caused by it
+    def __set_name__(self, owner, name):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.2)
+
+def importing(*args, **kwargs):  # a lazy import that defines a class, cut by the signal
+    class Plan:
+        candidates = Field()
+
+netsim.cli_run.run_command = importing
+netsim.cli.main(["run", "any.toml"])
+"""
+
+
+def test_a_signal_that_python_wraps_in_another_error_is_still_a_signal():
+    """A SIGTERM during a command's lazy imports landed in a dataclass's ``__set_name__``:
+    Python raised RuntimeError from the Interrupted, and the command printed a traceback and
+    exited 1 (seen in CI). It is an interruption: one line, exit 143."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _WRAPPED], capture_output=True, text=True, timeout=60)
+    assert (out.returncode, out.stderr.strip()) == (143, "netsim: interrupted"), out.stderr
