@@ -862,7 +862,9 @@ def trip_slots(fs: FleetSnapshot, centres: FloatArray, dist: FloatArray, slack: 
     """τ_js with trips (a_max finite): the slots before UAV j, flying its trip
     (:func:`netsim.vehicle.motion.trip_moves`, turning at speed where that is faster) to rest
     at the point R − ρ_s short of c_s on the line from where it is, ends a slot there, less
-    one (at least 0): conservative, as it need not stop there."""
+    one (at least 0): conservative, as it need not stop there. A trip that stops short of that
+    point (flying on to its projection, near an edge where it may not turn) is timed on to it,
+    from rest."""
     k, n = dist.shape
     e = (centres[None, :, :] - fs.uav_pos[:, None, :]) / np.maximum(dist, 1e-9)[..., None]
     aim = centres[None, :, :] - e * np.minimum(slack[None, :], dist)[..., None]
@@ -870,7 +872,10 @@ def trip_slots(fs: FleetSnapshot, centres: FloatArray, dist: FloatArray, slack: 
         np.repeat(fs.uav_pos, n, 0), np.repeat(fs.uav_vel, n, 0), aim.reshape(-1, 2), 0.0,
         fs.max_speed_mps, fs.max_accel_mps2, fs.region_m,
     )  # fmt: skip
-    time = trip.duration.reshape(k, n)
+    left = np.hypot(*(aim.reshape(-1, 2) - trip.end).T)
+    short = left > 1e-6  # not rounding: a trip that gets there ends there to 1e-14 m
+    rest = travel_time(np.where(short, left, 0.0), np.zeros_like(left), fs.max_speed_mps, fs.max_accel_mps2)
+    time = (trip.duration + np.where(short, rest, 0.0)).reshape(k, n)
     if fs.max_speed_mps <= 0:  # it cannot fly: it never gets there
         time = np.where(dist > slack[None, :], np.inf, 0.0)
     return np.asarray(np.maximum(np.ceil(time / fs.epoch_s - 1e-9) - 1, 0))

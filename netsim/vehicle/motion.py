@@ -326,8 +326,10 @@ def trip_moves(
     (up at a_max to V_max, cruise, down at a_max; with ``region``, a stop beyond its edge is
     moved back onto it). A moving UAV first turns (:func:`turning_trips`): the fastest of
     turning onto the line to its goal at its own speed, at V_max or at 3/4, 1/2 or 1/4 of it,
-    or braking to rest and setting off from there. The move may outlast the slot: the next slot's move
-    starts from where it is then, as it is."""
+    braking to rest and setting off from there, or flying on to the goal's projection on its
+    line and stopping there (near an edge, where no turn may; such a move ends short of the
+    goal). The move may outlast the slot: the next slot's move starts from where it is then,
+    as it is."""
     p = np.asarray(p, np.float64)
     vel = np.asarray(vel, np.float64)
     if v_max <= 0:  # it cannot fly: it stops

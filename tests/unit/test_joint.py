@@ -745,14 +745,15 @@ def test_make_fleet_planner_kinds():
 # -- energy-aware planning (planner.energy_weight): the solvers against brute force -----------------
 
 
-def _lex_brute_force(fs, tabs):
+def _lex_brute_force(fs, tabs, separated=_separated):
     """The lexicographic optimum by enumeration, tier by tier as a tuple: (covered, served,
     eMBB T less Σ λ·E(z_j) as throughput), each choice's association by a Hungarian assignment
-    over l copies of each UAV with the three tiers' own weights."""
+    over l copies of each UAV with the three tiers' own weights; ``separated(fs, tabs,
+    choice)`` says which choices keep the separation."""
     n, k, cap = fs.users, fs.uavs, fs.antennas
     best = None
     for choice in product(*(range(len(t.cells)) for t in tabs)):
-        if not _separated(fs, tabs, choice):
+        if not separated(fs, tabs, choice):
             continue
         # for a fixed choice, tiers 1–3 of the assignment by exact integer-scaled weights
         ids = sorted({int(i) for t in tabs for i in t.users})
@@ -859,6 +860,100 @@ def _trips(fs, **changes):
     return dataclasses.replace(fs, max_speed_mps=12.0, max_accel_mps2=5.0, **changes)
 
 
+def _sampled_gaps(fs, tabs, dt=0.002):
+    """Per pair of UAVs, the least distance of every pair of their candidates, sampled every
+    ``dt`` over the slot and over both braking to rest after it, less the distance they must
+    keep (min(sep, their distance now)); by an independent route: positions from the moves'
+    own state, the velocity at the slot's end by a finite difference of them, and the brake
+    after by hand (straight on at a_max to rest)."""
+    from netsim.planning.joint import slot_candidates
+
+    t0, t1, acc = fs.time_s, fs.time_s + fs.epoch_s, fs.max_accel_mps2
+    ts = np.arange(t0, t1, dt)
+    paths = []
+    for j, tab in enumerate(tabs):
+        moves = tab.moves if tab.moves is not None else slot_candidates(fs, j, tab.cells)
+        during = moves.state(ts[:, None])[0]  # (T, C, 2)
+        end = moves.state(np.array([[t1]]))[0][0]
+        vel = (end - moves.state(np.array([[t1 - 1e-6]]))[0][0]) / 1e-6
+        speed = np.hypot(vel[:, 0], vel[:, 1])
+        u = np.divide(vel, speed[:, None], out=np.zeros_like(vel), where=speed[:, None] > 1e-6)
+        s = np.minimum(np.arange(0.0, 12.0 / acc + 2 * dt, dt)[:, None], speed / acc)  # (S, C)
+        after = end + u * (speed * s - 0.5 * acc * s * s)[..., None]
+        paths.append(np.concatenate([during, end[None], after]))
+    gaps = {}
+    for a, b in product(range(fs.uavs), repeat=2):
+        if a < b:
+            delta = paths[a][:, :, None, :] - paths[b][:, None, :, :]
+            need = min(fs.min_separation_m, float(np.hypot(*(fs.uav_pos[a] - fs.uav_pos[b]))))
+            gaps[(a, b)] = np.hypot(delta[..., 0], delta[..., 1]).min(axis=0) - need
+    return gaps
+
+
+def _sampled_separation(gaps, margin):
+    """The separation test of a choice by :func:`_sampled_gaps`: every pair of its candidates
+    at least ``margin`` beyond what it must keep, or both the pair's first candidates."""
+
+    def separated(fs, tabs, choice):
+        return all(
+            (choice[a], choice[b]) == (0, 0) or g[choice[a], choice[b]] >= margin
+            for (a, b), g in gaps.items()
+        )
+
+    return separated
+
+
+def test_the_exact_solver_with_trips_equals_brute_force_over_sampled_paths():
+    """With bounded acceleration (trips, brakes, a moving UAV's stops on its line), the
+    separation is checked on the moves' paths (``least_distance``, pieces of quartics), not by
+    the closed form of straight moves: on random small fleets, some UAVs moving, some
+    relocating, slots starting at 0 and later, the conflicts agree with dense sampling
+    wherever sampling can tell (±5 cm), and the exact solver's choice is the lexicographic
+    optimum by enumeration over every choice sampling finds separated (both ways of reading
+    the ±5 cm)."""
+    from netsim.vehicle.motion import slot_reach
+
+    rng = np.random.default_rng(1717)
+    done = moving = relocating = 0
+    while done < 30:
+        fs = random_fleet(rng)
+        speed = np.where(rng.random(fs.uavs) < 0.6, rng.uniform(2.0, 12.0, fs.uavs), 0.0)
+        heading = rng.uniform(0, 2 * np.pi, fs.uavs)
+        fs = _trips(
+            fs,
+            uav_vel=np.column_stack([np.cos(heading), np.sin(heading)]) * speed[:, None],
+            uav_reach=np.full(fs.uavs, slot_reach(12.0, 5.0, 3.0)),
+            time_s=float(rng.choice([0.0, 6.0])),
+        )
+        cfg = PlannerSection(kind="joint", joint={"cell_m": 6.0, "horizon_slots": int(rng.choice([0, 6]))})
+        joint = Joint(cfg)
+        tabs, conf = joint.tables(fs)
+        if np.prod([len(t.cells) for t in tabs]) > 3_000 or all(t.moves is None for t in tabs):
+            continue
+        gaps = _sampled_gaps(fs, tabs)
+        for (a, b), gap_ab in gaps.items():
+            said = conf.get((a, b), np.zeros(gap_ab.shape, bool))
+            clear = np.abs(gap_ab) > 0.05
+            clear[0, 0] = False  # both first candidates never conflict (the fallback)
+            assert np.array_equal(said[clear], gap_ab[clear] < 0), (a, b)
+        choice = solve_exact(fs, tabs, conf)
+        assert _sampled_separation(gaps, -0.05)(fs, tabs, choice)
+        _, ve, _ = associate_at(fs, tabs, choice)
+        got = (ve.covered, ve.served, ve.embb_bps)
+        strict = _lex_brute_force(fs, tabs, _sampled_separation(gaps, 0.05))
+        loose = _lex_brute_force(fs, tabs, _sampled_separation(gaps, -0.05))
+        tscale = max([float(t.t.max()) for t in tabs if t.t.size], default=1.0) or 1.0
+        for bound, sign in ((strict, 1), (loose, -1)):  # strict ≤ the solver's ≤ loose
+            if got[:2] == bound[:2]:
+                assert sign * (got[2] - bound[2]) >= -1e-5 * tscale
+            else:
+                assert (got[:2] > bound[:2]) == (sign > 0), (got, bound)
+        moving += int(np.any(np.hypot(*fs.uav_vel.T) > 0))
+        relocating += int(any(t.relocating for t in tabs))
+        done += 1
+    assert moving >= 15 and relocating >= 3, (moving, relocating)
+
+
 def test_a_trip_must_leave_room_to_brake_before_another_uav():
     """UAV 0 at rest at (0, 100) flies a trip east (21.6 m in the slot, then 12 m/s); UAV 1 hovers
     at (45, 100), 10 m separation. Within the slot they stay 23.4 m apart, but braking after
@@ -900,6 +995,16 @@ def test_trip_slots_by_hand():
     # (100, 19.4), then from rest the 118.5 m to the point 10 m short of the centre on the line
     # from where it was: 2.4 + 2.4 + (118.5 − 28.8)/12 + 2.4 = 14.7 s, τ = 4
     assert tau[:, 0].tolist() == [3.0, 2.0, 4.0, 3.0, 4.0]
+    # 17 m from the north edge flying at it, to a set at (101.5, 398.5) (slack 0): no turn may
+    # (braking on from its arc would cross the edge), and flying on to the projection
+    # (100, 398.5) beats braking first: (15.5 − 14.4)/12 + 2.4 = 2.492 s, which alone would
+    # give τ = 0; then 1.5 m from rest, 2·√(1.5/5) = 1.095 s: 3.587 s, τ = 1
+    edge = _trips(
+        fleet([[101.5, 398.5]], [[100.0, 383.0]], reach=11.25, sep=0.0, region=(400.0, 400.0)),
+        uav_vel=np.array([[0.0, 12.0]]),
+    )
+    tau = trip_slots(edge, np.array([[101.5, 398.5]]), np.array([[float(np.hypot(1.5, 15.5))]]), np.zeros(1))
+    assert tau.tolist() == [[1.0]]
 
 
 def test_joint_sends_a_uav_on_a_trip_and_a_moving_one_without_a_goal_brakes():
