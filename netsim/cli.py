@@ -8,7 +8,9 @@ from __future__ import annotations
 
 from netsim import signals
 
-signals.install()  # before the heavy imports: a Ctrl-C from here on exits 130, not a traceback
+# before the heavy imports, signals are held until main() can catch them: a Ctrl-C from here
+# on exits 130 with one line, not a traceback
+signals.install(hold=True)
 
 import logging  # noqa: E402
 import sys  # noqa: E402
@@ -53,7 +55,22 @@ class _Warnings(logging.Handler):
 def main(argv: list[str] | None = None) -> None:
     """The ``netsim`` command. SIGINT / SIGTERM at any point exit 130 / 143 with one line;
     the commands that write files finish them first."""
-    signals.install()
+    try:
+        signals.install()
+        signals.release()  # a signal held since this module's imports is raised here
+        _main(argv)
+    except signals.Interrupted as stop:  # a first signal in _main's own handlers or clean-up
+        signals.ignore()
+        _interrupted(stop)
+    except Exception as exc:  # the same, wrapped by Python in an error of its own (see _main)
+        wrapped = signals.interruption(exc)
+        if wrapped is None:
+            raise
+        signals.ignore()
+        _interrupted(wrapped)
+
+
+def _main(argv: list[str] | None) -> None:
     library, warnings = logging.getLogger("netsim"), _Warnings(logging.WARNING)
     library.addHandler(warnings)
     propagate, library.propagate = library.propagate, False

@@ -82,13 +82,15 @@ def sweep_command(
         acknowledge()
         err.print(
             f"netsim: interrupted; finished runs are in {out / 'results.csv'} "
-            f"(and results.parquet); run the same command again to resume"
+            f"(and results.parquet); run the same command again to resume",
+            soft_wrap=True,
         )
         return stop.code
     took = time.monotonic() - t0
     err.print(
         f"{ran} runs in {took:.1f} s ({skipped} already done, {failed} failed); results: "
-        f"{out / 'results.csv'}, {out / 'results.parquet'}"
+        f"{out / 'results.csv'}, {out / 'results.parquet'}",
+        soft_wrap=True,
     )
     # a table is the product: never squeezed to 80 columns when stdout is a file or a pipe
     Console(width=None if sys.stdout.isatty() else 140).print(summary_table(sw, out))

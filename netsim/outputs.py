@@ -224,13 +224,14 @@ def write_folder(
             f = partial / rel
             f.parent.mkdir(parents=True, exist_ok=True)
             f.write_bytes(data)
-        if target.exists():
-            target.rename(old)
-        partial.rename(target)
+        with critical():  # the swap and the old folder's removal whole: no stray .old- folder
+            if target.exists():
+                target.rename(old)
+            partial.rename(target)
+            shutil.rmtree(old, ignore_errors=True)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         if old.exists() and not target.exists():
             old.rename(target)
         raise
-    shutil.rmtree(old, ignore_errors=True)
     return target

@@ -188,14 +188,44 @@ def _unblock() -> set[int]:
     return {int(s) for s in signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)}
 
 
-def install() -> None:
-    """From now on SIGINT and SIGTERM raise :class:`Interrupted` (the CLI's first act)."""
+_holding = False  # install(hold=True) holds signals until release()
+
+
+def install(hold: bool = False) -> None:
+    """From now on SIGINT and SIGTERM raise :class:`Interrupted` (the CLI's first act). With
+    ``hold`` they are held instead, until :func:`release`: the CLI module's own imports run
+    before any code that could catch an Interrupted (one raised there was a traceback). A
+    signal held so far stays held."""
+    global _depth, _holding, _pending
+    kept = _pending if _holding else None
+    if hold and not _holding:
+        _depth += 1
+        _holding = True
     _reset()
+    _pending = kept
     _watchdog.start()
     sys.unraisablehook = _unraisable
     for s in SIGNALS:
         signal.signal(s, _raise)
     _unblock()
+
+
+def release() -> None:
+    """End the hold of ``install(hold=True)``: a signal that came meanwhile is raised now."""
+    global _depth, _holding
+    if not _holding:
+        return
+    _holding = False
+    _depth -= 1
+    _raise_held()
+
+
+def _raise_held() -> None:
+    """Raise the signal held in a section that has just ended, if it was the outermost."""
+    global _pending
+    if _depth == 0 and _pending is not None and not _stopping:
+        signum, _pending = _pending, None
+        raise _interrupt(signum)
 
 
 def ignore() -> None:
@@ -217,6 +247,7 @@ def interruptible() -> Iterator[None]:
     before = unacknowledged()
     if before is not None:
         raise before
+    release()  # a hold since the CLI's import ends where a scope begins (its signal raised here)
     _reset()
     _watchdog.start()
     old = {s: signal.signal(s, _raise) for s in SIGNALS}
@@ -241,15 +272,13 @@ def interruptible() -> Iterator[None]:
 @contextmanager
 def critical() -> Iterator[None]:
     """A section no signal cuts: one that arrives is raised as :class:`Interrupted` at its end."""
-    global _depth, _pending
+    global _depth
     _depth += 1
     try:
         yield
     finally:
         _depth -= 1
-    if _depth == 0 and _pending is not None and not _stopping:
-        signum, _pending = _pending, None
-        raise _interrupt(signum)
+    _raise_held()
 
 
 class Held:

@@ -83,24 +83,30 @@ def replay_command(
     run = open_log(log, stream=True)
     t0 = time.perf_counter()
     scratch: Path | None = None  # a folder of ours, removed when the server stops
-    if save is not None:
-        target = save
-    elif serve or spawn or has_display():
-        scratch = Path(tempfile.mkdtemp(prefix="netsim-replay-"))
-        target = scratch / f"{log.stem}.rrd"
-    else:  # beside the log, never over it nor over an earlier recording
-        beside = log.with_suffix(".rrd")
-        target = free_name(beside if beside.resolve() != log.resolve() else log.with_name(log.name + ".rrd"))
+    target = save if save is not None else log.with_suffix(".rrd")
     out: AtomicFile | None = None
     try:
         with interruptible():
-            with critical():  # a signal meanwhile waits until `out` is assigned, so the partial is named
+            # what is made here is named or removed below: a signal meanwhile waits until then
+            with critical():
+                if save is None and (serve or spawn or has_display()):
+                    scratch = Path(tempfile.mkdtemp(prefix="netsim-replay-"))
+                    target = scratch / f"{log.stem}.rrd"
+                elif save is None:  # beside the log, never over it nor over an earlier recording
+                    beside = target if target.resolve() != log.resolve() else log.with_name(log.name + ".rrd")
+                    target = free_name(beside)
                 out = AtomicFile(target, [log], force=force, what="recording")
             save_rrd(run, out.partial)
-            out.commit()
+            with critical():  # whole, so that the message below names the file that is there
+                out.commit()
     except Interrupted as stop:
         acknowledge()
-        if out is None:  # before the partial file was created: nothing written
+        if scratch is not None:  # a recording to serve or view, in a folder of ours: it goes
+            if out is not None:
+                out.abandon()
+            shutil.rmtree(scratch, ignore_errors=True)
+            print("netsim: interrupted", file=sys.stderr)
+        elif out is None:  # before the partial file was created: nothing written
             print("netsim: interrupted", file=sys.stderr)
         elif out.committed:  # swallowed while writing, raised once the recording was whole
             print(f"netsim: interrupted; the recording is whole: {target}", file=sys.stderr)

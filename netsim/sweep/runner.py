@@ -25,7 +25,7 @@ from typing import Any
 
 from netsim.analysis.summary import RunSummary
 from netsim.errors import NetsimError, OutputError, printable
-from netsim.signals import settle
+from netsim.signals import critical, interruption, settle, shielded
 from netsim.sweep.spec import Sweep, Task, point_identity
 
 METRICS = tuple(RunSummary.__dataclass_fields__)
@@ -34,10 +34,13 @@ log = logging.getLogger(__name__)
 
 
 def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
-    """Run one task and return its row; never raises (a failure is a row with its error)."""
+    """Run one task and return its row; a failure is a row with its error. An interruption
+    (SIGINT / SIGTERM in a serial sweep) is raised, and the run's partial log removed: the
+    run has no row, and is run again when the sweep resumes."""
     from netsim.config import load_scenario
     from netsim.engine import Simulation, build_world
     from netsim.record import NullSink, Sink
+    from netsim.record.mcap_sink import McapSink
 
     row = _row_head(task)
     sink: Sink = NullSink()
@@ -50,13 +53,24 @@ def run_task(task: Task, log_dir: str | None = None) -> dict[str, Any]:
             )
         world = build_world(loaded.config)
         if log_dir is not None:
-            from netsim.record.mcap_sink import McapSink
-
-            # the sweep owns its folder: a task run again replaces its own earlier attempt
-            sink = McapSink.open(Path(log_dir) / f"{task.run_id}.mcap", loaded, force=True)
+            # the sweep owns its folder: a task run again replaces its own earlier attempt, and
+            # the partial logs of attempts that were interrupted or whose worker was killed
+            with critical():
+                sink = McapSink.open(Path(log_dir) / f"{task.run_id}.mcap", loaded, force=True)
+            for stale in sink.atomic.stale if sink.atomic else ():
+                stale.unlink(missing_ok=True)
         result = Simulation(world, sink).run()  # planner wall time is always recorded
         row.update(status="ok", error="", **result.summary.as_dict())
-    except Exception as exc:  # a failed run is recorded, and the sweep goes on
+    except BaseException as exc:  # a failed run is recorded, and the sweep goes on
+        stop = interruption(exc)
+        if stop is not None or not isinstance(exc, Exception):  # not a failure: the sweep stops
+            with shielded():  # the run will be run again: its partial log goes
+                if isinstance(sink, McapSink) and sink.partial is not None:
+                    sink.abandon()
+                    sink.partial.unlink(missing_ok=True)
+            if stop is not None and stop is not exc:  # wrapped (a compiled kernel, a class body)
+                raise stop from None
+            raise
         if hasattr(sink, "abandon"):  # its log stays partial; its writing thread ends
             sink.abandon()
         msg = str(exc) if isinstance(exc, NetsimError) else f"{type(exc).__name__}: {exc}"
@@ -140,9 +154,12 @@ class Results:
     def open(self) -> None:
         try:
             self.out.mkdir(parents=True, exist_ok=True)
-            if not self.csv_path.exists():
-                with open(self.csv_path, "w", newline="") as f:
-                    csv.writer(f).writerow(self.cols)
+            if not self.csv_path.exists():  # whole or not at all: an empty file would be damaged
+                tmp = self.csv_path.with_name(self.csv_path.name + ".tmp")
+                with critical():
+                    with open(tmp, "w", newline="") as f:
+                        csv.writer(f).writerow(self.cols)
+                    tmp.replace(self.csv_path)
         except OSError as exc:
             raise OutputError(f"{self.out}: cannot write results: {exc.strerror or exc}") from None
 
@@ -157,8 +174,9 @@ class Results:
         rows = sorted(read_rows(self.csv_path).values(), key=lambda r: (int(r["point"]), int(r["seed"])))
         table = {c: [_typed(r.get(c, "")) for r in rows] for c in self.cols}
         tmp = self.parquet_path.with_suffix(".parquet.tmp")
-        pq.write_table(pa.table({c: _column(v) for c, v in table.items()}), tmp)
-        tmp.replace(self.parquet_path)
+        with critical():  # no stray .tmp: a signal meanwhile is raised once it is in place
+            pq.write_table(pa.table({c: _column(v) for c, v in table.items()}), tmp)
+            tmp.replace(self.parquet_path)
 
 
 def _cell(v: Any) -> Any:
@@ -270,8 +288,9 @@ def claim_folder(sweep: Sweep, out: Path, force_new: bool) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
         tmp = out / (DEFINITION + ".tmp")
-        tmp.write_text(json.dumps(sweep.definition(), indent=2) + "\n")
-        tmp.replace(spec)
+        with critical():  # no stray .tmp: a signal meanwhile is raised once it is in place
+            tmp.write_text(json.dumps(sweep.definition(), indent=2) + "\n")
+            tmp.replace(spec)
     except OSError as exc:
         raise OutputError(f"{out}: cannot write results: {exc.strerror or exc}") from None
 

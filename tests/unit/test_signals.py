@@ -503,3 +503,194 @@ def test_a_signal_that_python_wraps_in_another_error_is_still_a_signal():
 
     out = subprocess.run([sys.executable, "-c", _WRAPPED], capture_output=True, text=True, timeout=60)
     assert (out.returncode, out.stderr.strip()) == (143, "netsim: interrupted"), out.stderr
+
+
+_AT = """
+import importlib, json, os, signal, sys, time
+
+spec = json.loads(sys.argv[1])  # {"target": "module:attr.path", "when": ..., "match": ...}
+module, path = spec["target"].split(":")
+owner = importlib.import_module(module)
+*parents, name = path.split(".")
+for p in parents:
+    owner = getattr(owner, p)
+real = getattr(owner, name)
+left = [1]
+
+def signalled():
+    os.kill(os.getpid(), signal.SIGTERM)
+    time.sleep(0.2)
+
+def patched(*args, **kwargs):  # the first matching call: SIGTERM before or after it, or wrapped
+    hit = left[0] > 0 and spec.get("match", "") in " ".join(map(str, args))
+    if hit:
+        left[0] -= 1
+        if spec["when"] == "before":
+            signalled()
+        if spec["when"] == "wrapped":  # as Python or a library may wrap it in an error of its own
+            try:
+                signalled()
+            except BaseException as exc:
+                raise RuntimeError("wrapped") from exc
+    out = real(*args, **kwargs)
+    if hit and spec["when"] == "after":
+        signalled()
+    return out
+
+setattr(owner, name, patched)
+import netsim.cli
+netsim.cli.main(sys.argv[2:])
+"""
+
+
+def _signal_at(target: str, when: str, *argv: str, match: str = "", env=None):
+    """``netsim ARGV`` in a subprocess with a SIGTERM at the first call of ``target`` whose
+    arguments mention ``match``: before it, after it, or wrapped in a RuntimeError."""
+    import json
+    import subprocess
+    import sys
+
+    spec = json.dumps({"target": target, "when": when, "match": match})
+    return subprocess.run(
+        [sys.executable, "-c", _AT, spec, *argv], capture_output=True, text=True, timeout=300, env=env
+    )
+
+
+def _tiny_sweep(tmp_path, seeds=2, duration=3.0, grid=""):
+    from pathlib import Path
+
+    base = Path(__file__).resolve().parents[2] / "scenarios" / "paper" / "base.toml"
+    sweep = tmp_path / "s.toml"
+    head = f'[sweep]\nname = "s"\nbase = "{base}"\nseeds = {seeds}\nduration_s = {duration}\n'
+    sweep.write_text(head + '[set]\n"scenario.warmup_s" = 0.0\n' + grid)
+    return sweep
+
+
+def _leftovers(folder):
+    return sorted(
+        str(p.relative_to(folder))
+        for p in folder.rglob("*")
+        if p.name.endswith((".partial", ".tmp")) or ".old-" in p.name or ".partial-" in p.name
+    )
+
+
+def test_a_signal_in_an_error_handler_is_one_line():
+    """A first SIGTERM while the command printed a usage error came out of main()'s handler as
+    a traceback, exit 1 (a reviewer's case): it is an interruption."""
+    out = _signal_at("click:echo", "before", "run")
+    assert (out.returncode, out.stderr.strip()) == (143, "netsim: interrupted"), out.stderr
+
+
+def test_a_signal_any_code_wraps_in_another_error_is_one_line():
+    """The same as a class body's RuntimeError (Python 3.11 only), from any code that wraps it."""
+    out = _signal_at("netsim.cli_run:run_command", "wrapped", "run", "any.toml")
+    assert (out.returncode, out.stderr.strip()) == (143, "netsim: interrupted"), out.stderr
+
+
+def test_a_signal_during_the_cli_imports_is_one_line():
+    """netsim.cli installs its handlers before its imports, which run before any code that
+    could catch the Interrupted: a SIGTERM while click was imported was a traceback, exit 1
+    (2 in 40 `netsim --version` killed 30–120 ms in). Signals are held until main()."""
+    import subprocess
+    import sys
+
+    code = (
+        "import os, signal, sys, time\n"
+        "class Finder:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'click':\n"
+        "            sys.meta_path.remove(self)\n"
+        "            os.kill(os.getpid(), signal.SIGTERM)\n"
+        "            time.sleep(0.2)\n"
+        "        return None\n"
+        "sys.meta_path.insert(0, Finder())\n"
+        "from netsim.cli import main\n"
+        "main(['--version'])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert (out.returncode, out.stderr.strip(), out.stdout) == (143, "netsim: interrupted", ""), out.stderr
+
+
+def test_a_signal_as_a_sweep_writes_its_files_leaves_them_whole(tmp_path):
+    """The results file's header, the sweep's definition and the plot of `compare` are
+    written whole or not at all: a SIGTERM in the middle once left an empty results.csv
+    (every resume then refused it as damaged), a stray sweep.json.tmp, a plot's temp file."""
+    from netsim.sweep.runner import read_rows
+
+    sweep = _tiny_sweep(tmp_path, grid='[grid]\n"planner.kind" = ["paper", "hover"]\n')
+    out = tmp_path / "a"
+    r = _signal_at("csv:writer", "before", "sweep", str(sweep), "--serial", "--out", str(out))
+    assert r.returncode == 143 and _leftovers(tmp_path) == [], (r.stderr, _leftovers(tmp_path))
+    r = _signal_at("pathlib:Path.replace", "before", "sweep", str(sweep), "--serial", "--out", str(out),
+                   match="sweep.json.tmp")  # fmt: skip
+    assert r.returncode == 143 and _leftovers(tmp_path) == [], (r.stderr, _leftovers(tmp_path))
+    from tests.cli_helpers import netsim_here
+
+    done = netsim_here("sweep", str(sweep), "--serial", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert len(read_rows(out / "results.csv")) == 4
+    plot = tmp_path / "p.png"
+    r = _signal_at("tempfile:mkstemp", "after", "compare", str(out), "--plot", str(plot))
+    assert r.returncode == 143 and not plot.exists() and _leftovers(tmp_path) == [], r.stderr
+
+
+def test_an_interrupted_serial_sweep_records_no_failure_and_leaves_no_partial_log(tmp_path):
+    """A signal wrapped in another error (a compiled kernel's SystemError, a class body's
+    RuntimeError) was caught by the run's ``except Exception``: the run was recorded as
+    failed and the sweep went on. And with --keep-logs the in-flight run's partial log stayed
+    behind, unnamed. Now the sweep stops at once, the run has no row (it runs again on
+    resume) and its partial log is removed."""
+    from netsim.sweep.runner import read_rows
+
+    sweep = _tiny_sweep(tmp_path, seeds=3)
+    out = tmp_path / "w"
+    argv = ("sweep", str(sweep), "--serial", "--keep-logs", "--out", str(out))
+    r = _signal_at("netsim.engine:Simulation.run", "wrapped", *argv)
+    assert r.returncode == 143, r.stderr
+    assert "FAILED" not in r.stderr and "[2/3]" not in r.stderr, r.stderr
+    assert read_rows(out / "results.csv") == {} and _leftovers(tmp_path) == [], _leftovers(tmp_path)
+    r = _signal_at("netsim.engine:Simulation.run", "before", *argv)
+    assert r.returncode == 143 and _leftovers(tmp_path) == [], (r.stderr, _leftovers(tmp_path))
+    # a worker killed mid-run leaves its partial log and no row: the run again removes it
+    from tests.cli_helpers import netsim_here
+
+    assert netsim_here(*argv).returncode == 0
+    csv_path = out / "results.csv"
+    header, first, *rest = csv_path.read_text().splitlines(keepends=True)
+    log = next((out / "logs").glob(f"{first.split(',')[0]}*.mcap"))
+    log.rename(log.with_name(log.name + ".partial"))
+    csv_path.write_text(header + "".join(rest))
+    assert netsim_here(*argv).returncode == 0
+    assert log.exists() and _leftovers(tmp_path) == [] and len(read_rows(csv_path)) == 3
+
+
+def test_a_signal_as_an_export_or_a_replay_commits_leaves_no_stray_file(tmp_path):
+    """export-scene --force over an earlier scene left its hidden ``.NAME.old-PID`` folder
+    when the signal came as it was removed; export-trace's partial trace must go; a replay
+    whose signal came as its recording was moved into place named the partial file, gone."""
+    from pathlib import Path
+
+    from tests.cli_helpers import netsim_here
+
+    urban = str(Path(__file__).resolve().parents[2] / "scenarios" / "urban.toml")
+    scene = tmp_path / "scene"
+    assert netsim_here("export-scene", urban, "--sionna", str(scene)).returncode == 0
+    r = _signal_at("shutil:rmtree", "before", "export-scene", urban, "--sionna", str(scene), "--force",
+                   match=".old-")  # fmt: skip
+    assert r.returncode == 143 and _leftovers(tmp_path) == [], (r.stderr, _leftovers(tmp_path))
+    assert (scene / "scene.xml").exists()
+    log = tmp_path / "run.mcap"
+    assert netsim_here("run", urban, "--duration", "3", "--out", str(log), "-q").returncode == 0
+    trace = tmp_path / "t.csv"
+    r = _signal_at("os:fdopen", "after", "export-trace", str(log), "--format", "csv", "--out", str(trace))
+    assert r.returncode == 143 and not trace.exists() and _leftovers(tmp_path) == [], r.stderr
+    rrd = tmp_path / "run.rrd"
+    r = _signal_at("os:unlink", "after", "replay", str(log), "--save", str(rrd), match=".rrd.partial")
+    assert r.returncode == 143 and r.stderr.strip() == f"netsim: interrupted; the recording is whole: {rrd}"
+    assert rrd.stat().st_size > 0 and _leftovers(tmp_path) == []
+    # the folder a served replay writes its recording into goes too, if nothing was in it yet
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    env = {**os.environ, "TMPDIR": str(scratch)}
+    r = _signal_at("tempfile:mkdtemp", "after", "replay", str(log), "--serve", env=env)
+    assert (r.returncode, r.stderr.strip()) == (143, "netsim: interrupted") and not list(scratch.iterdir())
