@@ -16,6 +16,7 @@ import numpy as np
 from netsim.errors import NetsimError
 from netsim.log import open_log
 from netsim.outputs import check_output, write_atomic, write_folder
+from netsim.signals import critical
 from netsim.world.traces import SUFFIXES, WRITERS, Paths, bonnmotion_params, params_path
 
 
@@ -53,10 +54,13 @@ def export_trace_command(
         files[params_path(target)] = bonnmotion_params(paths)
     for path in files:  # both refused before either is written
         check_output(path, [log], force, "trace")
-    for path, data in files.items():
-        if path.name.endswith(".gz"):  # a .gz name is gzip, as BonnMotion and SUMO write it
-            data = gzip.compress(data, mtime=0)
-        written = write_atomic(path, data, inputs=[log], force=force, what="trace")
+    done = []
+    with critical():  # BonnMotion's pair: a signal waits until both are written
+        for path, data in files.items():
+            if path.name.endswith(".gz"):  # a .gz name is gzip, as BonnMotion and SUMO write it
+                data = gzip.compress(data, mtime=0)
+            done.append((path, write_atomic(path, data, inputs=[log], force=force, what="trace")))
+    for path, written in done:
         what = (
             f"{fmt}, {paths.x.shape[1]} users x {len(paths.t)} ticks"
             if path == target

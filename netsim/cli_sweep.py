@@ -20,7 +20,7 @@ from rich.table import Table
 
 from netsim.signals import Interrupted, acknowledge, interruptible
 from netsim.sweep import Sweep, load_sweep, run_sweep
-from netsim.sweep.runner import claim_folder, point_summaries, read_rows, scheduler_address
+from netsim.sweep.runner import claim_folder, drop_partial_logs, point_summaries, read_rows, scheduler_address
 
 EXIT_RUN_FAILED = 1
 
@@ -80,11 +80,15 @@ def sweep_command(
             ran, skipped, failed = _run(sw, out, workers, scheduler, keep_logs, serial, err, t0, force_new)
     except Interrupted as stop:
         acknowledge()
-        err.print(
-            f"netsim: interrupted; finished runs are in {out / 'results.csv'} "
-            f"(and results.parquet); run the same command again to resume",
-            soft_wrap=True,
+        dropped = drop_partial_logs(out / "logs") if keep_logs else []
+        csv_path, parquet = out / "results.csv", out / "results.parquet"
+        where = (
+            f"finished runs are in {csv_path}{' (and results.parquet)' if parquet.exists() else ''}"
+            if csv_path.exists()
+            else "no run finished"
         )
+        gone = f"; the partial logs of {len(dropped)} unfinished runs were removed" if dropped else ""
+        err.print(f"netsim: interrupted; {where}{gone}; run the same command again to resume", soft_wrap=True)
         return stop.code
     took = time.monotonic() - t0
     err.print(

@@ -70,7 +70,8 @@ def _partials(target: Path) -> list[Path]:
     return [p for n in range(MAX_PARTIALS) if (p := _partial_name(target, n)).exists()]
 
 
-def _locked_by_another(path: Path) -> bool:
+def locked_by_another(path: Path) -> bool:
+    """Does another process hold ``path``'s lock (an :class:`AtomicFile` it is writing)?"""
     try:
         fd = os.open(path, os.O_RDONLY)
     except OSError:
@@ -109,7 +110,7 @@ class AtomicFile:
             try:
                 fd = os.open(cand, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
             except FileExistsError:
-                if _locked_by_another(cand):
+                if locked_by_another(cand):
                     raise OutputError(
                         f"{self.shown}: another command is writing it now ({cand.name}); "
                         "wait for it or choose another name"

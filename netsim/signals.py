@@ -172,7 +172,9 @@ def interruption(exc: BaseException) -> Interrupted | None:
 
 def _reset() -> None:
     global _pending, _stopping, _raised
-    _pending, _stopping, _raised = None, False, None
+    if not _holding:  # a signal held since the CLI's import stays held (see install)
+        _pending = None
+    _stopping, _raised = False, None
     _watchdog.again = False
     _watchdog.disarm()
 
@@ -195,19 +197,28 @@ def install(hold: bool = False) -> None:
     """From now on SIGINT and SIGTERM raise :class:`Interrupted` (the CLI's first act). With
     ``hold`` they are held instead, until :func:`release`: the CLI module's own imports run
     before any code that could catch an Interrupted (one raised there was a traceback). A
-    signal held so far stays held."""
+    signal held so far stays held. A process that multiprocessing started (a Dask worker
+    spawned from the console script imports the CLI module as its ``__mp_main__``) is left
+    alone: no one there would ever release the hold, and it must die of its SIGTERM."""
     global _depth, _holding, _pending
-    kept = _pending if _holding else None
-    if hold and not _holding:
+    if hold and _a_child():
+        return
+    if hold and not _holding:  # a fresh hold: nothing of an earlier command's is pending
+        _pending = None
         _depth += 1
         _holding = True
     _reset()
-    _pending = kept
     _watchdog.start()
     sys.unraisablehook = _unraisable
     for s in SIGNALS:
         signal.signal(s, _raise)
     _unblock()
+
+
+def _a_child() -> bool:
+    """Is this process one that multiprocessing started? (Its children import it first.)"""
+    mp = sys.modules.get("multiprocessing")
+    return mp is not None and mp.parent_process() is not None
 
 
 def release() -> None:

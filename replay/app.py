@@ -82,7 +82,29 @@ def replay_command(
     # chunk (a warning says so)
     run = open_log(log, stream=True)
     t0 = time.perf_counter()
-    scratch: Path | None = None  # a folder of ours, removed when the server stops
+    made: list[Path] = []  # the folder of ours a served or viewed recording is written into
+    try:
+        return _replay(run, log, save, serve, spawn, port, web_port, force, t0, made)
+    finally:  # however it ends, unless handed to a viewer (it reads the recording from there)
+        for scratch in made:
+            shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _replay(
+    run: Any,
+    log: Path,
+    save: Path | None,
+    serve: bool,
+    spawn: bool,
+    port: int,
+    web_port: int,
+    force: bool,
+    t0: float,
+    made: list[Path],
+) -> int:
+    """:func:`replay_command`'s body; a scratch folder it makes is put in ``made`` (removed by
+    the caller) as it is made, and taken out when a viewer takes it over."""
+    scratch: Path | None = None
     target = save if save is not None else log.with_suffix(".rrd")
     out: AtomicFile | None = None
     try:
@@ -91,6 +113,7 @@ def replay_command(
             with critical():
                 if save is None and (serve or spawn or has_display()):
                     scratch = Path(tempfile.mkdtemp(prefix="netsim-replay-"))
+                    made.append(scratch)
                     target = scratch / f"{log.stem}.rrd"
                 elif save is None:  # beside the log, never over it nor over an earlier recording
                     beside = target if target.resolve() != log.resolve() else log.with_name(log.name + ".rrd")
@@ -104,7 +127,6 @@ def replay_command(
         if scratch is not None:  # a recording to serve or view, in a folder of ours: it goes
             if out is not None:
                 out.abandon()
-            shutil.rmtree(scratch, ignore_errors=True)
             print("netsim: interrupted", file=sys.stderr)
         elif out is None:  # before the partial file was created: nothing written
             print("netsim: interrupted", file=sys.stderr)
@@ -120,8 +142,6 @@ def replay_command(
     except NetsimError:  # a malformed message, found as the log is streamed: no recording
         if out is not None:
             out.abandon().unlink(missing_ok=True)
-        if scratch is not None:
-            shutil.rmtree(scratch, ignore_errors=True)
         raise
     took = time.perf_counter() - t0
     if save is not None or not (serve or spawn or has_display()):
@@ -129,20 +149,16 @@ def replay_command(
             print("no display ($DISPLAY and $WAYLAND_DISPLAY are unset): saving instead of opening a viewer")
         print(f"wrote {target} in {took:.2f} s; open it with: rerun {target}")
     if serve:
-        try:
-            return _serve(target, port, web_port, scratch)
-        finally:
-            if scratch is not None:
-                shutil.rmtree(scratch, ignore_errors=True)
+        return _serve(target, port, web_port, scratch)
     if spawn or (save is None and has_display()):
-        return _spawn(target, port, scratch)
+        return _spawn(target, port, scratch, made)
     return 0
 
 
 SPAWN_GRACE_S = 5.0  # a viewer that cannot open its window exits within about a second
 
 
-def _spawn(target: Path, port: int, scratch: Path | None) -> int:
+def _spawn(target: Path, port: int, scratch: Path | None, made: list[Path]) -> int:
     """Start the native viewer and watch it for SPAWN_GRACE_S: one that exits by then (no
     display, no GPU) is a failure, exit 1 with its own reason in one line. Its gRPC server
     comes up before its window does, so an open port proves nothing."""
@@ -158,7 +174,8 @@ def _spawn(target: Path, port: int, scratch: Path | None) -> int:
     )
     try:
         code = proc.wait(timeout=SPAWN_GRACE_S)
-    except subprocess.TimeoutExpired:
+    except subprocess.TimeoutExpired:  # the viewer is up: the recording's folder is its now
+        made.clear()
         print(f"opened the Rerun viewer on {target}")
         return 0
     errlog.seek(0)
@@ -166,8 +183,6 @@ def _spawn(target: Path, port: int, scratch: Path | None) -> int:
     reason = next(
         (ln for ln in reversed(lines) if ln.startswith("Error")), lines[-1] if lines else "no message"
     )
-    if scratch is not None:
-        shutil.rmtree(scratch, ignore_errors=True)
     hint = "" if has_display() else " ($DISPLAY and $WAYLAND_DISPLAY are unset; try --serve or --save)"
     print(
         f"netsim: the Rerun viewer did not start (exit {code}): {printable(reason, 300)}{hint}",
@@ -273,15 +288,19 @@ def _serve(rrd: Path, port: int, web_port: int, scratch: Path | None = None) -> 
 
 def _wait_for(proc: subprocess.Popen[bytes], errlog: Any, url: str, release: Callable[[], None]) -> int:
     """Serve until the server stops or netsim is told to stop (then stop the server's group)."""
-    print(f"serving the web viewer at {url} (Ctrl-C to stop)", flush=True)
 
     def stop(signum: int, frame: object) -> None:
         raise _Stop(128 + signum)
 
     old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
+        # said only once Ctrl-C does it: printed before the handler was in place, a signal
+        # just after it was netsim's own Interrupted, and the watchdog stopped the server
+        print(f"serving the web viewer at {url} (Ctrl-C to stop)", flush=True)
         code = proc.wait()
     except _Stop as halt:
+        for s in old:  # a second Ctrl-C while the server's group stops must not cut that short
+            signal.signal(s, signal.SIG_IGN)
         release()
         _stop_group(proc)
         print("netsim: stopped the Rerun server", file=sys.stderr)

@@ -1,4 +1,5 @@
-"""A Dask worker preload for the sweep's local cluster: the worker ignores SIGINT, and its
+"""A Dask worker preload for the sweep's local cluster: the worker ignores SIGINT and dies of
+SIGTERM (the default, whatever an import set), and its
 compiled kernels use one thread (``NETSIM_THREADS=1``, unless set: the workers already take
 the cores).
 
@@ -28,6 +29,7 @@ def closing_noise(record: logging.LogRecord) -> bool:
 
 def dask_setup(worker: Any) -> None:  # the preload hook Dask calls in each worker process
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the cluster's SIGTERM ends it at once
     os.environ.setdefault("NETSIM_THREADS", "1")
     from netsim import kernels  # already imported with this module's package: set it now
 

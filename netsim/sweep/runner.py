@@ -257,10 +257,31 @@ def dask_results(
                 }
                 yield row
     finally:  # also when closed after an interruption outside it: the close may take seconds
+        if sys.exc_info()[1] is not None:  # stopped early: a worker killed amid its run is the stop's doing
+            logging.getLogger("distributed.nanny").addFilter(_killed_amid_a_run)
         settle()
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _killed_amid_a_run(record: logging.LogRecord) -> bool:
+    """False for the nanny's warning that a worker still running a task when the interrupted
+    sweep closed its cluster had to be killed (its run has no row, and runs again on resume)."""
+    return not str(record.msg).startswith("Worker process still alive after")
+
+
+def drop_partial_logs(log_dir: Path) -> list[Path]:
+    """Remove the partial logs in a sweep's ``logs/`` of runs that have no row (interrupted,
+    or their worker killed) and that no process is writing; returns them."""
+    from netsim.outputs import locked_by_another
+
+    gone = []
+    for partial in sorted(log_dir.glob("*.partial")) if log_dir.is_dir() else ():
+        if not locked_by_another(partial):
+            partial.unlink(missing_ok=True)
+            gone.append(partial)
+    return gone
 
 
 DEFINITION = "sweep.json"

@@ -515,7 +515,7 @@ owner = importlib.import_module(module)
 for p in parents:
     owner = getattr(owner, p)
 real = getattr(owner, name)
-left = [1]
+left = [spec.get("nth", 1)]
 
 def signalled():
     os.kill(os.getpid(), signal.SIGTERM)
@@ -525,6 +525,8 @@ def patched(*args, **kwargs):  # the first matching call: SIGTERM before or afte
     hit = left[0] > 0 and spec.get("match", "") in " ".join(map(str, args))
     if hit:
         left[0] -= 1
+        hit = left[0] == 0  # the nth matching call
+    if hit:
         if spec["when"] == "before":
             signalled()
         if spec["when"] == "wrapped":  # as Python or a library may wrap it in an error of its own
@@ -543,17 +545,18 @@ netsim.cli.main(sys.argv[2:])
 """
 
 
-def _signal_at(target: str, when: str, *argv: str, match: str = "", env=None):
-    """``netsim ARGV`` in a subprocess with a SIGTERM at the first call of ``target`` whose
+def _signal_at(target: str, when: str, *argv: str, match: str = "", env=None, nth: int = 1, popen=False):
+    """``netsim ARGV`` in a subprocess with a SIGTERM at the ``nth`` call of ``target`` whose
     arguments mention ``match``: before it, after it, or wrapped in a RuntimeError."""
     import json
     import subprocess
     import sys
 
-    spec = json.dumps({"target": target, "when": when, "match": match})
-    return subprocess.run(
-        [sys.executable, "-c", _AT, spec, *argv], capture_output=True, text=True, timeout=300, env=env
-    )
+    spec = json.dumps({"target": target, "when": when, "match": match, "nth": nth})
+    cmd = [sys.executable, "-c", _AT, spec, *argv]
+    if popen:
+        return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
 
 
 def _tiny_sweep(tmp_path, seeds=2, duration=3.0, grid=""):
@@ -681,9 +684,12 @@ def test_a_signal_as_an_export_or_a_replay_commits_leaves_no_stray_file(tmp_path
     assert (scene / "scene.xml").exists()
     log = tmp_path / "run.mcap"
     assert netsim_here("run", urban, "--duration", "3", "--out", str(log), "-q").returncode == 0
-    trace = tmp_path / "t.csv"
+    trace, whole = tmp_path / "t.csv", tmp_path / "whole.csv"
     r = _signal_at("os:fdopen", "after", "export-trace", str(log), "--format", "csv", "--out", str(trace))
-    assert r.returncode == 143 and not trace.exists() and _leftovers(tmp_path) == [], r.stderr
+    assert r.returncode == 143 and _leftovers(tmp_path) == [], r.stderr  # whole, or not there
+    assert netsim_here("export-trace", str(log), "--format", "csv", "--out", str(whole)).returncode == 0
+    assert not trace.exists() or trace.read_bytes() == whole.read_bytes()
+    whole.unlink()
     rrd = tmp_path / "run.rrd"
     r = _signal_at("os:unlink", "after", "replay", str(log), "--save", str(rrd), match=".rrd.partial")
     assert r.returncode == 143 and r.stderr.strip() == f"netsim: interrupted; the recording is whole: {rrd}"
@@ -694,3 +700,129 @@ def test_a_signal_as_an_export_or_a_replay_commits_leaves_no_stray_file(tmp_path
     env = {**os.environ, "TMPDIR": str(scratch)}
     r = _signal_at("tempfile:mkdtemp", "after", "replay", str(log), "--serve", env=env)
     assert (r.returncode, r.stderr.strip()) == (143, "netsim: interrupted") and not list(scratch.iterdir())
+
+
+def _child_signals(queue):  # a multiprocessing child that imports the CLI module
+    import signal
+
+    import netsim.cli  # noqa: F401
+    from netsim import signals
+
+    queue.put((signal.getsignal(signal.SIGTERM) == signal.SIG_DFL, signals._holding))
+
+
+def test_a_process_multiprocessing_starts_keeps_the_default_sigterm():
+    """Dask's workers, spawned from the console script, import netsim.cli as their
+    ``__mp_main__``: its hold (released only by main(), never called there) made every worker
+    hold its SIGTERM, so an interrupted sweep waited for Dask to kill them (a reviewer's case)."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    queue = ctx.Queue()
+    child = ctx.Process(target=_child_signals, args=(queue,))
+    child.start()
+    got = queue.get(timeout=120)
+    child.join(timeout=60)
+    assert got == (True, False)
+
+
+def test_a_signal_while_main_installs_its_handlers_is_not_lost():
+    """main() installs the handlers again over the hold since the import: a SIGTERM held in
+    between was overwritten, and the run went on to its end, exit 0 (a reviewer's case)."""
+    from pathlib import Path
+
+    urban = str(Path(__file__).resolve().parents[2] / "scenarios" / "urban.toml")
+    out = _signal_at(
+        "netsim.signals:_reset", "after", "run", urban, "--duration", "3", "--no-log", "-q", nth=2
+    )
+    assert (out.returncode, out.stderr.strip()) == (143, "netsim: interrupted"), out.stderr
+
+
+def test_a_bonnmotion_trace_is_a_whole_pair_or_the_sweep_message_true(tmp_path):
+    """BonnMotion's trace is a pair (NAME.movements, NAME.params): a signal after the first
+    left it alone. And an interrupted sweep named results files that did not exist."""
+    from pathlib import Path
+
+    from tests.cli_helpers import netsim_here
+
+    urban = str(Path(__file__).resolve().parents[2] / "scenarios" / "urban.toml")
+    log = tmp_path / "run.mcap"
+    assert netsim_here("run", urban, "--duration", "3", "--out", str(log), "-q").returncode == 0
+    out = _signal_at(
+        "netsim.cli_export:write_atomic", "after", "export-trace", str(log), "--format", "bonnmotion"
+    )
+    assert out.returncode == 143, out.stderr
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != "run.mcap") == [
+        "run.movements",
+        "run.params",
+    ]
+    sweep = _tiny_sweep(tmp_path)
+    out = _signal_at("netsim.sweep.runner:Results.open", "before", "sweep", str(sweep), "--serial",
+                     "--out", str(tmp_path / "s"))  # fmt: skip
+    assert out.returncode == 143
+    said = out.stderr.strip().splitlines()[-1]
+    assert said == "netsim: interrupted; no run finished; run the same command again to resume", out.stderr
+
+
+def test_a_served_replay_stopped_at_any_point_leaves_no_folder_and_no_traceback(tmp_path):
+    """A signal just after the recording was written, before serving began, left the served
+    recording's temporary folder; a second signal while the server's group was being stopped
+    was a traceback, exit 1 (a reviewer's cases)."""
+    import socket
+    import time
+    from pathlib import Path
+
+    from tests.cli_helpers import netsim_here
+
+    urban = str(Path(__file__).resolve().parents[2] / "scenarios" / "urban.toml")
+    log = tmp_path / "run.mcap"
+    assert netsim_here("run", urban, "--duration", "3", "--out", str(log), "-q").returncode == 0
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    env = {**os.environ, "TMPDIR": str(scratch)}
+    out = _signal_at("time:perf_counter", "after", "replay", str(log), "--serve", env=env, nth=2)
+    assert (out.returncode, out.stderr.strip()) == (143, "netsim: interrupted") and not list(
+        scratch.iterdir()
+    )
+    ports = []
+    for _ in range(2):
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            ports.append(str(s.getsockname()[1]))
+    proc = _signal_at("replay.app:_stop_group", "before", "replay", str(log), "--serve", "--port", ports[0],
+                      "--web-port", ports[1], env=env, popen=True)  # fmt: skip
+    try:
+        assert proc.stdout is not None
+        deadline = time.time() + 120
+        while time.time() < deadline and "serving the web viewer" not in proc.stdout.readline():
+            pass
+        proc.send_signal(signal.SIGTERM)  # then a second one, as the server's group stops
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 143 and "Traceback" not in err, err
+    assert "netsim: stopped the Rerun server" in err and not list(scratch.iterdir())
+
+
+def test_an_interrupted_dask_sweep_removes_its_unfinished_runs_partial_logs(tmp_path):
+    """Closing the cluster of an interrupted sweep kills the workers still amid a run: Dask
+    warned of each ("Worker process still alive after 4.0 seconds, killing"), and with
+    --keep-logs their partial logs stayed, unnamed (a reviewer's case). Now they are removed
+    and counted in the message, and the warning, the interruption's doing, is not shown."""
+    import time
+
+    from tests.cli_helpers import start_netsim
+
+    sweep = _tiny_sweep(tmp_path, duration=600.0)
+    out = tmp_path / "d"
+    proc = start_netsim("sweep", str(sweep), "--keep-logs", "--workers", "2", "--out", str(out))
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(out.glob("logs/*.partial"))) < 2:
+        time.sleep(0.1)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert "still alive" not in err and "Traceback" not in err, err
+    assert "the partial logs of 2 unfinished runs were removed" in err, err
+    assert _leftovers(tmp_path) == []
