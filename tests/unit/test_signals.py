@@ -708,7 +708,8 @@ def _child_signals(queue):  # a multiprocessing child that imports the CLI modul
     import netsim.cli  # noqa: F401
     from netsim import signals
 
-    queue.put((signal.getsignal(signal.SIGTERM) == signal.SIG_DFL, signals._holding))
+    # as the process started (SIG_DFL, or SIG_IGN where the parent ignores it: a CI harness)
+    queue.put((signal.getsignal(signal.SIGTERM) in (signal.SIG_DFL, signal.SIG_IGN), signals._holding))
 
 
 def test_a_process_multiprocessing_starts_keeps_the_default_sigterm():
