@@ -62,7 +62,10 @@ def main(argv: list[str] | None = None) -> None:
     except signals.Interrupted as stop:  # a first signal in _main's own handlers or clean-up
         signals.ignore()
         _interrupted(stop)
-    except Exception as exc:  # the same, wrapped by Python in an error of its own (see _main)
+    except Exception as exc:
+        # the same, wrapped in an error of its own by Python or a library: one that lands in a
+        # class body during a command's lazy imports comes back as a RuntimeError ("Error calling
+        # __set_name__"); seen as a traceback and exit 1 after a SIGTERM at start-up
         wrapped = signals.interruption(exc)
         if wrapped is None:
             raise
@@ -107,14 +110,6 @@ def _main(argv: list[str] | None) -> None:
             err=True,
         )
         sys.exit(EXIT_OUT_OF_MEMORY)
-    except Exception as exc:
-        # Python may wrap the signal's Interrupted in an error of its own: one that lands in a
-        # class body during a command's lazy imports comes back as a RuntimeError ("Error calling
-        # __set_name__"); seen as a traceback and exit 1 after a SIGTERM at start-up
-        wrapped = signals.interruption(exc)
-        if wrapped is None:
-            raise
-        _interrupted(wrapped)
     finally:  # the work is done and its files are whole: later signals do not change the exit code
         signals.ignore()
         library.removeHandler(warnings)

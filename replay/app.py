@@ -124,11 +124,9 @@ def _replay(
                 out.commit()
     except Interrupted as stop:
         acknowledge()
-        if scratch is not None:  # a recording to serve or view, in a folder of ours: it goes
+        if scratch is not None or out is None:  # nothing to name: in a folder of ours (it goes), or none
             if out is not None:
                 out.abandon()
-            print("netsim: interrupted", file=sys.stderr)
-        elif out is None:  # before the partial file was created: nothing written
             print("netsim: interrupted", file=sys.stderr)
         elif out.committed:  # swallowed while writing, raised once the recording was whole
             print(f"netsim: interrupted; the recording is whole: {target}", file=sys.stderr)
