@@ -649,22 +649,35 @@ duration_s = 30.0
 """.replace("BASE", str(ROOT / "scenarios" / "paper" / "base.toml"))
     print(
         "netsim sweep throughput: 16 runs of 30 simulated s of scenarios/paper/base.toml, 9 s of warm-up"
-        " (median of 3)"
+        " (1 and 2 workers alternating, 5 sweeps each after a first one; medians)"
     )
-    rates = {}
-    for workers in (1, 2):
-        walls = []
-        for _ in range(3):
-            with tempfile.TemporaryDirectory() as d:
-                path = Path(d) / "bench.toml"
-                path.write_text(body)
-                sw = load_sweep(path)
-                t0 = time.perf_counter()
-                run_sweep(sw, Path(d) / "out", workers=workers)
-                walls.append(time.perf_counter() - t0)
-        rates[workers] = 16 / statistics.median(walls) * 60
-        print(f"  {workers} worker(s): {rates[workers]:6.1f} runs per minute")
-    print(f"  speed-up 2 workers / 1 worker: x{rates[2] / rates[1]:.2f}")
+
+    def one(workers: int) -> float:
+        with tempfile.TemporaryDirectory() as d:
+            path = Path(d) / "bench.toml"
+            path.write_text(body)
+            sw = load_sweep(path)
+            t0 = time.perf_counter()
+            run_sweep(sw, Path(d) / "out", workers=workers)
+            return time.perf_counter() - t0
+
+    # the process's first cluster starts the forkserver its workers are forked from
+    # (netsim/warmup.py): what a single `netsim sweep` pays once, shown apart
+    print(f"  first sweep of the process (2 workers, starts the forkserver): {one(2):.2f} s")
+    walls: dict[int, list[float]] = {1: [], 2: []}
+    for _ in range(5):
+        for workers in (1, 2):
+            walls[workers].append(one(workers))
+    rates = {w: 16 / statistics.median(v) * 60 for w, v in walls.items()}
+    for w in (1, 2):
+        each = ", ".join(f"{t:.2f}" for t in walls[w])
+        print(f"  {w} worker(s): {rates[w]:6.1f} runs per minute (walls {each} s)")
+    pairs = sorted(a / b for a, b in zip(walls[1], walls[2], strict=True))
+    print(
+        f"  speed-up 2 workers / 1 worker: x{rates[2] / rates[1]:.2f} (of the medians; "
+        f"each pair of neighbouring sweeps x{pairs[0]:.2f} to x{pairs[-1]:.2f}, "
+        f"median x{statistics.median(pairs):.2f})"
+    )
 
 
 def bench_los() -> None:
