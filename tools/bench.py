@@ -661,9 +661,8 @@ duration_s = 30.0
             run_sweep(sw, Path(d) / "out", workers=workers)
             return time.perf_counter() - t0
 
-    # the process's first cluster starts the forkserver its workers are forked from
-    # (netsim/warmup.py): what a single `netsim sweep` pays once, shown apart
-    print(f"  first sweep of the process (2 workers, starts the forkserver): {one(2):.2f} s")
+    # the process's first sweep also imports Dask here: shown apart, not counted
+    print(f"  first sweep of the process (2 workers, imports Dask): {one(2):.2f} s")
     walls: dict[int, list[float]] = {1: [], 2: []}
     for _ in range(5):
         for workers in (1, 2):

@@ -10,7 +10,6 @@ executor or the order of completion.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import json
 import logging
@@ -216,18 +215,25 @@ def dask_results(
     tasks: list[Task], log_dir: str | None, workers: int, scheduler: str | None
 ) -> Generator[dict[str, Any], None, None]:
     """Run on a LocalCluster bound to 127.0.0.1 (or an existing scheduler); rows as they finish."""
-    with warm_workers() if scheduler is None else contextlib.nullcontext():
-        yield from _cluster_results(tasks, log_dir, workers, scheduler)
-
-
-def _cluster_results(
-    tasks: list[Task], log_dir: str | None, workers: int, scheduler: str | None
-) -> Generator[dict[str, Any], None, None]:
-    from distributed import Client, as_completed
+    from distributed import Client, LocalCluster, as_completed
 
     cluster = None
     if scheduler is None:
-        cluster = start_cluster(workers)
+        # one run per worker process, one thread each: numpy/scipy must not oversubscribe the cores
+        single = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            # dashboard_address=None still serves the dashboard, on the fixed port 8787 (two
+            # sweeps at once collide): a free port on the loopback instead
+            dashboard_address="127.0.0.1:0",
+            worker_dashboard_address=None,
+            protocol="tcp",
+            env=single,
+            preload=["netsim.sweep.quiet"],  # the workers leave a terminal's Ctrl-C to the command
+        )
         client = Client(cluster)
     else:
         try:
@@ -257,51 +263,6 @@ def _cluster_results(
         client.close()
         if cluster is not None:
             cluster.close()
-
-
-def start_cluster(workers: int) -> Any:
-    """A LocalCluster on 127.0.0.1: ``workers`` processes of one thread each."""
-    from distributed import LocalCluster
-
-    # one run per worker process, one thread each: numpy/scipy must not oversubscribe the cores
-    single = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
-    return LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        # dashboard_address=None still serves the dashboard, on the fixed port 8787 (two
-        # sweeps at once collide): a free port on the loopback instead
-        dashboard_address="127.0.0.1:0",
-        worker_dashboard_address=None,
-        protocol="tcp",
-        env=single,
-        preload=["netsim.sweep.quiet"],  # the workers leave a terminal's Ctrl-C to the command
-    )
-
-
-def warm_workers() -> contextlib.AbstractContextManager[Any]:
-    """Within it a local cluster forks its workers from a warm forkserver (``netsim/warmup.py``) where
-    the platform has one (a worker Dask restarts meanwhile too), and spawns them elsewhere.
-    The server is started here, first: it warms up while this process imports Dask."""
-    import multiprocessing
-
-    if "forkserver" not in multiprocessing.get_all_start_methods():
-        return contextlib.nullcontext()
-    from multiprocessing import forkserver
-
-    preload = ["netsim.warmup"]
-    multiprocessing.get_context("forkserver").set_forkserver_preload(preload)
-    forkserver.ensure_running()  # a no-op where this process's server already runs
-
-    import dask
-    from distributed.utils import get_mp_context  # first: it sets Dask's defaults for distributed
-
-    setting = dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"})
-    # after Dask's first call, which sets its own list: a server started again (the first one
-    # killed) preloads this module too
-    get_mp_context().set_forkserver_preload(preload)
-    return setting
 
 
 def _killed_amid_a_run(record: logging.LogRecord) -> bool:

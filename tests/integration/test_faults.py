@@ -132,38 +132,6 @@ def test_ctrl_c_to_the_group_during_a_dask_sweep_prints_no_worker_traceback(tmp_
     assert 2 <= len(rows(out / "results.csv")) < 60
 
 
-def test_ctrl_c_to_the_group_while_the_forkserver_warms_up_prints_no_traceback(tmp_path):
-    """The sweep's forkserver (netsim/warmup.py) takes a second or so to import and load the
-    kernels, in the terminal's process group: a Ctrl-C then is the command's (130, one line),
-    and the server, which ignores SIGINT from its preload's first line on, prints nothing."""
-    path, out = sweep_file(tmp_path, 30), tmp_path / "out"
-    exe = str(Path(sys.executable).with_name("netsim"))
-    proc = subprocess.Popen(
-        [exe, "sweep", str(path), "--workers", "2", "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        stdin=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    deadline = time.time() + 60
-    server = None
-    while server is None and time.time() < deadline and proc.poll() is None:
-        try:
-            kids = psutil.Process(proc.pid).children()
-            server = next((k for k in kids if "forkserver" in " ".join(k.cmdline())), None)
-        except psutil.Error:
-            pass
-        time.sleep(0.01)
-    assert server is not None, "the sweep started no forkserver"
-    time.sleep(0.5)  # past the interpreter's start, amid the warm-up (about 1.5 s)
-    os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    server.wait(timeout=60)  # it ends once its warm-up is over and it finds the command gone
-    assert proc.returncode == 130, err
-    assert "interrupted" in err and "Traceback" not in err and "KeyboardInterrupt" not in err, err
-
-
 def test_sigint_during_replay_leaves_a_readable_rrd(tmp_path):
     log = tmp_path / "run.mcap"
     assert (
@@ -210,10 +178,7 @@ def test_sigint_during_replay_leaves_a_readable_rrd(tmp_path):
     assert list(RrdReader(str(partial)).stream().to_chunks())
 
 
-@pytest.mark.parametrize("server_too", [False, True], ids=["worker", "forkserver-then-worker"])
-def test_a_killed_sweep_worker_loses_no_row(tmp_path, server_too):
-    """A worker killed amid the sweep is restarted; with the forkserver its workers are forked
-    from killed first, multiprocessing starts a new one for the restart."""
+def test_a_killed_sweep_worker_loses_no_row(tmp_path):
     sw = load_sweep(sweep_file(tmp_path, 6))
     out = tmp_path / "out"
     result: list = []
@@ -224,14 +189,14 @@ def test_a_killed_sweep_worker_loses_no_row(tmp_path, server_too):
         not (out / "results.csv").exists() or len(rows(out / "results.csv")) < 1
     ):
         time.sleep(0.05)
-    # the workers, forked by the forkserver the local cluster started (a child of this process)
-    servers = [p for p in psutil.Process().children() if "forkserver" in " ".join(p.cmdline())]
-    workers = [w.pid for p in servers for w in p.children()]
+    # the workers: spawned by the local cluster
+    workers = [
+        p
+        for p in psutil.Process().children(recursive=True)
+        if "resource_tracker" not in " ".join(p.cmdline())
+    ]
     assert workers, "no worker process found"
-    if server_too:
-        assert servers, "no forkserver found"
-        os.kill(servers[0].pid, signal.SIGKILL)
-    os.kill(workers[-1], signal.SIGKILL)
+    os.kill(workers[-1].pid, signal.SIGKILL)
     thread.join(timeout=300)
     assert result, "the sweep did not finish"
     got = rows(out / "results.csv")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -213,59 +212,6 @@ def test_an_existing_scheduler_gives_the_same_rows(tmp_path):
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         assert run_sweep(sw, tmp_path / "remote", scheduler=cluster.scheduler_address) == (2, 0, 0)
     assert rows(tmp_path / "remote" / "results.csv") == rows(tmp_path / "serial" / "results.csv")
-
-
-_WARM_PROBE = """
-import json, os, sys
-from pathlib import Path
-
-from distributed import Client
-
-from netsim.sweep.runner import start_cluster, warm_workers
-
-
-def blas_threads():  # numpy's own OpenBLAS threads (fixed when it loads: in the server), or None
-    import ctypes
-    import glob
-
-    import numpy
-
-    for lib in glob.glob(os.path.dirname(numpy.__file__) + ".libs/libscipy_openblas*"):
-        for name in ("scipy_openblas_get_num_threads64_", "scipy_openblas_get_num_threads"):
-            if hasattr(ctypes.CDLL(lib), name):
-                return getattr(ctypes.CDLL(lib), name)()
-    return None
-
-
-def probe():  # in each worker, before it has run anything
-    from netsim import kernels, rng
-
-    parent = Path(f"/proc/{os.getppid()}")
-    status = dict(line.split(":", 1) for line in (parent / "status").read_text().splitlines())
-    return (
-        bool(kernels._blocked_serial.signatures),  # loaded by the server's warm-up runs
-        bool(rng._philox_nb.signatures),
-        int(status["Threads"]),  # the server forks with no other thread running
-        "forkserver" in (parent / "cmdline").read_text(),
-        blas_threads() in (1, None),  # one run per worker, one thread each
-    )
-
-
-if __name__ == "__main__":
-    with warm_workers(), start_cluster(2) as cluster, Client(cluster) as client:
-        print(json.dumps(list(client.run(probe).values())))
-"""
-
-
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the server's /proc entry")
-def test_a_local_cluster_forks_its_workers_warm_from_a_single_threaded_server(tmp_path):
-    script = tmp_path / "probe.py"  # a process of its own: the server is started once per process
-    script.write_text(_WARM_PROBE)
-    r = subprocess.run(
-        [sys.executable, str(script)], capture_output=True, text=True, stdin=subprocess.DEVNULL, timeout=120
-    )
-    assert r.returncode == 0, r.stderr
-    assert json.loads(r.stdout) == [[True, True, 1, True, True]] * 2
 
 
 def _cli_sweep(path: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
