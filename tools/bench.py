@@ -635,6 +635,7 @@ def bench_sweep() -> None:
     import tempfile
 
     from netsim.sweep import load_sweep, run_sweep
+    from netsim.sweep.warm import warm_server
 
     body = """
 [sweep]
@@ -649,7 +650,7 @@ duration_s = 30.0
 """.replace("BASE", str(ROOT / "scenarios" / "paper" / "base.toml"))
     print(
         "netsim sweep throughput: 16 runs of 30 simulated s of scenarios/paper/base.toml, 9 s of warm-up"
-        " (1 and 2 workers alternating, 5 sweeps each after a first one; medians)"
+        " (1 and 2 workers alternating; medians)"
     )
 
     def one(workers: int) -> float:
@@ -661,22 +662,31 @@ duration_s = 30.0
             run_sweep(sw, Path(d) / "out", workers=workers)
             return time.perf_counter() - t0
 
-    # the process's first sweep also imports Dask here: shown apart, not counted
-    print(f"  first sweep of the process (2 workers, imports Dask): {one(2):.2f} s")
-    walls: dict[int, list[float]] = {1: [], 2: []}
-    for _ in range(5):
-        for workers in (1, 2):
-            walls[workers].append(one(workers))
-    rates = {w: 16 / statistics.median(v) * 60 for w, v in walls.items()}
-    for w in (1, 2):
-        each = ", ".join(f"{t:.2f}" for t in walls[w])
-        print(f"  {w} worker(s): {rates[w]:6.1f} runs per minute (walls {each} s)")
-    pairs = sorted(a / b for a, b in zip(walls[1], walls[2], strict=True))
-    print(
-        f"  speed-up 2 workers / 1 worker: x{rates[2] / rates[1]:.2f} (of the medians; "
-        f"each pair of neighbouring sweeps x{pairs[0]:.2f} to x{pairs[-1]:.2f}, "
-        f"median x{statistics.median(pairs):.2f})"
-    )
+    def rounds(n: int, label: str) -> None:
+        walls: dict[int, list[float]] = {1: [], 2: []}
+        for _ in range(n):
+            for workers in (1, 2):
+                walls[workers].append(one(workers))
+        rates = {w: 16 / statistics.median(v) * 60 for w, v in walls.items()}
+        print(f"  {label}:")
+        for w in (1, 2):
+            each = ", ".join(f"{t:.2f}" for t in walls[w])
+            print(f"    {w} worker(s): {rates[w]:6.1f} runs per minute (walls {each} s)")
+        pairs = sorted(a / b for a, b in zip(walls[1], walls[2], strict=True))
+        print(
+            f"    speed-up 2 workers / 1 worker: x{rates[2] / rates[1]:.2f} (of the medians; "
+            f"each pair of neighbouring sweeps x{pairs[0]:.2f} to x{pairs[-1]:.2f}, "
+            f"median x{statistics.median(pairs):.2f})"
+        )
+
+    # sweeps of one process, as a study script runs them: one warm server (netsim/sweep/warm.py)
+    # serves them all. The first also starts it and imports Dask: shown apart, not counted.
+    with warm_server():
+        print(f"  first sweep of the process (2 workers; starts the server, imports Dask): {one(2):.2f} s")
+        rounds(5, "sweeps within warm_server(), 5 of each (issue 22's figure)")
+    # as a `netsim sweep` command does: each sweep starts its own server, which warms up while
+    # the sweep starts its cluster (Dask already imported here)
+    rounds(3, "each sweep with a server of its own, 3 of each (a `netsim sweep` command's case)")
 
 
 def bench_los() -> None:

@@ -9,8 +9,10 @@ SIGTERM. Without this each worker also raised the interrupt in its own loop and 
 traceback, and warned of each run the closing cluster cancelled (those warnings are silenced
 too: a cancelled run is the interrupt's doing, and its row is simply not written), and the
 error with a traceback that a worker logs when its heartbeat finds the scheduler gone (the
-command closing the cluster; seen once in about 20 interrupted sweeps). A Ctrl-C in the
-second or so before the preload runs (the worker importing) still reaches it.
+command closing the cluster; seen once in about 20 interrupted sweeps). A worker forked from
+the warm server (``warm.py``) ignores SIGINT from its first instant, as the server does; a
+spawned one (where that server is not used) can still get a Ctrl-C in the second or so before
+the preload runs (the worker importing).
 """
 
 from __future__ import annotations

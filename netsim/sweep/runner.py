@@ -10,6 +10,7 @@ executor or the order of completion.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import logging
@@ -26,6 +27,7 @@ from typing import Any
 from netsim.analysis.summary import RunSummary
 from netsim.errors import NetsimError, OutputError, printable
 from netsim.signals import critical, interruption, settle, shielded
+from netsim.sweep import warm
 from netsim.sweep.spec import Sweep, Task, point_identity
 
 METRICS = tuple(RunSummary.__dataclass_fields__)
@@ -215,54 +217,135 @@ def dask_results(
     tasks: list[Task], log_dir: str | None, workers: int, scheduler: str | None
 ) -> Generator[dict[str, Any], None, None]:
     """Run on a LocalCluster bound to 127.0.0.1 (or an existing scheduler); rows as they finish."""
-    from distributed import Client, LocalCluster, as_completed
-
-    cluster = None
-    if scheduler is None:
-        # one run per worker process, one thread each: numpy/scipy must not oversubscribe the cores
-        single = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
-        cluster = LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            # dashboard_address=None still serves the dashboard, on the fixed port 8787 (two
-            # sweeps at once collide): a free port on the loopback instead
-            dashboard_address="127.0.0.1:0",
-            worker_dashboard_address=None,
-            protocol="tcp",
-            env=single,
-            preload=["netsim.sweep.quiet"],  # the workers leave a terminal's Ctrl-C to the command
-        )
-        client = Client(cluster)
-    else:
-        try:
-            client = Client(scheduler_address(scheduler), timeout="10s")
-        except (OSError, TimeoutError) as exc:
-            raise OutputError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+    # first, before Dask is imported: the workers' warm server starts meanwhile (sweep/warm.py)
+    warmed = scheduler is None and warm.acquire()
     try:
-        futures = {
-            client.submit(run_task, t, log_dir, key=f"netsim-{t.run_id}", pure=False): t for t in tasks
-        }
-        for fut in as_completed(futures):
-            task = futures[fut]
+        from distributed import Client, as_completed
+
+        with contextlib.ExitStack() as stack:
+            cluster = None
+            if scheduler is None:
+                cluster, client, warmed = local_cluster(stack, workers, warmed)
+            else:
+                try:
+                    client = Client(scheduler_address(scheduler), timeout="10s")
+                except (OSError, TimeoutError) as exc:
+                    raise OutputError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
             try:
-                yield fut.result()
-            except Exception as exc:  # e.g. KilledWorker: the run is recorded as failed
-                row = {
-                    **_row_head(task),
-                    "status": "failed",
-                    "error": f"{type(exc).__name__}: {exc}"[:500],
-                    **{m: math.nan for m in METRICS},
+                futures = {
+                    client.submit(run_task, t, log_dir, key=f"netsim-{t.run_id}", pure=False): t
+                    for t in tasks
                 }
-                yield row
-    finally:  # also when closed after an interruption outside it: the close may take seconds
-        if sys.exc_info()[1] is not None:  # stopped early: a worker killed amid its run is the stop's doing
-            logging.getLogger("distributed.nanny").addFilter(_killed_amid_a_run)
-        settle()
-        client.close()
-        if cluster is not None:
-            cluster.close()
+                for fut in as_completed(futures):
+                    task = futures[fut]
+                    try:
+                        yield fut.result()
+                    except Exception as exc:  # e.g. KilledWorker: the run is recorded as failed
+                        row = {
+                            **_row_head(task),
+                            "status": "failed",
+                            "error": f"{type(exc).__name__}: {exc}"[:500],
+                            **{m: math.nan for m in METRICS},
+                        }
+                        yield row
+            finally:  # also when closed after an interruption outside it: the close may take seconds
+                if (
+                    sys.exc_info()[1] is not None
+                ):  # stopped early: a worker killed amid its run is the stop's doing
+                    logging.getLogger("distributed.nanny").addFilter(_killed_amid_a_run)
+                settle()
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+    except BaseException:  # stopped (or failed): the server, maybe amid its warm-up, is killed
+        if warmed:
+            warm.release(kill=True)
+        raise
+    if warmed:
+        warm.release()
+
+
+class _ServerDied(logging.Filter):
+    """Drops, until ``until`` (time.monotonic), the error a nanny logs when the warm server it
+    forks from dies: while the warm cluster starts (it is then started again with spawned
+    workers, which report their own failures), and for a while after a stopped sweep killed it
+    (the nanny, in Dask's thread, logs it after the command has moved on)."""
+
+    until = 0.0
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return time.monotonic() >= self.until or not str(record.msg).startswith("Failed to start process")
+
+
+_SERVER_DIED = _ServerDied()
+
+
+def local_cluster(stack: contextlib.ExitStack, workers: int, warmed: bool) -> tuple[Any, Any, bool]:
+    """A LocalCluster and its client, its workers forked from the warm server where ``warmed``
+    (the setting held on ``stack``, for a worker Dask restarts too), and whether they are. If
+    that cluster fails to start (its server killed), or its workers run another netsim than
+    this process (a path the server did not take), the server is released and the workers are
+    spawned instead."""
+    from distributed import Client
+
+    if warmed:
+        import dask
+        from distributed.utils import get_mp_context
+
+        inner = contextlib.ExitStack()
+        inner.enter_context(dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}))
+        logging.getLogger("distributed.nanny").addFilter(_SERVER_DIED)
+        cluster = client = None
+        try:
+            get_mp_context()  # Dask's first call sets a preload list of its own
+            warm.after_dask()
+            _SERVER_DIED.until = math.inf
+            cluster = start_cluster(workers)
+            _SERVER_DIED.until = 0.0
+            client = Client(cluster)
+            if set(client.run(warm.netsim_origin).values()) == {warm.netsim_origin()}:
+                stack.push(inner)
+                return cluster, client, True
+        except Exception:  # e.g. the server killed amid its warm-up: spawned workers instead
+            _SERVER_DIED.until = 0.0
+        except BaseException:  # stopped: the caller kills the server
+            _SERVER_DIED.until = time.monotonic() + 10.0
+            _close(client, cluster)
+            inner.close()
+            raise
+        _close(client, cluster)
+        inner.close()
+        warm.release(kill=True)
+    cluster = start_cluster(workers)
+    return cluster, Client(cluster), False
+
+
+def _close(*parts: Any) -> None:
+    for part in parts:
+        if part is not None:
+            with contextlib.suppress(Exception):
+                part.close()
+
+
+def start_cluster(workers: int) -> Any:
+    """A LocalCluster on 127.0.0.1: ``workers`` processes of one thread each."""
+    from distributed import LocalCluster
+
+    # one run per worker process, one thread each: numpy/scipy must not oversubscribe the cores
+    single = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    return LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        # dashboard_address=None still serves the dashboard, on the fixed port 8787 (two
+        # sweeps at once collide): a free port on the loopback instead
+        dashboard_address="127.0.0.1:0",
+        worker_dashboard_address=None,
+        protocol="tcp",
+        env=single,
+        preload=["netsim.sweep.quiet"],  # the workers leave a terminal's Ctrl-C to the command
+    )
 
 
 def _killed_amid_a_run(record: logging.LogRecord) -> bool:

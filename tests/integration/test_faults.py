@@ -178,7 +178,11 @@ def test_sigint_during_replay_leaves_a_readable_rrd(tmp_path):
     assert list(RrdReader(str(partial)).stream().to_chunks())
 
 
-def test_a_killed_sweep_worker_loses_no_row(tmp_path):
+@pytest.mark.parametrize("server_too", [False, True], ids=["worker", "server-then-worker"])
+def test_a_killed_sweep_worker_loses_no_row(tmp_path, server_too):
+    """A worker killed amid the sweep is restarted, forked from the warm server the workers came
+    from (netsim/sweep/warm.py) or, that server killed first, from one multiprocessing starts
+    again; its run is recorded as failed or run again, and no row is lost or doubled."""
     sw = load_sweep(sweep_file(tmp_path, 6))
     out = tmp_path / "out"
     result: list = []
@@ -189,14 +193,13 @@ def test_a_killed_sweep_worker_loses_no_row(tmp_path):
         not (out / "results.csv").exists() or len(rows(out / "results.csv")) < 1
     ):
         time.sleep(0.05)
-    # the workers: spawned by the local cluster
-    workers = [
-        p
-        for p in psutil.Process().children(recursive=True)
-        if "resource_tracker" not in " ".join(p.cmdline())
-    ]
+    # the workers: forked by the server the local cluster started (a child of this process)
+    servers = [p for p in psutil.Process().children() if "forkserver" in " ".join(p.cmdline())]
+    workers = [w.pid for p in servers for w in p.children()]
     assert workers, "no worker process found"
-    os.kill(workers[-1].pid, signal.SIGKILL)
+    if server_too:
+        os.kill(servers[0].pid, signal.SIGKILL)
+    os.kill(workers[-1], signal.SIGKILL)
     thread.join(timeout=300)
     assert result, "the sweep did not finish"
     got = rows(out / "results.csv")

@@ -814,7 +814,9 @@ def test_an_interrupted_dask_sweep_removes_its_unfinished_runs_partial_logs(tmp_
 
     from tests.cli_helpers import start_netsim
 
-    sweep = _tiny_sweep(tmp_path, duration=600.0)
+    # runs of about 15 s in a fast hour (a worker forked warm starts its run at once): still in
+    # flight when the close gives up waiting for them (about 4 s), as the test means
+    sweep = _tiny_sweep(tmp_path, duration=3000.0)
     out = tmp_path / "d"
     proc = start_netsim("sweep", str(sweep), "--keep-logs", "--workers", "2", "--out", str(out))
     deadline = time.time() + 120
