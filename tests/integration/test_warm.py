@@ -45,12 +45,27 @@ def rows(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def watched(cmd: list[str], **popen) -> tuple[subprocess.CompletedProcess, set[str]]:
+def popen(cmd: list[str], **kwargs) -> subprocess.Popen:
+    """``cmd`` in the background, its output piped (text), no stdin."""
+    return subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL, **kwargs
+    )
+
+
+def finish(proc: subprocess.Popen, timeout: float) -> tuple[str, str]:
+    """Its output once it ends; the test fails with its stderr's end if it has not by ``timeout``."""
+    try:
+        return proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        _, err = proc.communicate()
+        pytest.fail(f"it did not end in {timeout} s: {err[-3000:]}")
+
+
+def watched(cmd: list[str], **popen_args) -> tuple[subprocess.CompletedProcess, set[str]]:
     """Run ``cmd`` to its end, and say how its processes were started, polled every 10 ms:
     "forked" for a child of a forkserver, "spawned" for multiprocessing's spawned children."""
-    proc = subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL, **popen
-    )
+    proc = popen(cmd, **popen_args)
     seen: set[str] = set()
     while proc.poll() is None:
         try:
@@ -168,18 +183,12 @@ def test_a_server_killed_amid_its_warm_up_gives_spawned_workers_and_every_row(tm
     """The server dies before it forks the workers: the cluster is started again with spawned
     workers, every row is written, and the nanny's error about the dead server is not shown."""
     out = tmp_path / "out"
-    proc = subprocess.Popen(
-        [EXE, "sweep", str(sweep_file(tmp_path)), "--workers", "2", "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        stdin=subprocess.DEVNULL,
-    )
+    proc = popen([EXE, "sweep", str(sweep_file(tmp_path)), "--workers", "2", "--out", str(out)])
     server = _server_of(proc)
     time.sleep(0.3)  # amid the interpreter's start or the warm-up (about 1.5 s)
     assert not server.children(), "the server forked before the test could kill it"
     server.kill()
-    _, err = proc.communicate(timeout=180)
+    _, err = finish(proc, 180)
     assert proc.returncode == 0, err
     assert "Traceback" not in err and "ERROR" not in err, err
     assert [x["status"] for x in rows(out / "results.csv")] == ["ok"] * 3
@@ -222,12 +231,8 @@ def test_a_signal_to_the_group_amid_the_warm_up_is_one_line_and_leaves_no_proces
     env = dict(os.environ)
     if cache == "cold":
         env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba")
-    proc = subprocess.Popen(
+    proc = popen(
         [EXE, "sweep", str(sweep_file(tmp_path)), "--workers", "2", "--out", str(tmp_path / "out")],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        stdin=subprocess.DEVNULL,
         start_new_session=True,
         env=env,
     )
@@ -236,7 +241,7 @@ def test_a_signal_to_the_group_amid_the_warm_up_is_one_line_and_leaves_no_proces
     assert not server.children(), "the server forked before the test could signal the group"
     os.killpg(proc.pid, sig)
     t0 = time.monotonic()
-    _, err = proc.communicate(timeout=120)
+    _, err = finish(proc, 120)
     took = time.monotonic() - t0
     assert proc.returncode == 128 + sig, err
     assert "interrupted" in err and "Traceback" not in err and "ERROR" not in err, err
@@ -325,20 +330,8 @@ def test_a_sweep_leaves_no_server_and_keeps_one_only_when_asked(tmp_path):
     here = tmp_path / "here"
     here.mkdir()
     (here / "netsim.py").write_text("raise SystemExit('the wrong netsim')\n")
-    proc = subprocess.Popen(
-        [sys.executable, str(script), str(sweep_file(tmp_path)), str(tmp_path / "out")],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        stdin=subprocess.DEVNULL,
-        cwd=here,
-    )
-    try:
-        out, err = proc.communicate(timeout=240)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, err = proc.communicate()
-        pytest.fail(f"the script hung; its steps: {err[-3000:]}")
+    proc = popen([sys.executable, str(script), str(sweep_file(tmp_path)), str(tmp_path / "out")], cwd=here)
+    out, err = finish(proc, 240)  # a hang shows the steps the script got through
     assert proc.returncode == 0, err
     got = json.loads(out.splitlines()[-1])
     assert got["kept"] and got["stopped"]
@@ -364,25 +357,13 @@ def test_a_server_killed_after_it_forked_beside_a_netsim_py_is_started_again_col
     out = tmp_path / "out"
     path = sweep_file(tmp_path)
     path.write_text(path.read_text().replace("seeds = 3", "seeds = 6"))
-    proc = subprocess.Popen(
-        [EXE, "sweep", str(path), "--workers", "2", "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        stdin=subprocess.DEVNULL,
-        cwd=here,
-    )
+    proc = popen([EXE, "sweep", str(path), "--workers", "2", "--out", str(out)], cwd=here)
     server = _server_of(proc)
     deadline = time.time() + 120
     while time.time() < deadline and proc.poll() is None and not (out / "results.csv").exists():
         time.sleep(0.01)
     server.kill()
-    try:
-        _, err = proc.communicate(timeout=180)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        _, err = proc.communicate()
-        pytest.fail(f"the sweep did not finish: {err[-2000:]}")
+    _, err = finish(proc, 180)
     assert proc.returncode == 0, err[-3000:]
     assert "Traceback" not in err and "the wrong netsim" not in err, err[-3000:]
     got = rows(out / "results.csv")
