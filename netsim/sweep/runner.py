@@ -219,13 +219,14 @@ def dask_results(
     """Run on a LocalCluster bound to 127.0.0.1 (or an existing scheduler); rows as they finish."""
     # first, before Dask is imported: the workers' warm server starts meanwhile (sweep/warm.py)
     warmed = scheduler is None and warm.acquire()
+    forked = False
     try:
         from distributed import Client, as_completed
 
         with contextlib.ExitStack() as stack:
             cluster = None
             if scheduler is None:
-                cluster, client, warmed = local_cluster(stack, workers, warmed)
+                cluster, client, forked = local_cluster(stack, workers, warmed)
             else:
                 try:
                     client = Client(scheduler_address(scheduler), timeout="10s")
@@ -249,10 +250,8 @@ def dask_results(
                         }
                         yield row
             finally:  # also when closed after an interruption outside it: the close may take seconds
-                if (
-                    sys.exc_info()[1] is not None
-                ):  # stopped early: a worker killed amid its run is the stop's doing
-                    logging.getLogger("distributed.nanny").addFilter(_killed_amid_a_run)
+                if sys.exc_info()[1] is not None:  # stopped early: a worker killed amid its run
+                    logging.getLogger("distributed.nanny").addFilter(_killed_amid_a_run)  # is its doing
                 settle()
                 client.close()
                 if cluster is not None:
@@ -262,7 +261,7 @@ def dask_results(
             warm.release(kill=True)
         raise
     if warmed:
-        warm.release()
+        warm.release(kill=not forked)  # not forked: the server failed them
 
 
 class _ServerDied(logging.Filter):
@@ -284,8 +283,8 @@ def local_cluster(stack: contextlib.ExitStack, workers: int, warmed: bool) -> tu
     """A LocalCluster and its client, its workers forked from the warm server where ``warmed``
     (the setting held on ``stack``, for a worker Dask restarts too), and whether they are. If
     that cluster fails to start (its server killed), or its workers run another netsim than
-    this process (a path the server did not take), the server is released and the workers are
-    spawned instead."""
+    this process (a path the server did not take), the workers are spawned instead (the caller
+    releases the server, once, whatever happens here)."""
     from distributed import Client
 
     if warmed:
@@ -315,7 +314,6 @@ def local_cluster(stack: contextlib.ExitStack, workers: int, warmed: bool) -> tu
             raise
         _close(client, cluster)
         inner.close()
-        warm.release(kill=True)
     cluster = start_cluster(workers)
     return cluster, Client(cluster), False
 

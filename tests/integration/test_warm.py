@@ -368,3 +368,27 @@ def test_a_server_killed_after_it_forked_beside_a_netsim_py_is_started_again_col
     assert "Traceback" not in err and "the wrong netsim" not in err, err[-3000:]
     got = rows(out / "results.csv")
     assert sorted(x["status"] for x in got) == ["ok"] * 6 and len({x["run_id"] for x in got}) == 6
+
+
+def test_a_warm_cluster_that_fails_to_start_releases_the_server_once(tmp_path, monkeypatch):
+    """The warm cluster fails to start (here: its first start raises), and then the spawned
+    one too: the server is released once, not twice (the count of clusters on it went below
+    zero, and a later sweep's server would have outlived it), and nothing of it is left."""
+    from multiprocessing import forkserver
+
+    from netsim.sweep import load_sweep, run_sweep, runner, warm
+
+    if forkserver._forkserver._forkserver_pid is not None:
+        pytest.skip("this process already runs a forkserver: the sweep would spawn its workers")
+    starts: list[int] = []
+
+    def failing(workers: int):
+        starts.append(workers)
+        raise RuntimeError("no cluster")
+
+    monkeypatch.setattr(runner, "start_cluster", failing)
+    with pytest.raises(RuntimeError, match="no cluster"):
+        run_sweep(load_sweep(sweep_file(tmp_path)), tmp_path / "out", workers=2)
+    assert starts == [2, 2]  # the warm cluster, then the spawned one
+    assert warm._ours == {"pid": None, "previous": None, "held": 0, "users": 0}
+    assert forkserver._forkserver._forkserver_pid is None
