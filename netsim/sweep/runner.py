@@ -16,6 +16,7 @@ import json
 import logging
 import math
 import sys
+import threading
 import time
 import traceback
 import urllib.parse
@@ -217,6 +218,22 @@ def dask_results(
     tasks: list[Task], log_dir: str | None, workers: int, scheduler: str | None
 ) -> Generator[dict[str, Any], None, None]:
     """Run on a LocalCluster bound to 127.0.0.1 (or an existing scheduler); rows as they finish."""
+    if scheduler is None:
+        with _ONE_LOCAL_CLUSTER:
+            yield from _dask_results(tasks, log_dir, workers, scheduler)
+    else:
+        yield from _dask_results(tasks, log_dir, workers, scheduler)
+
+
+# sweeps on a local cluster in two threads of one process hung about one time in five, or one
+# ended with no row and no error (Dask's clusters side by side, spawned or forked workers
+# alike): they run one after the other (re-entrant: a sweep started from an on_row callback)
+_ONE_LOCAL_CLUSTER = threading.RLock()
+
+
+def _dask_results(
+    tasks: list[Task], log_dir: str | None, workers: int, scheduler: str | None
+) -> Generator[dict[str, Any], None, None]:
     # first, before Dask is imported: the workers' warm server starts meanwhile (sweep/warm.py)
     warmed = scheduler is None and warm.acquire()
     forked = False

@@ -392,3 +392,39 @@ def test_a_warm_cluster_that_fails_to_start_releases_the_server_once(tmp_path, m
     assert starts == [2, 2]  # the warm cluster, then the spawned one
     assert warm._ours == {"pid": None, "previous": None, "held": 0, "users": 0}
     assert forkserver._forkserver._forkserver_pid is None
+
+
+_THREADS = """
+import sys, threading
+from pathlib import Path
+from netsim.sweep import load_sweep, run_sweep
+
+if __name__ == "__main__":
+    sweeps, out = [load_sweep(Path(p)) for p in sys.argv[1:3]], Path(sys.argv[3])
+    one = lambda k: run_sweep(sweeps[k - 1], out / str(k), workers=2)
+    runs = [threading.Thread(target=one, args=(k,)) for k in (1, 2)]
+    for t in runs:
+        t.start()
+    for t in runs:
+        t.join()
+"""
+
+
+def test_two_sweeps_in_two_threads_of_one_process_both_finish_whole(tmp_path):
+    """Two local-cluster sweeps started at once in two threads of one process: about one time in
+    five the longer hung with its workers idle, or ended with no row and no error (spawned
+    workers too), and one thread's end stopped the server under the other's workers. They run
+    one after the other now. Three tries, each with every row of both."""
+    script = tmp_path / "threads.py"
+    script.write_text(_THREADS)
+    short = sweep_file(tmp_path)
+    long = tmp_path / "long.toml"  # still running seconds after the short one has ended
+    long.write_text(short.read_text().replace("seeds = 3", "seeds = 4").replace("= 6.0", "= 900.0"))
+    for k in range(3):
+        out = tmp_path / f"out{k}"
+        proc = popen([sys.executable, str(script), str(short), str(long), str(out)])
+        _, err = finish(proc, 120)
+        assert proc.returncode == 0, err
+        assert "Traceback" not in err and "WARNING" not in err, err
+        assert [x["status"] for x in rows(out / "1" / "results.csv")] == ["ok"] * 3
+        assert [x["status"] for x in rows(out / "2" / "results.csv")] == ["ok"] * 4
