@@ -30,6 +30,7 @@ from netsim.errors import NetsimError, OutputError, printable
 from netsim.signals import critical, interruption, settle, shielded
 from netsim.sweep import warm
 from netsim.sweep.spec import Sweep, Task, point_identity
+from netsim.warmup import BLAS_THREADS
 
 METRICS = tuple(RunSummary.__dataclass_fields__)
 
@@ -347,7 +348,7 @@ def start_cluster(workers: int) -> Any:
     from distributed import LocalCluster
 
     # one run per worker process, one thread each: numpy/scipy must not oversubscribe the cores
-    single = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    single = dict.fromkeys(BLAS_THREADS, "1")
     return LocalCluster(
         n_workers=workers,
         threads_per_worker=1,

@@ -15,7 +15,10 @@ netsim (else the sweep spawns its workers, as where there is no forkserver, ``-E
 that ``PYTHONPATH`` cannot carry). A forkserver the caller started before is left alone: the
 workers are then spawned. A sweep stopped early kills the server, which may be amid its
 warm-up (tens of seconds with a cold numba cache) and would outlive the command; a server
-that dies while the cluster starts makes the sweep start it again with spawned workers.
+that dies while the cluster starts makes the sweep start it again with spawned workers. While
+a cluster uses the server, multiprocessing's preload list is empty, so a server it starts
+again after this one died (for a worker Dask restarts) imports nothing with its default path;
+the last cluster on the server stops whichever server holds the slot (:func:`release`).
 """
 
 from __future__ import annotations
